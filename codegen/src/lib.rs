@@ -1,0 +1,17 @@
+//! fastmpc-codegen: from a TOML problem spec to a specialised Fast MPC solver.
+//!
+//! The pipeline: [`spec`] (the file) -> [`lower`] (validated [`Problem`]) ->
+//! the solver description -> emitters. [`reference`] is the clear, run-time
+//! sized solver every generated one must match.
+
+pub mod error;
+pub mod lower;
+pub mod model;
+pub mod params;
+pub mod problem;
+pub mod spec;
+
+pub use error::{Error, SpecError};
+pub use lower::{load, parse};
+pub use params::{Params, PolytopeStage, StructuredQp};
+pub use problem::{Problem, Settings};

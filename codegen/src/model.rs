@@ -1,0 +1,59 @@
+//! From the model as written to the discrete, augmented, stacked model:
+//! zero-order hold through the matrix exponential, input-rate augmentation
+//! (paper eq. 6) and block-diagonal stacking of identical axes.
+
+use nalgebra::DMatrix;
+
+use crate::problem::DiscreteModel;
+
+/// Zero-order hold: `exp([A B; 0 0] dt) = [Ad Bd; 0 I]`.
+pub fn zero_order_hold(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    dt: f64,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (n, m) = (a.nrows(), b.ncols());
+    let mut big = DMatrix::zeros(n + m, n + m);
+    big.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
+    big.view_mut((0, n), (n, m)).copy_from(&(b * dt));
+    let e = big.exp();
+    (
+        e.view((0, 0), (n, n)).into_owned(),
+        e.view((0, n), (n, m)).into_owned(),
+    )
+}
+
+/// Input-rate form: state `(x, u_prev)`, decision `du`:
+/// `A' = [A B; 0 I]`, `B' = [B; I]`, `C' = [C 0]`.
+pub fn input_rate(model: &DiscreteModel) -> DiscreteModel {
+    let (n, m, p) = (model.nx(), model.nu(), model.c.nrows());
+    let mut a = DMatrix::zeros(n + m, n + m);
+    a.view_mut((0, 0), (n, n)).copy_from(&model.a);
+    a.view_mut((0, n), (n, m)).copy_from(&model.b);
+    a.view_mut((n, n), (m, m)).fill_with_identity();
+    let mut b = DMatrix::zeros(n + m, m);
+    b.view_mut((0, 0), (n, m)).copy_from(&model.b);
+    b.view_mut((n, 0), (m, m)).fill_with_identity();
+    let mut c = DMatrix::zeros(p, n + m);
+    c.view_mut((0, 0), (p, n)).copy_from(&model.c);
+    DiscreteModel { a, b, c }
+}
+
+/// `axes` copies of one axis model on the block diagonal.
+pub fn stack_axes(model: &DiscreteModel, axes: usize) -> DiscreteModel {
+    DiscreteModel {
+        a: block_diag(&model.a, axes),
+        b: block_diag(&model.b, axes),
+        c: block_diag(&model.c, axes),
+    }
+}
+
+/// `copies` copies of `m` on the block diagonal.
+pub fn block_diag(m: &DMatrix<f64>, copies: usize) -> DMatrix<f64> {
+    let (r, c) = m.shape();
+    let mut out = DMatrix::zeros(r * copies, c * copies);
+    for i in 0..copies {
+        out.view_mut((i * r, i * c), (r, c)).copy_from(m);
+    }
+    out
+}

@@ -1,0 +1,264 @@
+//! The validated problem: one discrete model, the horizon, the cost, and every
+//! inequality row of every stage with its structure (which entries are
+//! non-zero, which values are fixed, which arrive at run time).
+//!
+//! Decision vector, ordered by stage (ALGORITHM.md section 1):
+//! `z = (du(0), x(1), du(1), ..., du(T-1), x(T))`. Grouped into Phi blocks
+//! (Wang and Boyd): stage 0 holds `du(0)`, stage k in 1..T holds `(x(k), du(k))`,
+//! stage T holds `x(T)`. Concatenating the stage blocks gives `z`.
+
+use nalgebra::{DMatrix, DVector};
+
+/// Solver settings (ALGORITHM.md section 2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Newton iterations per solve.
+    pub iterations: usize,
+    /// Barrier weight.
+    pub kappa: f64,
+    /// Line search: sufficient decrease of the residual norm.
+    pub alpha: f64,
+    /// Line search: step shrink factor.
+    pub beta: f64,
+    /// Line search: most shrinks in each of its two phases.
+    pub max_backtracks: usize,
+    /// Start each solve from the previous solution shifted by one stage.
+    pub warm_start: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            iterations: 6,
+            kappa: 0.01,
+            alpha: 0.01,
+            beta: 0.9,
+            max_backtracks: 30,
+            warm_start: true,
+        }
+    }
+}
+
+/// The discrete model `x(k+1) = A x(k) + B du(k) + w`, `r(k) = C x(k)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiscreteModel {
+    pub a: DMatrix<f64>,
+    pub b: DMatrix<f64>,
+    pub c: DMatrix<f64>,
+}
+
+impl DiscreteModel {
+    pub fn nx(&self) -> usize {
+        self.a.nrows()
+    }
+    pub fn nu(&self) -> usize {
+        self.b.ncols()
+    }
+}
+
+/// Penalty of a soft row: `rho1 * s + rho2 * s^2`, `s >= 0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Softness {
+    pub rho1: f64,
+    pub rho2: f64,
+}
+
+/// A variable of a stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Var {
+    /// State `x_i(k)`.
+    State(usize),
+    /// Decision `du_j(k)` (the input itself when not in input-rate form).
+    Input(usize),
+}
+
+/// Where a number of a row comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Value {
+    /// Known when the solver is generated.
+    Fixed(f64),
+    /// The run-time box bound `Params::bounds[slot]` (same at every stage).
+    Bound { slot: usize, negate: bool },
+    /// Polytope group `group`, row `row`: coefficient `col` (of `PolytopeGroup::states`)
+    /// or the offset (`col == None`), given per stage at run time.
+    Polytope {
+        group: usize,
+        row: usize,
+        col: Option<usize>,
+    },
+}
+
+/// One inequality row `sum coeff * var <= rhs` (soft: `<= rhs + s`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RowTemplate {
+    /// Structurally non-zero coefficients.
+    pub terms: Vec<(Var, Value)>,
+    pub rhs: Value,
+    pub soft: Option<Softness>,
+    /// Human-readable origin, e.g. `upper bound on v_x`.
+    pub label: String,
+    /// Which stages (Phi blocks 0..=T) the row applies to.
+    pub stages: StageSet,
+}
+
+/// Stages a row applies to. State rows live on x(1..=T); input rows on du(0..T).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StageSet {
+    /// Rows on states: stages 1..=T.
+    States,
+    /// Rows on inputs: stages 0..T.
+    Inputs,
+}
+
+impl StageSet {
+    pub fn contains(self, stage: usize, horizon: usize) -> bool {
+        match self {
+            StageSet::States => stage >= 1 && stage <= horizon,
+            StageSet::Inputs => stage < horizon,
+        }
+    }
+}
+
+/// A run-time box bound slot: the named variable's lower or upper bound.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundSlot {
+    pub label: String,
+    pub var: Var,
+    pub upper: bool,
+}
+
+/// A group of polytope rows on a subset of states, coefficients per stage at run time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolytopeGroup {
+    pub states: Vec<usize>,
+    pub rows: usize,
+    pub soft: Option<Softness>,
+}
+
+/// Terminal equality `x_state(T) = value` (one row of `EF x(T) = eF`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TerminalRow {
+    pub state: usize,
+    pub value: f64,
+}
+
+/// A validated problem: everything the solvers and generators need.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    pub name: String,
+    pub model: DiscreteModel,
+    pub horizon: usize,
+    pub q: DMatrix<f64>,
+    pub r: DMatrix<f64>,
+    pub qf: DMatrix<f64>,
+    /// Linear cost from a run-time target state (eq. 11).
+    pub tracking: bool,
+    pub rows: Vec<RowTemplate>,
+    pub bound_slots: Vec<BoundSlot>,
+    pub polytopes: Vec<PolytopeGroup>,
+    pub terminal: Vec<TerminalRow>,
+    pub settings: Settings,
+    pub state_names: Vec<String>,
+    pub input_names: Vec<String>,
+    /// Number of stacked axes, and the states of one axis (`nx / axes`).
+    pub axes: usize,
+    /// Whether the model is in input-rate form (last input is a state).
+    pub input_rate: bool,
+}
+
+impl Problem {
+    pub fn nx(&self) -> usize {
+        self.model.nx()
+    }
+    pub fn nu(&self) -> usize {
+        self.model.nu()
+    }
+    pub fn ny(&self) -> usize {
+        self.model.c.nrows()
+    }
+
+    /// The variables of stage `k`'s Phi block, in z order.
+    pub fn stage_vars(&self, k: usize) -> Vec<Var> {
+        let mut v = Vec::new();
+        if k >= 1 {
+            v.extend((0..self.nx()).map(Var::State));
+        }
+        if k < self.horizon {
+            v.extend((0..self.nu()).map(Var::Input));
+        }
+        v
+    }
+
+    /// Offset of stage `k`'s block in z.
+    pub fn stage_offset(&self, k: usize) -> usize {
+        if k == 0 {
+            0
+        } else {
+            self.nu() + (k - 1) * (self.nx() + self.nu())
+        }
+    }
+
+    /// Length of z.
+    pub fn nz(&self) -> usize {
+        self.horizon * (self.nx() + self.nu())
+    }
+
+    /// Equality rows: dynamics T*nx plus terminal rows.
+    pub fn n_eq(&self) -> usize {
+        self.horizon * self.nx() + self.terminal.len()
+    }
+
+    /// The inequality rows of stage `k`, in a fixed order.
+    pub fn stage_rows(&self, k: usize) -> Vec<&RowTemplate> {
+        self.rows
+            .iter()
+            .filter(|r| r.stages.contains(k, self.horizon))
+            .collect()
+    }
+
+    /// Number of inequality rows over the horizon, and how many of them are soft.
+    pub fn row_counts(&self) -> (usize, usize) {
+        let mut hard = 0;
+        let mut soft = 0;
+        for k in 0..=self.horizon {
+            for r in self.stage_rows(k) {
+                if r.soft.is_some() {
+                    soft += 1
+                } else {
+                    hard += 1
+                }
+            }
+        }
+        (hard, soft)
+    }
+
+    /// p in the bound `kappa * p` on suboptimality: every barrier term,
+    /// slack positivity of the soft rows included (ALGORITHM.md section 4).
+    pub fn barrier_terms(&self) -> usize {
+        let (hard, soft) = self.row_counts();
+        hard + 2 * soft
+    }
+
+    /// `EF` as a matrix (terminal rows by nx).
+    pub fn ef(&self) -> DMatrix<f64> {
+        let mut ef = DMatrix::zeros(self.terminal.len(), self.nx());
+        for (i, t) in self.terminal.iter().enumerate() {
+            ef[(i, t.state)] = 1.0;
+        }
+        ef
+    }
+
+    /// `eF`.
+    pub fn ef_rhs(&self) -> DVector<f64> {
+        DVector::from_iterator(self.terminal.len(), self.terminal.iter().map(|t| t.value))
+    }
+
+    /// Index of a variable within stage `k`'s block.
+    pub fn local_index(&self, k: usize, var: Var) -> Option<usize> {
+        match var {
+            Var::State(i) if k >= 1 => Some(i),
+            Var::Input(j) if k < self.horizon => Some(if k >= 1 { self.nx() + j } else { j }),
+            _ => None,
+        }
+    }
+}
