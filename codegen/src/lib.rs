@@ -4,14 +4,22 @@
 //! the solver description -> emitters. [`reference`] is the clear, run-time
 //! sized solver every generated one must match.
 
+pub mod builder;
+pub mod describe;
+pub mod emit;
 pub mod error;
 pub mod lower;
 pub mod model;
 pub mod params;
 pub mod problem;
+pub mod reference;
 pub mod spec;
 
 pub use error::{Error, SpecError};
 pub use lower::{load, parse};
 pub use params::{Params, PolytopeStage, StructuredQp};
 pub use problem::{Problem, Settings};
+pub mod export;
+pub mod params_file;
+pub mod target;
+pub use builder::Builder;

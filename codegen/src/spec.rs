@@ -2,11 +2,18 @@
 //!
 //! These types mirror the file one to one (serde, `deny_unknown_fields`);
 //! [`crate::lower`] validates them and turns them into a [`crate::Problem`].
-//! Fields that validation wants to point at by line and column are wrapped in
-//! [`toml::Spanned`].
+//! Values that validation may need to point at are wrapped in
+//! [`toml::Spanned`], down to single matrix entries, so an error can give
+//! the exact line and column.
+
+use std::fmt;
 
 use serde::Deserialize;
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use toml::Spanned;
+
+/// A matrix as an array of rows, every entry with its place in the file.
+pub type MatrixSpec = Spanned<Vec<Spanned<Vec<Spanned<f64>>>>>;
 
 /// A whole spec file.
 #[derive(Debug, Clone, Deserialize)]
@@ -45,47 +52,92 @@ pub enum ModelKind {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
-    pub kind: ModelKind,
-    /// Sample time in seconds (required for `continuous`).
+    pub kind: Spanned<ModelKind>,
+    /// Sample time in seconds (required for `continuous`, refused for `discrete`).
     pub dt: Option<Spanned<f64>>,
-    pub a: Spanned<Vec<Vec<f64>>>,
-    pub b: Spanned<Vec<Vec<f64>>>,
+    pub a: MatrixSpec,
+    pub b: MatrixSpec,
     /// Output (position) rows; defaults to the first state.
-    pub c: Option<Spanned<Vec<Vec<f64>>>>,
+    pub c: Option<MatrixSpec>,
     /// Augment the state with the last applied input; the decision is its change (paper eq. 6).
     #[serde(default)]
     pub input_rate: bool,
     /// Stack this many identical decoupled axes block-diagonally.
     #[serde(default = "one")]
     pub axes: Spanned<usize>,
-    /// Suffixes of the stacked axes' names (default x, y, z, ...).
-    pub axis_names: Option<Vec<String>>,
+    /// Suffixes of the stacked axes' names (default x, y, z, w, a4, a5, ...).
+    pub axis_names: Option<Spanned<Vec<String>>>,
     /// Names of the states (default x1, x2, ...).
     pub states: Option<Spanned<Vec<String>>>,
     /// Names of the inputs (default u1, u2, ...).
     pub inputs: Option<Spanned<Vec<String>>>,
 }
 
+/// Defaults carry the empty span at 0: "not written in the file".
 fn one() -> Spanned<usize> {
     Spanned::new(0..0, 1)
 }
 
-/// A weight: a diagonal as a vector, or a full matrix.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
-pub enum WeightSpec {
-    Diagonal(Vec<f64>),
-    Full(Vec<Vec<f64>>),
+/// A weight: a diagonal as a vector (`[1.0, 0.2]`) or a full matrix
+/// (`[[1.0, 0.1], [0.1, 2.0]]`); which one is decided by the entries.
+pub type WeightSpec = Spanned<Vec<Spanned<WeightEntry>>>;
+
+/// One entry of a weight's outer array.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WeightEntry {
+    /// A diagonal entry.
+    Number(f64),
+    /// A row of a full matrix.
+    Row(Vec<Spanned<f64>>),
+}
+
+// Hand-written rather than `untagged` so that the entries of a row keep their
+// spans (an untagged enum buffers the value and loses them) and a wrong type
+// says what a weight entry may be.
+impl<'de> Deserialize<'de> for WeightEntry {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct EntryVisitor;
+
+        impl<'de> Visitor<'de> for EntryVisitor {
+            type Value = WeightEntry;
+
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number (a diagonal entry) or an array of numbers (a row)")
+            }
+
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<WeightEntry, E> {
+                Ok(WeightEntry::Number(v))
+            }
+
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<WeightEntry, E> {
+                Ok(WeightEntry::Number(v as f64))
+            }
+
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<WeightEntry, E> {
+                Ok(WeightEntry::Number(v as f64))
+            }
+
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<WeightEntry, A::Error> {
+                let mut row = Vec::new();
+                while let Some(x) = seq.next_element()? {
+                    row.push(x);
+                }
+                Ok(WeightEntry::Row(row))
+            }
+        }
+
+        deserializer.deserialize_any(EntryVisitor)
+    }
 }
 
 /// Quadratic cost of one axis (replicated over the stacked axes).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CostSpec {
-    pub q: Spanned<WeightSpec>,
-    pub r: Spanned<WeightSpec>,
+    pub q: WeightSpec,
+    pub r: WeightSpec,
     /// Terminal weight; defaults to `q`.
-    pub qf: Option<Spanned<WeightSpec>>,
+    pub qf: Option<WeightSpec>,
     /// Track a target state that arrives at run time (linear term of eq. 11).
     #[serde(default = "yes")]
     pub tracking: bool,
@@ -97,23 +149,23 @@ fn yes() -> bool {
 
 /// A bound in a box: a number fixed in the spec, or the word `"runtime"`.
 #[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "a number or the string \"runtime\"")]
 pub enum BoundSpec {
     Fixed(f64),
     Named(String),
 }
 
 /// Penalties of a soft row: `rho1 * s + rho2 * s^2` (ALGORITHM.md section 3).
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SoftSpec {
-    pub rho1: f64,
-    pub rho2: f64,
+    pub rho1: Spanned<f64>,
+    pub rho2: Spanned<f64>,
 }
 
 /// The variable(s) a box applies to: one name or a list.
 #[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "a variable name or an array of names")]
 pub enum Names {
     One(String),
     Many(Vec<String>),
@@ -143,7 +195,7 @@ pub struct BoxSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PolytopeSpec {
-    pub on: Spanned<Vec<String>>,
+    pub on: Spanned<Names>,
     pub rows: Spanned<usize>,
     pub soft: Option<Spanned<SoftSpec>>,
 }
@@ -153,8 +205,12 @@ pub struct PolytopeSpec {
 #[serde(deny_unknown_fields)]
 pub struct TerminalSpec {
     pub on: Spanned<Names>,
-    #[serde(default)]
-    pub value: f64,
+    #[serde(default = "zero")]
+    pub value: Spanned<f64>,
+}
+
+fn zero() -> Spanned<f64> {
+    Spanned::new(0..0, 0.0)
 }
 
 /// Solver settings (ALGORITHM.md section 2).

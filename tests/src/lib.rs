@@ -1,1 +1,346 @@
-//! Cross-crate tests live in `tests/tests/`; this library holds their shared helpers.
+//! Cross-crate tests live in `tests/tests/`; this library holds their shared
+//! helpers: the shipped models, seeded random instances, Clarabel on the flat
+//! QP, and a dense Newton step to check the structured one against.
+
+use std::path::PathBuf;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
+    SupportedConeT, ZeroConeT,
+};
+use fastmpc_codegen::export::{FlatQp, INFINITE_BOUND};
+use fastmpc_codegen::params::PolytopeStage;
+use fastmpc_codegen::problem::{Value, Var};
+use fastmpc_codegen::{Params, Problem};
+use nalgebra::{DMatrix, DVector};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The models shipped in `generated/models/`.
+pub const MODELS: [&str; 3] = ["ardrone_axis", "ardrone_planar", "masses"];
+
+/// `generated/models/` of this workspace.
+pub fn models_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../generated/models")
+}
+
+/// The spec file of a shipped model.
+pub fn model_path(name: &str) -> PathBuf {
+    models_dir().join(format!("{name}.toml"))
+}
+
+/// Load a shipped model; panics with the spec error (a test failure).
+pub fn load_model(name: &str) -> Problem {
+    fastmpc_codegen::load(model_path(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A seeded generator, the same on every machine.
+pub fn seeded(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// How a state is bounded in the spec (by its fixed-rhs single-term rows).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StateBox {
+    /// Hard `[l, u]` with fixed numbers.
+    Hard(f64, f64),
+    /// Soft `[l, u]` with fixed numbers.
+    Soft(f64, f64),
+    /// Neither (unbounded, or bounded at run time).
+    Free,
+}
+
+fn state_box(problem: &Problem, state: usize) -> StateBox {
+    let (mut lo, mut hi, mut soft) = (f64::NEG_INFINITY, f64::INFINITY, false);
+    for row in &problem.rows {
+        if let ([(Var::State(i), Value::Fixed(c))], Value::Fixed(rhs)) =
+            (row.terms.as_slice(), row.rhs)
+            && *i == state
+        {
+            if *c > 0.0 {
+                hi = hi.min(rhs / c);
+            } else {
+                lo = lo.max(rhs / c);
+            }
+            soft |= row.soft.is_some();
+        }
+    }
+    match (lo.is_finite() && hi.is_finite(), soft) {
+        (true, false) => StateBox::Hard(lo, hi),
+        (true, true) => StateBox::Soft(lo, hi),
+        _ => StateBox::Free,
+    }
+}
+
+/// Whether state `i` is a remembered input of the input-rate form.
+fn is_input_state(problem: &Problem, i: usize) -> bool {
+    if !problem.input_rate {
+        return false;
+    }
+    let per_axis = problem.nx() / problem.axes;
+    let inputs_per_axis = problem.nu() / problem.axes;
+    i % per_axis >= per_axis - inputs_per_axis
+}
+
+/// A random instance that is feasible for the hard rows of every shipped
+/// model, with the soft rows often violated and constraints often active:
+/// - x0: inside 20 % of a hard state box around its centre (80 % of the box
+///   for a remembered input), within 1.5 times a soft box, else in [-1, 1];
+/// - w: up to 0.01 on each plant state (zero on remembered inputs);
+/// - target (tracking problems): eq. 10 for a setpoint up to 2 away from C x0;
+/// - run-time bounds: a band of half-width 0.1..1.5 around x0 + [-1, 1]
+///   (around x0 itself, containing it, when the box is hard);
+/// - polytopes: `rows` faces with spread-out normals around a centre near
+///   x0 (at x0 when hard), offsets 0.2..1.5, the centre drifting per stage.
+pub fn random_params(problem: &Problem, rng: &mut impl Rng) -> Params {
+    let (nx, ny) = (problem.nx(), problem.ny());
+    let mut params = Params::zeros(problem);
+    for i in 0..nx {
+        params.x0[i] = match state_box(problem, i) {
+            StateBox::Hard(l, u) => {
+                let (c, hw) = (0.5 * (l + u), 0.5 * (u - l));
+                let share = if is_input_state(problem, i) { 0.8 } else { 0.2 };
+                c + share * hw * rng.random_range(-1.0..=1.0)
+            }
+            StateBox::Soft(l, u) => {
+                let (c, hw) = (0.5 * (l + u), 0.5 * (u - l));
+                c + 1.5 * hw * rng.random_range(-1.0..=1.0)
+            }
+            StateBox::Free => rng.random_range(-1.0..=1.0),
+        };
+        if !is_input_state(problem, i) {
+            params.w[i] = 0.01 * rng.random_range(-1.0..=1.0);
+        }
+    }
+    if problem.tracking {
+        let out = &problem.model.c * &params.x0;
+        let setpoint = DVector::from_fn(ny, |j, _| out[j] + rng.random_range(-2.0..=2.0));
+        params.target = fastmpc_codegen::target::target_state(problem, &setpoint, &params.w);
+    }
+
+    let value_of = |params: &Params, var: Var| match var {
+        Var::State(i) => params.x0[i],
+        Var::Input(_) => 0.0,
+    };
+    // One band per variable: its lower and upper slots share it.
+    let mut bands: Vec<(Var, f64, f64)> = Vec::new();
+    for (slot, s) in problem.bound_slots.iter().enumerate() {
+        let hard = problem.rows.iter().any(|r| {
+            r.soft.is_none() && matches!(r.rhs, Value::Bound { slot: b, .. } if b == slot)
+        });
+        let (centre, hw) = match bands.iter().find(|b| b.0 == s.var) {
+            Some(&(_, c, hw)) => (c, hw),
+            None => {
+                let hw = rng.random_range(0.1..=1.5);
+                let x = value_of(&params, s.var);
+                let c = if hard {
+                    x + 0.5 * hw * rng.random_range(-1.0..=1.0)
+                } else {
+                    x + rng.random_range(-1.0..=1.0)
+                };
+                bands.push((s.var, c, hw));
+                (c, hw)
+            }
+        };
+        params.bounds[slot] = if s.upper { centre + hw } else { centre - hw };
+    }
+
+    for (g, group) in problem.polytopes.iter().enumerate() {
+        let d = group.states.len();
+        let x = DVector::from_fn(d, |j, _| params.x0[group.states[j]]);
+        let centre = if group.soft.is_some() {
+            x.map(|v| v + rng.random_range(-1.0..=1.0))
+        } else {
+            x
+        };
+        let drift = DVector::from_fn(d, |_, _| 0.05 * rng.random_range(-1.0..=1.0));
+        let mut a = DMatrix::zeros(group.rows, d);
+        for i in 0..group.rows {
+            let normal = spread_normal(d, i, group.rows, rng);
+            a.row_mut(i).copy_from(&normal.transpose());
+        }
+        let offsets = DVector::from_fn(group.rows, |_, _| rng.random_range(0.2..=1.5));
+        params.polytopes[g] = (1..=problem.horizon)
+            .map(|k| {
+                let c = &centre + &drift * k as f64;
+                PolytopeStage {
+                    b: DVector::from_fn(group.rows, |i, _| {
+                        a.row(i).dot(&c.transpose()) + offsets[i]
+                    }),
+                    a: a.clone(),
+                }
+            })
+            .collect();
+    }
+    params
+}
+
+/// A unit normal for face `i` of `rows`: in 2-D at angle 2 pi (i + jitter) / rows,
+/// else random directions.
+fn spread_normal(d: usize, i: usize, rows: usize, rng: &mut impl Rng) -> DVector<f64> {
+    if d == 2 {
+        let angle =
+            2.0 * std::f64::consts::PI * (i as f64 + rng.random_range(-0.3..=0.3)) / rows as f64;
+        return DVector::from_vec(vec![angle.cos(), angle.sin()]);
+    }
+    loop {
+        let v = DVector::from_fn(d, |_, _| rng.random_range(-1.0..=1.0));
+        let n = v.norm();
+        if n > 0.1 {
+            return v / n;
+        }
+    }
+}
+
+/// Clarabel's answer for a flat QP.
+#[derive(Debug, Clone)]
+pub struct ClarabelSolution {
+    pub status: SolverStatus,
+    /// `(z, s)`.
+    pub x: Vec<f64>,
+    /// `1/2 x'Px + q'x` at `x`.
+    pub objective: f64,
+}
+
+impl ClarabelSolution {
+    pub fn solved(&self) -> bool {
+        self.status == SolverStatus::Solved
+    }
+}
+
+/// Solve `min 1/2 x'Px + q'x, l <= Ax <= u` with Clarabel (tight tolerances):
+/// `l = u` rows go to the zero cone, every finite side to the nonnegative cone
+/// (`u - a'x >= 0`, `a'x - l >= 0`); infinite sides (`|bound| >= 1e20`) are left out.
+pub fn clarabel_solve(qp: &FlatQp) -> ClarabelSolution {
+    // Each Clarabel row: (flat row, sign, rhs) meaning sign * a'x + s = rhs.
+    let mut equalities = Vec::new();
+    let mut inequalities = Vec::new();
+    for r in 0..qp.m {
+        let (l, u) = (qp.l[r], qp.u[r]);
+        if l == u {
+            equalities.push((r, 1.0, u));
+            continue;
+        }
+        if u < INFINITE_BOUND {
+            inequalities.push((r, 1.0, u));
+        }
+        if l > -INFINITE_BOUND {
+            inequalities.push((r, -1.0, -l));
+        }
+    }
+    let rows: Vec<(usize, f64, f64)> = equalities.iter().chain(&inequalities).copied().collect();
+    let mut targets: Vec<Vec<(usize, f64)>> = vec![Vec::new(); qp.m];
+    for (i, &(r, sign, _)) in rows.iter().enumerate() {
+        targets[r].push((i, sign));
+    }
+    let mut entries = Vec::new();
+    for (r, c, v) in qp.a.entries() {
+        for &(i, sign) in &targets[r] {
+            entries.push((i, c, sign * v));
+        }
+    }
+    let a = csc(rows.len(), qp.n, entries);
+    let p = csc(qp.n, qp.n, qp.p.entries().collect());
+    let b: Vec<f64> = rows.iter().map(|r| r.2).collect();
+    let cones: Vec<SupportedConeT<f64>> = vec![
+        ZeroConeT(equalities.len()),
+        NonnegativeConeT(inequalities.len()),
+    ];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(500)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
+        .build()
+        .expect("valid Clarabel settings");
+    let mut solver = DefaultSolver::new(&p, &qp.q, &a, &b, &cones, settings)
+        .expect("the flat QP has consistent dimensions");
+    solver.solve();
+    let x = solver.solution.x.clone();
+    ClarabelSolution {
+        status: solver.solution.status,
+        objective: qp.objective(&x),
+        x,
+    }
+}
+
+fn csc(m: usize, n: usize, entries: Vec<(usize, usize, f64)>) -> CscMatrix<f64> {
+    let c = fastmpc_codegen::export::Csc::from_triplets(m, n, entries);
+    CscMatrix::new(m, n, c.colptr, c.rowval, c.nzval)
+}
+
+/// The hard version of a flat QP: every soft row's slack held at zero.
+pub fn hard_version(qp: &FlatQp) -> FlatQp {
+    let mut hard = qp.clone();
+    let first_slack_row = qp.m - qp.n_slack;
+    for r in first_slack_row..qp.m {
+        hard.u[r] = 0.0;
+    }
+    hard
+}
+
+/// The Newton step of the barrier problem on the flat QP, from the dense
+/// KKT system solved by LU with partial pivoting:
+/// `[H A_eq'; A_eq 0] [dx; dnu] = -[P x + q + kappa sum +-a_i / t_i + A_eq' nu; A_eq x - b]`,
+/// `H = P + kappa sum a_i a_i' / t_i^2`, with `t_i = u_i - a_i'x` for a finite
+/// upper side and `a_i'x - l_i` for a finite lower side. The first `n_eq`
+/// rows are the equalities. Returns `(dx, dnu)`, or None when singular.
+pub fn dense_newton_step(
+    qp: &FlatQp,
+    x: &[f64],
+    nu: &[f64],
+    kappa: f64,
+) -> Option<(DVector<f64>, DVector<f64>)> {
+    let (n, ne) = (qp.n, qp.n_eq);
+    // A by rows (the barrier terms are sums over rows).
+    let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); qp.m];
+    for (r, c, v) in qp.a.entries() {
+        rows[r].push((c, v));
+    }
+    let mut hessian = DMatrix::zeros(n, n);
+    for (r, c, v) in qp.p.entries() {
+        hessian[(r, c)] = v;
+        hessian[(c, r)] = v;
+    }
+    let xv = DVector::from_column_slice(x);
+    let mut gradient = &hessian * &xv + DVector::from_column_slice(&qp.q);
+    for (r, row) in rows.iter().enumerate().skip(ne) {
+        let ax: f64 = row.iter().map(|&(c, v)| v * x[c]).sum();
+        let mut sides = Vec::new();
+        if qp.u[r] < INFINITE_BOUND {
+            sides.push((qp.u[r] - ax, 1.0));
+        }
+        if qp.l[r] > -INFINITE_BOUND {
+            sides.push((ax - qp.l[r], -1.0));
+        }
+        for (t, sign) in sides {
+            for &(i, vi) in row {
+                gradient[i] += sign * kappa / t * vi;
+                for &(j, vj) in row {
+                    hessian[(i, j)] += kappa / (t * t) * vi * vj;
+                }
+            }
+        }
+    }
+    let mut kkt = DMatrix::zeros(n + ne, n + ne);
+    kkt.view_mut((0, 0), (n, n)).copy_from(&hessian);
+    let mut rhs = DVector::zeros(n + ne);
+    rhs.rows_mut(0, n).copy_from(&(-gradient));
+    for (r, row) in rows.iter().enumerate().take(ne) {
+        let mut ax = 0.0;
+        for &(c, v) in row {
+            kkt[(n + r, c)] += v;
+            kkt[(c, n + r)] += v;
+            rhs[c] -= v * nu[r];
+            ax += v * x[c];
+        }
+        rhs[n + r] = -(ax - qp.u[r]);
+    }
+    let solution = kkt.lu().solve(&rhs)?;
+    Some((
+        solution.rows(0, n).into_owned(),
+        solution.rows(n, ne).into_owned(),
+    ))
+}

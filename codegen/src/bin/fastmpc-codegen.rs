@@ -1,1 +1,256 @@
-fn main() {}
+//! `fastmpc-codegen`: inspect a problem spec, solve one instance with the
+//! reference solver, or export its flat QP. Output is JSON on stdout; every
+//! error is one line on stderr and a non-zero exit.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use serde_json::{Value, json};
+
+use fastmpc_codegen::export::export_qp;
+use fastmpc_codegen::params_file::{bound_name, default_params, load_params};
+use fastmpc_codegen::reference::{ReferenceSolver, Status};
+use fastmpc_codegen::{Params, Problem};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "fastmpc-codegen",
+    version,
+    about = "Specialised Fast MPC solvers from a TOML problem spec"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Print the problem a spec describes (sizes, rows, discrete model) as JSON.
+    Inspect {
+        /// The problem spec (TOML).
+        spec: PathBuf,
+    },
+    /// Solve one instance with the reference solver and print the result as JSON.
+    Solve {
+        /// The problem spec (TOML).
+        spec: PathBuf,
+        /// Run-time parameters (JSON); omitted fields take the documented defaults.
+        #[arg(long, value_name = "FILE.json")]
+        params: Option<PathBuf>,
+        /// Newton iterations (default: the spec's).
+        #[arg(long, value_name = "K", value_parser = parse_iterations)]
+        iterations: Option<usize>,
+        /// Barrier weight (default: the spec's).
+        #[arg(long, value_name = "K", value_parser = parse_kappa)]
+        kappa: Option<f64>,
+    },
+    /// Print the flat QP (1/2 x'Px + q'x, l <= Ax <= u, CSC) of one instance as JSON.
+    ExportQp {
+        /// The problem spec (TOML).
+        spec: PathBuf,
+        /// Run-time parameters (JSON); omitted fields take the documented defaults.
+        #[arg(long, value_name = "FILE.json")]
+        params: Option<PathBuf>,
+    },
+}
+
+fn parse_iterations(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(k) if (1..=10_000).contains(&k) => Ok(k),
+        _ => Err(format!(
+            "expected a whole number from 1 to 10000, found {s:?}"
+        )),
+    }
+}
+
+fn parse_kappa(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(k) if k.is_finite() && k > 0.0 => Ok(k),
+        _ => Err(format!("expected a positive, finite number, found {s:?}")),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            match e.kind() {
+                ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+                    print!("{e}");
+                    return ExitCode::SUCCESS;
+                }
+                ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+                    eprintln!(
+                        "fastmpc-codegen: expected a command: inspect, solve or export-qp (see `fastmpc-codegen --help`)"
+                    );
+                    return ExitCode::from(2);
+                }
+                _ => {}
+            }
+            // clap's first paragraph, on one line, without the usage block.
+            let text = e.render().to_string();
+            let first: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .skip_while(|l| l.is_empty())
+                .take_while(|l| !l.is_empty())
+                .collect();
+            let first = first.join(" ");
+            let first = first.strip_prefix("error: ").unwrap_or(&first);
+            eprintln!("fastmpc-codegen: {first} (see `fastmpc-codegen --help`)");
+            return ExitCode::from(2);
+        }
+    };
+    match run(&cli.command) {
+        Ok(value) => {
+            let mut out = std::io::stdout().lock();
+            match serde_json::to_writer_pretty(&mut out, &value)
+                .map_err(std::io::Error::from)
+                .and_then(|()| writeln!(out))
+            {
+                Ok(()) => ExitCode::SUCCESS,
+                // A reader that stopped early (`| head`) is not an error of ours.
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+                Err(e) => fail(&format!("cannot write the output: {e}")),
+            }
+        }
+        Err(message) => fail(&message),
+    }
+}
+
+fn fail(message: &str) -> ExitCode {
+    eprintln!("fastmpc-codegen: {}", message.replace('\n', " "));
+    ExitCode::FAILURE
+}
+
+fn run(command: &Command) -> Result<Value, String> {
+    match command {
+        Command::Inspect { spec } => Ok(inspect(&load(spec)?)),
+        Command::Solve {
+            spec,
+            params,
+            iterations,
+            kappa,
+        } => {
+            let problem = load(spec)?;
+            let params = read_params(&problem, params.as_deref())?;
+            Ok(solve(&problem, &params, *iterations, *kappa))
+        }
+        Command::ExportQp { spec, params } => {
+            let problem = load(spec)?;
+            let params = read_params(&problem, params.as_deref())?;
+            serde_json::to_value(export_qp(&problem, &params)).map_err(|e| e.to_string())
+        }
+    }
+}
+
+fn load(spec: &Path) -> Result<Problem, String> {
+    fastmpc_codegen::load(spec).map_err(|e| e.to_string())
+}
+
+fn read_params(problem: &Problem, file: Option<&Path>) -> Result<Params, String> {
+    match file {
+        Some(path) => load_params(problem, path).map_err(|e| e.to_string()),
+        None => Ok(default_params(problem)),
+    }
+}
+
+fn rows_of(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+fn inspect(problem: &Problem) -> Value {
+    let stage_rows: Vec<Value> = (0..=problem.horizon)
+        .map(|k| {
+            let rows = problem.stage_rows(k);
+            let soft = rows.iter().filter(|r| r.soft.is_some()).count();
+            json!({ "stage": k, "hard": rows.len() - soft, "soft": soft })
+        })
+        .collect();
+    let (hard, soft) = problem.row_counts();
+    let s = &problem.settings;
+    json!({
+        "name": problem.name,
+        "nx": problem.nx(),
+        "nu": problem.nu(),
+        "ny": problem.ny(),
+        "horizon": problem.horizon,
+        "states": problem.state_names,
+        "inputs": problem.input_names,
+        "axes": problem.axes,
+        "input_rate": problem.input_rate,
+        "tracking": problem.tracking,
+        "stage_rows": stage_rows,
+        "rows": { "hard": hard, "soft": soft },
+        "barrier_terms": problem.barrier_terms(),
+        "terminal_rows": problem.terminal.len(),
+        "terminal": problem.terminal.iter().map(|t| json!({
+            "state": problem.state_names[t.state],
+            "value": t.value,
+        })).collect::<Vec<_>>(),
+        "bounds": (0..problem.bound_slots.len()).map(|i| bound_name(problem, i)).collect::<Vec<_>>(),
+        "polytopes": problem.polytopes.iter().map(|g| json!({
+            "states": g.states.iter().map(|&i| &problem.state_names[i]).collect::<Vec<_>>(),
+            "rows": g.rows,
+            "soft": g.soft.is_some(),
+        })).collect::<Vec<_>>(),
+        "settings": {
+            "iterations": s.iterations,
+            "kappa": s.kappa,
+            "alpha": s.alpha,
+            "beta": s.beta,
+            "max_backtracks": s.max_backtracks,
+            "warm_start": s.warm_start,
+        },
+        "a": rows_of(&problem.model.a),
+        "b": rows_of(&problem.model.b),
+        "c": rows_of(&problem.model.c),
+    })
+}
+
+/// One word for the outcome of a solve.
+fn outcome(status: &Status) -> &'static str {
+    if !status.finite {
+        "not_finite"
+    } else if status.line_search_capped {
+        "line_search_capped"
+    } else if !status.is_good() {
+        "residual_grew"
+    } else {
+        "ok"
+    }
+}
+
+fn solve(
+    problem: &Problem,
+    params: &Params,
+    iterations: Option<usize>,
+    kappa: Option<f64>,
+) -> Value {
+    let iterations = iterations.unwrap_or(problem.settings.iterations);
+    let kappa = kappa.unwrap_or(problem.settings.kappa);
+    let mut solver = ReferenceSolver::new(problem);
+    let status = solver.solve_with(params, iterations, kappa);
+    let objective = export_qp(problem, params).objective_at(solver.z(), solver.slacks());
+    let vectors = |v: Vec<nalgebra::DVector<f64>>| -> Vec<Vec<f64>> {
+        v.iter().map(|x| x.iter().copied().collect()).collect()
+    };
+    json!({
+        "status": outcome(&status),
+        "objective": objective,
+        "iterations": status.iterations,
+        "primal_residual": status.primal_residual,
+        "dual_residual": status.dual_residual,
+        "start_residual": status.start_residual,
+        "line_search_capped": status.line_search_capped,
+        "finite": status.finite,
+        "gap_bound": status.gap_bound,
+        "kappa": kappa,
+        "x": vectors(solver.states()),
+        "du": vectors(solver.inputs()),
+        "slacks": solver.slacks().iter().copied().collect::<Vec<_>>(),
+    })
+}

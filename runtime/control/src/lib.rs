@@ -1,1 +1,27 @@
+//! fastmpc-control: the on-board part of the paper's control scheme (Fig. 1)
+//! that runs every control step: convexification ([`orthogonal`], section
+//! II.A; [`polygon`], section II.B), state estimation ([`estimator`]), the
+//! disturbance estimate ([`disturbance`]) and the MPC loop ([`controller`])
+//! over any solver implementing [`mpc::Mpc`].
+//!
+//! `no_std`, no allocation per step (fixed-size arrays; obstacles are
+//! borrowed slices), and no dependency on the generator, the QP solvers used
+//! as references or the plotting crates.
+#![no_std]
 
+pub mod controller;
+pub mod disturbance;
+pub mod estimator;
+pub mod geometry;
+pub mod linalg;
+mod math;
+pub mod mpc;
+pub mod orthogonal;
+pub mod polygon;
+pub mod vehicle;
+
+pub use controller::{
+    ControllerConfig, Formulation, OrthogonalController, PolygonController, StepReport,
+};
+pub use geometry::{HalfPlane, Rect, Segment, Vec2};
+pub use mpc::{AxisMpc, Mpc, PlanarMpc, Polytopes, PositionBounds, Setup, SolveStatus};

@@ -1,0 +1,302 @@
+//! The solver description: a small imperative program over fixed-size
+//! arrays, with straight-line stage kernels in three-address form, bounded
+//! loops and nothing else. Every emitter prints this one program (Rust, C)
+//! and the interpreter runs it, so the implementations cannot drift apart.
+
+/// A temporary: an immutable local defined once by [`Stmt::Let`].
+pub type TempId = u32;
+
+/// A workspace scalar (a named `f64` field of the workspace).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ScalarId(pub usize);
+/// A workspace array `[[f64; width]; stages]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ArrayId(pub usize);
+/// A field of the parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ParamId(pub usize);
+/// A loop variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct LoopId(pub usize);
+/// A function of the program.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct FunctionId(pub usize);
+
+/// An operand.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Atom {
+    Num(f64),
+    Temp(TempId),
+}
+
+/// The first index of an array access: a stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum StageIndex {
+    Fixed(usize),
+    /// `var + offset`.
+    Loop {
+        var: LoopId,
+        offset: isize,
+    },
+}
+
+/// `array[stage][col]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Place {
+    pub array: ArrayId,
+    pub stage: StageIndex,
+    pub col: usize,
+}
+
+/// An element of a parameter: `stage` is the parameter's own first index
+/// (only for staged parameters), `col` the flat index of the rest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ParamPlace {
+    pub param: ParamId,
+    pub stage: Option<StageIndex>,
+    pub col: usize,
+}
+
+/// Right-hand side of a [`Stmt::Let`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Op {
+    Add(Atom, Atom),
+    Sub(Atom, Atom),
+    Mul(Atom, Atom),
+    Div(Atom, Atom),
+    Neg(Atom),
+    Min(Atom, Atom),
+    Max(Atom, Atom),
+    Sqrt(Atom),
+    Load(Place),
+    LoadParam(ParamPlace),
+    LoadScalar(ScalarId),
+}
+
+impl Op {
+    /// Floating-point operations this op costs (loads and moves are free).
+    pub fn flops(&self) -> usize {
+        match self {
+            Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) => 0,
+            _ => 1,
+        }
+    }
+}
+
+/// A comparison.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Cond {
+    Lt(Atom, Atom),
+    Le(Atom, Atom),
+    Gt(Atom, Atom),
+}
+
+/// How many times a [`Stmt::Repeat`] runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Count {
+    Fixed(usize),
+    /// The caller's iteration count, capped at `max`.
+    Iterations {
+        max: usize,
+    },
+}
+
+/// A statement.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Stmt {
+    /// A comment for the reader, printed above what follows.
+    Comment(String),
+    Let(TempId, Op),
+    Store(Place, Atom),
+    SetScalar(ScalarId, Atom),
+    /// `for var in start..end` (or reversed), over stages.
+    For {
+        var: LoopId,
+        start: usize,
+        end: usize,
+        reverse: bool,
+        body: Vec<Stmt>,
+    },
+    /// A bounded loop whose index is not used (Newton iterations, backtracking).
+    Repeat {
+        count: Count,
+        body: Vec<Stmt>,
+    },
+    If {
+        cond: Cond,
+        then: Vec<Stmt>,
+        otherwise: Vec<Stmt>,
+    },
+    /// Leave the innermost [`Stmt::Repeat`].
+    Break,
+    Call(FunctionId),
+    /// A scope for temporaries, with a heading comment.
+    Block {
+        comment: String,
+        body: Vec<Stmt>,
+    },
+}
+
+/// `[[f64; width]; stages]` in the workspace.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Array {
+    pub name: String,
+    pub doc: String,
+    pub stages: usize,
+    pub width: usize,
+}
+
+/// Shape of a parameter field.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParamShape {
+    Scalar,
+    Vector(usize),
+    /// `[[..; dims]; stages]`, e.g. polytope coefficients per stage.
+    Staged {
+        stages: usize,
+        dims: Vec<usize>,
+    },
+}
+
+impl ParamShape {
+    /// Number of `f64` per stage (or in all, when not staged).
+    pub fn inner_len(&self) -> usize {
+        match self {
+            ParamShape::Scalar => 1,
+            ParamShape::Vector(n) => *n,
+            ParamShape::Staged { dims, .. } => dims.iter().product(),
+        }
+    }
+}
+
+/// A field of the parameters struct.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Param {
+    pub name: String,
+    pub doc: String,
+    pub shape: ParamShape,
+}
+
+/// A workspace scalar field.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scalar {
+    pub name: String,
+    pub doc: String,
+}
+
+/// A function: a body and a doc comment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Function {
+    pub name: String,
+    pub doc: String,
+    pub body: Vec<Stmt>,
+    /// Public in the emitted API (else private to the module).
+    pub public: bool,
+}
+
+/// A named constant matrix for the user (the model, the eq. 10 matrix).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConstMatrix {
+    pub name: String,
+    pub doc: String,
+    pub rows: Vec<Vec<f64>>,
+}
+
+/// The whole description of one solver.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Program {
+    pub name: String,
+    pub nx: usize,
+    pub nu: usize,
+    pub ny: usize,
+    pub horizon: usize,
+    pub n_terminal: usize,
+    pub iterations: usize,
+    pub max_iterations: usize,
+    pub kappa: f64,
+    pub gap_bound: f64,
+    pub arrays: Vec<Array>,
+    pub scalars: Vec<Scalar>,
+    pub params: Vec<Param>,
+    pub functions: Vec<Function>,
+    pub consts: Vec<ConstMatrix>,
+    /// Where the pieces the emitters expose live.
+    pub layout: Layout,
+}
+
+/// Where the API's values live in the workspace.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// x(k) for k = 0..=T (x(0) is a copy of x0).
+    pub x: ArrayId,
+    /// du(k) for k = 0..T (stage T unused).
+    pub du: ArrayId,
+    /// Dynamics multipliers per block, and the terminal ones.
+    pub nu: ArrayId,
+    pub nu_terminal: Option<ArrayId>,
+    /// Soft-row slacks per stage.
+    pub slack: Option<ArrayId>,
+    /// Soft rows per stage (for reading `slack`).
+    pub soft_rows: Vec<usize>,
+    pub solve: FunctionId,
+    pub start: FunctionId,
+    pub iterate: FunctionId,
+    pub finish: FunctionId,
+    /// Whether the workspace holds a warm start.
+    pub warm: ScalarId,
+    /// Status fields.
+    pub status_primal: ScalarId,
+    pub status_dual: ScalarId,
+    pub status_start: ScalarId,
+    pub status_capped: ScalarId,
+    pub status_finite: ScalarId,
+    pub status_iterations: ScalarId,
+}
+
+impl Program {
+    pub fn function(&self, id: FunctionId) -> &Function {
+        &self.functions[id.0]
+    }
+
+    /// Floating-point operations of one run of `id` (loops multiplied out; a
+    /// backtracking loop counts once, i.e. the full step accepted).
+    pub fn flops(&self, id: FunctionId) -> usize {
+        self.flops_of(&self.function(id).body, self.iterations)
+    }
+
+    fn flops_of(&self, body: &[Stmt], iterations: usize) -> usize {
+        body.iter()
+            .map(|s| match s {
+                Stmt::Let(_, op) => op.flops(),
+                Stmt::For {
+                    start, end, body, ..
+                } => (end - start) * self.flops_of(body, iterations),
+                Stmt::Repeat { count, body } => {
+                    let n = match count {
+                        Count::Fixed(_) => 1,
+                        Count::Iterations { .. } => iterations,
+                    };
+                    n * self.flops_of(body, iterations)
+                }
+                Stmt::If {
+                    then, otherwise, ..
+                } => self
+                    .flops_of(then, iterations)
+                    .max(self.flops_of(otherwise, iterations)),
+                Stmt::Call(f) => self.flops_of(&self.function(*f).body, iterations),
+                Stmt::Block { body, .. } => self.flops_of(body, iterations),
+                _ => 0,
+            })
+            .sum()
+    }
+
+    /// Bytes of the workspace (arrays and scalars, f64 each).
+    pub fn workspace_bytes(&self) -> usize {
+        8 * (self
+            .arrays
+            .iter()
+            .map(|a| a.stages * a.width)
+            .sum::<usize>()
+            + self.scalars.len())
+    }
+}

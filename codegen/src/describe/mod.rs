@@ -1,0 +1,13 @@
+//! One description of the whole solve, derived from a validated problem:
+//! [`describe`] traces the algorithm ([`solver`]) over symbols ([`trace`])
+//! into a [`Program`] ([`ir`]) that the emitters print and [`interp`] runs.
+
+pub mod interp;
+pub mod ir;
+pub mod linalg;
+pub mod prune;
+pub mod solver;
+pub mod trace;
+
+pub use ir::Program;
+pub use solver::{Options, describe};

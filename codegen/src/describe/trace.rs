@@ -1,0 +1,482 @@
+//! Tracing: the solver algorithm is written once, in `solver.rs`, over
+//! symbolic scalars. A [`Sym`] is either a number known when generating
+//! (structural zeros, model entries, fixed bounds) or a temporary computed at
+//! run time. Every operation folds what it can (`0 * x = 0`, `x + 0 = x`,
+//! `1 * x = x`, constants with constants) and shares common subexpressions,
+//! so only the operations on structural non-zeros are left.
+//!
+//! Which array elements can be non-zero is found by iterating to a fixed
+//! point: a load from an element that nothing writes a non-zero to is the
+//! number 0 (the workspace starts zeroed), and the description is traced again
+//! until the set of written elements stops growing (monotone, so it ends).
+
+use std::collections::{HashMap, HashSet};
+
+use super::ir::*;
+
+/// A symbolic scalar.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Sym {
+    /// Known when the solver is generated.
+    C(f64),
+    /// Computed at run time.
+    T(TempId),
+}
+
+impl Sym {
+    pub const ZERO: Sym = Sym::C(0.0);
+    pub const ONE: Sym = Sym::C(1.0);
+
+    pub fn is_zero(self) -> bool {
+        matches!(self, Sym::C(c) if c == 0.0)
+    }
+
+    fn atom(self) -> Atom {
+        match self {
+            Sym::C(c) => Atom::Num(c),
+            Sym::T(t) => Atom::Temp(t),
+        }
+    }
+}
+
+/// An element of a workspace array at a concrete stage.
+pub type Element = (ArrayId, usize, usize);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+enum Key {
+    Add(AtomKey, AtomKey),
+    Sub(AtomKey, AtomKey),
+    Mul(AtomKey, AtomKey),
+    Div(AtomKey, AtomKey),
+    Neg(AtomKey),
+    Min(AtomKey, AtomKey),
+    Max(AtomKey, AtomKey),
+    Sqrt(AtomKey),
+    Param(ParamPlace),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+enum AtomKey {
+    Num(u64),
+    Temp(TempId),
+}
+
+fn key(s: Sym) -> AtomKey {
+    match s {
+        Sym::C(c) => AtomKey::Num(c.to_bits()),
+        Sym::T(t) => AtomKey::Temp(t),
+    }
+}
+
+#[derive(Default)]
+struct Frame {
+    stmts: Vec<Stmt>,
+    pure: HashMap<Key, TempId>,
+    loads: HashMap<Place, Sym>,
+    scalars: HashMap<ScalarId, TempId>,
+}
+
+/// Builds a [`Program`]'s pieces by tracing.
+pub struct Tracer {
+    pub arrays: Vec<Array>,
+    pub scalars: Vec<Scalar>,
+    pub params: Vec<Param>,
+    next_temp: TempId,
+    next_loop: usize,
+    loops: HashMap<LoopId, (usize, usize)>,
+    frames: Vec<Frame>,
+    /// Elements written with a possibly non-zero value in the previous pass.
+    known: HashSet<Element>,
+    /// Elements written with a possibly non-zero value in this pass.
+    pub written: HashSet<Element>,
+}
+
+impl Tracer {
+    pub fn new(known: HashSet<Element>) -> Tracer {
+        Tracer {
+            arrays: Vec::new(),
+            scalars: Vec::new(),
+            params: Vec::new(),
+            next_temp: 0,
+            next_loop: 0,
+            loops: HashMap::new(),
+            frames: vec![Frame::default()],
+            known,
+            written: HashSet::new(),
+        }
+    }
+
+    pub fn array(&mut self, name: &str, doc: &str, stages: usize, width: usize) -> ArrayId {
+        self.arrays.push(Array {
+            name: name.into(),
+            doc: doc.into(),
+            stages,
+            width,
+        });
+        ArrayId(self.arrays.len() - 1)
+    }
+
+    pub fn scalar(&mut self, name: &str, doc: &str) -> ScalarId {
+        self.scalars.push(Scalar {
+            name: name.into(),
+            doc: doc.into(),
+        });
+        ScalarId(self.scalars.len() - 1)
+    }
+
+    pub fn param(&mut self, name: &str, doc: &str, shape: ParamShape) -> ParamId {
+        self.params.push(Param {
+            name: name.into(),
+            doc: doc.into(),
+            shape,
+        });
+        ParamId(self.params.len() - 1)
+    }
+
+    fn frame(&mut self) -> &mut Frame {
+        self.frames.last_mut().expect("a frame is open")
+    }
+
+    fn push(&mut self, s: Stmt) {
+        self.frame().stmts.push(s);
+    }
+
+    pub fn comment(&mut self, text: impl Into<String>) {
+        self.push(Stmt::Comment(text.into()));
+    }
+
+    fn fresh(&mut self) -> TempId {
+        self.next_temp += 1;
+        self.next_temp
+    }
+
+    fn emit(&mut self, k: Key, op: Op) -> Sym {
+        for f in self.frames.iter().rev() {
+            if let Some(&t) = f.pure.get(&k) {
+                return Sym::T(t);
+            }
+        }
+        let t = self.fresh();
+        self.push(Stmt::Let(t, op));
+        self.frame().pure.insert(k, t);
+        Sym::T(t)
+    }
+
+    // ---- arithmetic with folding -------------------------------------------------
+
+    pub fn add(&mut self, a: Sym, b: Sym) -> Sym {
+        match (a, b) {
+            (Sym::C(x), Sym::C(y)) => Sym::C(x + y),
+            (x, y) if y.is_zero() => x,
+            (x, y) if x.is_zero() => y,
+            _ => self.emit(Key::Add(key(a), key(b)), Op::Add(a.atom(), b.atom())),
+        }
+    }
+
+    pub fn sub(&mut self, a: Sym, b: Sym) -> Sym {
+        match (a, b) {
+            (Sym::C(x), Sym::C(y)) => Sym::C(x - y),
+            (x, y) if y.is_zero() => x,
+            (x, y) if x.is_zero() => self.neg(y),
+            _ => self.emit(Key::Sub(key(a), key(b)), Op::Sub(a.atom(), b.atom())),
+        }
+    }
+
+    pub fn mul(&mut self, a: Sym, b: Sym) -> Sym {
+        match (a, b) {
+            (Sym::C(x), Sym::C(y)) => Sym::C(x * y),
+            (x, _) | (_, x) if x.is_zero() => Sym::ZERO,
+            (Sym::C(c), y) | (y, Sym::C(c)) if c == 1.0 => y,
+            (Sym::C(c), y) | (y, Sym::C(c)) if c == -1.0 => self.neg(y),
+            _ => self.emit(Key::Mul(key(a), key(b)), Op::Mul(a.atom(), b.atom())),
+        }
+    }
+
+    pub fn div(&mut self, a: Sym, b: Sym) -> Sym {
+        match (a, b) {
+            (Sym::C(x), Sym::C(y)) => Sym::C(x / y),
+            (x, _) if x.is_zero() => Sym::ZERO,
+            (x, Sym::C(c)) if c == 1.0 => x,
+            _ => self.emit(Key::Div(key(a), key(b)), Op::Div(a.atom(), b.atom())),
+        }
+    }
+
+    pub fn neg(&mut self, a: Sym) -> Sym {
+        match a {
+            Sym::C(x) => Sym::C(-x),
+            _ => self.emit(Key::Neg(key(a)), Op::Neg(a.atom())),
+        }
+    }
+
+    pub fn min(&mut self, a: Sym, b: Sym) -> Sym {
+        match (a, b) {
+            (Sym::C(x), Sym::C(y)) => Sym::C(x.min(y)),
+            _ => self.emit(Key::Min(key(a), key(b)), Op::Min(a.atom(), b.atom())),
+        }
+    }
+
+    pub fn max(&mut self, a: Sym, b: Sym) -> Sym {
+        match (a, b) {
+            (Sym::C(x), Sym::C(y)) => Sym::C(x.max(y)),
+            _ => self.emit(Key::Max(key(a), key(b)), Op::Max(a.atom(), b.atom())),
+        }
+    }
+
+    pub fn sqrt(&mut self, a: Sym) -> Sym {
+        match a {
+            Sym::C(x) => Sym::C(x.sqrt()),
+            _ => self.emit(Key::Sqrt(key(a)), Op::Sqrt(a.atom())),
+        }
+    }
+
+    /// `a * b` without folding (for `0 * v`, which is NaN when v is not finite).
+    pub fn mul_unfolded(&mut self, a: Sym, b: Sym) -> Sym {
+        let t = self.fresh();
+        self.push(Stmt::Let(t, Op::Mul(a.atom(), b.atom())));
+        Sym::T(t)
+    }
+
+    /// `a + b * c`, folded.
+    pub fn fma(&mut self, a: Sym, b: Sym, c: Sym) -> Sym {
+        let p = self.mul(b, c);
+        self.add(a, p)
+    }
+
+    /// `sum_i a_i b_i` in order, zeros skipped.
+    pub fn dot(&mut self, a: &[Sym], b: &[Sym]) -> Sym {
+        let mut acc = Sym::ZERO;
+        for (&x, &y) in a.iter().zip(b) {
+            acc = self.fma(acc, x, y);
+        }
+        acc
+    }
+
+    // ---- memory ---------------------------------------------------------------
+
+    fn stages_of(&self, s: StageIndex) -> std::ops::Range<usize> {
+        match s {
+            StageIndex::Fixed(k) => k..k + 1,
+            StageIndex::Loop { var, offset } => {
+                let (a, b) = self.loops[&var];
+                (a as isize + offset) as usize..(b as isize + offset) as usize
+            }
+        }
+    }
+
+    /// Load `array[stage][col]`: the number 0 when nothing writes a non-zero there.
+    pub fn load(&mut self, array: ArrayId, stage: StageIndex, col: usize) -> Sym {
+        let place = Place { array, stage, col };
+        if let Some(&s) = self.frame().loads.get(&place) {
+            return s;
+        }
+        let live = self
+            .stages_of(stage)
+            .any(|k| self.known.contains(&(array, k, col)));
+        if !live {
+            return Sym::ZERO;
+        }
+        let t = self.fresh();
+        self.push(Stmt::Let(t, Op::Load(place)));
+        self.frame().loads.insert(place, Sym::T(t));
+        Sym::T(t)
+    }
+
+    /// Store into `array[stage][col]`. A zero is only written where a non-zero
+    /// may have been before (the workspace starts zeroed).
+    pub fn store(&mut self, array: ArrayId, stage: StageIndex, col: usize, v: Sym) {
+        debug_assert!(col < self.arrays[array.0].width, "column within the array");
+        let place = Place { array, stage, col };
+        let stages = self.stages_of(stage);
+        if v.is_zero() {
+            if stages
+                .clone()
+                .any(|k| self.known.contains(&(array, k, col)))
+            {
+                self.push(Stmt::Store(place, Atom::Num(0.0)));
+            }
+        } else {
+            for k in stages {
+                self.written.insert((array, k, col));
+            }
+            self.push(Stmt::Store(place, v.atom()));
+        }
+        // Another place may alias this one under a different loop offset.
+        self.frame().loads.clear();
+        self.frame().loads.insert(place, v);
+    }
+
+    pub fn load_param(&mut self, param: ParamId, stage: Option<StageIndex>, col: usize) -> Sym {
+        let pp = ParamPlace { param, stage, col };
+        self.emit(Key::Param(pp), Op::LoadParam(pp))
+    }
+
+    pub fn load_scalar(&mut self, s: ScalarId) -> Sym {
+        if let Some(&t) = self.frame().scalars.get(&s) {
+            return Sym::T(t);
+        }
+        let t = self.fresh();
+        self.push(Stmt::Let(t, Op::LoadScalar(s)));
+        self.frame().scalars.insert(s, t);
+        Sym::T(t)
+    }
+
+    pub fn set_scalar(&mut self, s: ScalarId, v: Sym) {
+        self.push(Stmt::SetScalar(s, v.atom()));
+        self.frame().scalars.remove(&s);
+    }
+
+    // ---- structure ------------------------------------------------------------
+
+    fn open(&mut self) {
+        self.frames.push(Frame::default());
+    }
+
+    fn close(&mut self) -> Vec<Stmt> {
+        let f = self.frames.pop().expect("an open frame");
+        // What the inner frame stored may change what the outer one loaded.
+        let outer = self.frame();
+        outer.loads.clear();
+        outer.scalars.clear();
+        f.stmts
+    }
+
+    /// A scope for temporaries with a heading comment.
+    pub fn block<R>(&mut self, comment: impl Into<String>, f: impl FnOnce(&mut Tracer) -> R) -> R {
+        self.open();
+        let r = f(self);
+        let body = self.close();
+        if !body.is_empty() {
+            self.push(Stmt::Block {
+                comment: comment.into(),
+                body,
+            });
+        }
+        r
+    }
+
+    /// `for k in start..end` (or reversed): `f` traces the body once with the
+    /// symbolic stage `k`; an empty range emits nothing, one stage is traced
+    /// concretely (no loop).
+    pub fn for_stages(
+        &mut self,
+        comment: impl Into<String>,
+        start: usize,
+        end: usize,
+        reverse: bool,
+        mut f: impl FnMut(&mut Tracer, Stage),
+    ) {
+        if end <= start {
+            return;
+        }
+        let comment = comment.into();
+        if end - start == 1 {
+            self.block(comment, |t| f(t, Stage::Fixed(start)));
+            return;
+        }
+        let var = LoopId(self.next_loop);
+        self.next_loop += 1;
+        self.loops.insert(var, (start, end));
+        self.open();
+        f(self, Stage::Loop { var, start, end });
+        let body = self.close();
+        self.push(Stmt::Comment(comment));
+        self.push(Stmt::For {
+            var,
+            start,
+            end,
+            reverse,
+            body,
+        });
+    }
+
+    pub fn repeat(&mut self, count: Count, f: impl FnOnce(&mut Tracer)) {
+        self.open();
+        f(self);
+        let body = self.close();
+        self.push(Stmt::Repeat { count, body });
+    }
+
+    pub fn if_then(
+        &mut self,
+        cond: impl FnOnce(&mut Tracer) -> (Sym, CondKind, Sym),
+        then: impl FnOnce(&mut Tracer),
+        otherwise: impl FnOnce(&mut Tracer),
+    ) {
+        let (a, k, b) = cond(self);
+        let (a, b) = (a.atom(), b.atom());
+        let cond = match k {
+            CondKind::Lt => Cond::Lt(a, b),
+            CondKind::Le => Cond::Le(a, b),
+            CondKind::Gt => Cond::Gt(a, b),
+        };
+        self.open();
+        then(self);
+        let then = self.close();
+        self.open();
+        otherwise(self);
+        let otherwise = self.close();
+        self.push(Stmt::If {
+            cond,
+            then,
+            otherwise,
+        });
+    }
+
+    pub fn break_loop(&mut self) {
+        self.push(Stmt::Break);
+    }
+
+    pub fn call(&mut self, f: FunctionId) {
+        self.push(Stmt::Call(f));
+        let fr = self.frame();
+        fr.loads.clear();
+        fr.scalars.clear();
+    }
+
+    /// Take the statements traced at the top level so far (a function body).
+    pub fn take_body(&mut self) -> Vec<Stmt> {
+        assert_eq!(self.frames.len(), 1, "all scopes closed");
+        std::mem::take(&mut self.frames[0]).stmts
+    }
+}
+
+/// A comparison operator for [`Tracer::if_then`].
+#[derive(Debug, Clone, Copy)]
+pub enum CondKind {
+    Lt,
+    Le,
+    Gt,
+}
+
+/// The stage a kernel is traced for: one concrete stage, or a loop variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    Fixed(usize),
+    Loop {
+        var: LoopId,
+        start: usize,
+        end: usize,
+    },
+}
+
+impl Stage {
+    /// The stage `offset` away, as an array index.
+    pub fn at(self, offset: isize) -> StageIndex {
+        match self {
+            Stage::Fixed(k) => StageIndex::Fixed((k as isize + offset) as usize),
+            Stage::Loop { var, .. } => StageIndex::Loop { var, offset },
+        }
+    }
+
+    pub fn here(self) -> StageIndex {
+        self.at(0)
+    }
+
+    /// Some concrete stage this kernel stands for (all share one pattern).
+    pub fn representative(self) -> usize {
+        match self {
+            Stage::Fixed(k) => k,
+            Stage::Loop { start, .. } => start,
+        }
+    }
+}

@@ -1,0 +1,4 @@
+//! Emitters: print one [`crate::describe::Program`] as source code.
+
+pub mod regs;
+pub mod rust;

@@ -1,0 +1,631 @@
+//! The Rust emitter: the solver description as one `no_std` module, built
+//! with `quote`, checked by `syn` and formatted by `prettyplease`.
+//!
+//! Comments of the description are carried through `prettyplease` as
+//! `__fastmpc_comment!("...")` statements and turned into `//` lines after
+//! formatting (it keeps only doc comments).
+
+use std::cell::RefCell;
+use std::collections::HashMap;
+
+use proc_macro2::{Ident, Literal, TokenStream};
+use quote::{format_ident, quote};
+
+use crate::describe::ir::*;
+
+/// Source of the module `pub mod <name> { ... }` for `program`.
+pub fn emit_module(program: &Program, source: &str) -> Result<String, syn::Error> {
+    let comments = RefCell::new(Vec::new());
+    let tokens = module_tokens(program, source, &comments);
+    let file: syn::File = syn::parse2(tokens)?;
+    let text = prettyplease::unparse(&file);
+    Ok(restore_comments(&text, &comments.borrow()))
+}
+
+/// Replace each `__fastmpc_comment!(N);` line by `// <comment N>`.
+fn restore_comments(text: &str, comments: &[String]) -> String {
+    let mut out = String::with_capacity(text.len());
+    for line in text.lines() {
+        let trimmed = line.trim_start();
+        let index = trimmed
+            .strip_prefix("__fastmpc_comment!(")
+            .and_then(|r| r.strip_suffix(");"))
+            .and_then(|n| n.parse::<usize>().ok());
+        if let Some(i) = index {
+            let indent = &line[..line.len() - trimmed.len()];
+            out.push_str(indent);
+            out.push_str("// ");
+            out.push_str(&comments[i]);
+        } else {
+            out.push_str(line);
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn num(x: f64) -> TokenStream {
+    let lit = Literal::f64_suffixed(x.abs());
+    if x.is_sign_negative() {
+        quote!((-#lit))
+    } else {
+        quote!(#lit)
+    }
+}
+
+fn usize_lit(n: usize) -> Literal {
+    Literal::usize_unsuffixed(n)
+}
+
+struct Ctx<'a> {
+    p: &'a Program,
+    comments: &'a RefCell<Vec<String>>,
+    /// Registers of the function being emitted.
+    regs: RefCell<HashMap<TempId, usize>>,
+}
+
+impl Ctx<'_> {
+    fn comment(&self, text: &str) -> TokenStream {
+        let mut c = self.comments.borrow_mut();
+        c.push(text.to_string());
+        let i = usize_lit(c.len() - 1);
+        quote!(__fastmpc_comment!(#i);)
+    }
+
+    fn temp(&self, t: TempId) -> Ident {
+        format_ident!("r{}", self.regs.borrow()[&t])
+    }
+
+    /// A function body with its register declarations.
+    fn function_body(&self, body: &[Stmt]) -> TokenStream {
+        let regs = super::regs::allocate(body);
+        *self.regs.borrow_mut() = regs.of;
+        let decls = (0..regs.count).map(|i| {
+            let r = format_ident!("r{}", i);
+            quote!(let mut #r: f64;)
+        });
+        let b = self.body(body);
+        quote!(#(#decls)* #b)
+    }
+
+    fn atom(&self, a: Atom) -> TokenStream {
+        match a {
+            Atom::Num(x) => num(x),
+            Atom::Temp(t) => {
+                let i = self.temp(t);
+                quote!(#i)
+            }
+        }
+    }
+
+    fn stage(&self, s: StageIndex) -> TokenStream {
+        match s {
+            StageIndex::Fixed(k) => {
+                let l = usize_lit(k);
+                quote!(#l)
+            }
+            StageIndex::Loop { offset, .. } => {
+                let o = usize_lit(offset.unsigned_abs());
+                match offset {
+                    0 => quote!(k),
+                    o2 if o2 > 0 => quote!(k + #o),
+                    _ => quote!(k - #o),
+                }
+            }
+        }
+    }
+
+    fn place(&self, pl: &Place) -> TokenStream {
+        let arr = format_ident!("{}", self.p.arrays[pl.array.0].name);
+        let st = self.stage(pl.stage);
+        let col = usize_lit(pl.col);
+        quote!(self.#arr[#st][#col])
+    }
+
+    fn param(&self, pp: &ParamPlace) -> TokenStream {
+        let par = &self.p.params[pp.param.0];
+        let name = format_ident!("{}", par.name);
+        match &par.shape {
+            ParamShape::Scalar => quote!(p.#name),
+            ParamShape::Vector(_) => {
+                let c = usize_lit(pp.col);
+                quote!(p.#name[#c])
+            }
+            ParamShape::Staged { dims, .. } => {
+                let st = self.stage(pp.stage.expect("staged parameter has a stage"));
+                let mut rest = pp.col;
+                let mut idx = Vec::new();
+                for (i, _) in dims.iter().enumerate() {
+                    let inner: usize = dims[i + 1..].iter().product();
+                    idx.push(usize_lit(rest / inner));
+                    rest %= inner;
+                }
+                quote!(p.#name[#st] #([#idx])*)
+            }
+        }
+    }
+
+    fn scalar(&self, s: ScalarId) -> Ident {
+        format_ident!("{}", self.p.scalars[s.0].name)
+    }
+
+    fn op(&self, op: &Op) -> TokenStream {
+        let a = |x: &Atom| self.atom(*x);
+        match op {
+            Op::Add(x, y) => {
+                let (x, y) = (a(x), a(y));
+                quote!(#x + #y)
+            }
+            Op::Sub(x, y) => {
+                let (x, y) = (a(x), a(y));
+                quote!(#x - #y)
+            }
+            Op::Mul(x, y) => {
+                let (x, y) = (a(x), a(y));
+                quote!(#x * #y)
+            }
+            Op::Div(x, y) => {
+                let (x, y) = (a(x), a(y));
+                quote!(#x / #y)
+            }
+            Op::Neg(x) => {
+                let x = a(x);
+                quote!(-#x)
+            }
+            Op::Min(x, y) => {
+                let (x, y) = (a(x), a(y));
+                quote!(if #x < #y { #x } else { #y })
+            }
+            Op::Max(x, y) => {
+                let (x, y) = (a(x), a(y));
+                quote!(if #x > #y { #x } else { #y })
+            }
+            Op::Sqrt(x) => {
+                let x = a(x);
+                quote!(libm::sqrt(#x))
+            }
+            Op::Load(pl) => self.place(pl),
+            Op::LoadParam(pp) => self.param(pp),
+            Op::LoadScalar(s) => {
+                let s = self.scalar(*s);
+                quote!(self.#s)
+            }
+        }
+    }
+
+    fn body(&self, body: &[Stmt]) -> TokenStream {
+        let stmts = body.iter().map(|s| self.stmt(s));
+        quote!(#(#stmts)*)
+    }
+
+    fn stmt(&self, s: &Stmt) -> TokenStream {
+        match s {
+            Stmt::Comment(c) => self.comment(c),
+            Stmt::Let(t, op) => {
+                let t = self.temp(*t);
+                let e = self.op(op);
+                quote!(#t = #e;)
+            }
+            Stmt::Store(pl, a) => {
+                let pl = self.place(pl);
+                let a = self.atom(*a);
+                quote!(#pl = #a;)
+            }
+            Stmt::SetScalar(sc, a) => {
+                let sc = self.scalar(*sc);
+                let a = self.atom(*a);
+                quote!(self.#sc = #a;)
+            }
+            Stmt::For {
+                start,
+                end,
+                reverse,
+                body,
+                ..
+            } => {
+                let (s, e) = (usize_lit(*start), usize_lit(*end));
+                let b = self.body(body);
+                if *reverse {
+                    quote!(for k in (#s..#e).rev() { #b })
+                } else {
+                    quote!(for k in #s..#e { #b })
+                }
+            }
+            Stmt::Repeat { count, body } => {
+                let b = self.body(body);
+                match count {
+                    Count::Fixed(n) => {
+                        let n = usize_lit(*n);
+                        quote!(for _ in 0..#n { #b })
+                    }
+                    Count::Iterations { .. } => {
+                        quote!(for _ in 0..iterations.min(MAX_ITERATIONS) { #b })
+                    }
+                }
+            }
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                let c = match cond {
+                    Cond::Lt(a, b) => {
+                        let (a, b) = (self.atom(*a), self.atom(*b));
+                        quote!(#a < #b)
+                    }
+                    Cond::Le(a, b) => {
+                        let (a, b) = (self.atom(*a), self.atom(*b));
+                        quote!(#a <= #b)
+                    }
+                    Cond::Gt(a, b) => {
+                        let (a, b) = (self.atom(*a), self.atom(*b));
+                        quote!(#a > #b)
+                    }
+                };
+                let t = self.body(then);
+                if otherwise.is_empty() {
+                    quote!(if #c { #t })
+                } else {
+                    let o = self.body(otherwise);
+                    quote!(if #c { #t } else { #o })
+                }
+            }
+            Stmt::Break => quote!(break;),
+            Stmt::Call(f) => {
+                let name = format_ident!("{}", self.p.function(*f).name);
+                quote!(self.#name(p);)
+            }
+            Stmt::Block { comment: c, body } => {
+                let c = self.comment(c);
+                let b = self.body(body);
+                quote!(#c { #b })
+            }
+        }
+    }
+}
+
+fn matrix_tokens(rows: &[Vec<f64>]) -> TokenStream {
+    let rs = rows.iter().map(|r| {
+        let es = r.iter().map(|&x| num(x));
+        quote!([#(#es),*])
+    });
+    quote!([#(#rs),*])
+}
+
+fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> TokenStream {
+    let cx = Ctx {
+        p,
+        comments,
+        regs: RefCell::new(HashMap::new()),
+    };
+    let name = format_ident!("{}", p.name);
+    let (nx, nu, ny, th, nf) = (
+        usize_lit(p.nx),
+        usize_lit(p.nu),
+        usize_lit(p.ny),
+        usize_lit(p.horizon),
+        usize_lit(p.n_terminal),
+    );
+    let iters = usize_lit(p.iterations);
+    let max_iters = usize_lit(p.max_iterations);
+    let kappa = num(p.kappa);
+    let gap = num(p.gap_bound);
+    let flops_iter = usize_lit(p.flops(p.layout.iterate));
+    let flops_solve = usize_lit(p.flops(p.layout.solve));
+    let ws_bytes = usize_lit(p.workspace_bytes());
+    let module_doc = format!(
+        " Fast MPC solver `{}`, generated by fastmpc-codegen from `{}`. Do not edit:\n regenerate instead. The workspace is `Solver`; one MPC step is `Solver::solve`.\n Equations refer to ALGORITHM.md; the algorithm is pinned in fastmpc-codegen's `reference.rs`.",
+        p.name, source
+    );
+
+    let consts = p.consts.iter().map(|c| {
+        let id = format_ident!("{}", c.name);
+        let doc = format!(" {}.", c.doc);
+        let (r, cols) = (
+            usize_lit(c.rows.len()),
+            usize_lit(c.rows.first().map_or(0, |x| x.len())),
+        );
+        let m = matrix_tokens(&c.rows);
+        quote!(#[doc = #doc] pub const #id: [[f64; #cols]; #r] = #m;)
+    });
+
+    // Params
+    let param_fields = p.params.iter().map(|par| {
+        let id = format_ident!("{}", par.name);
+        let doc = format!(" {}.", par.doc);
+        let ty = param_type(&par.shape);
+        quote!(#[doc = #doc] pub #id: #ty,)
+    });
+    let bound_params: Vec<&Param> = p
+        .params
+        .iter()
+        .filter(|par| par.name.starts_with("lower_") || par.name.starts_with("upper_"))
+        .collect();
+    let n_bounds = usize_lit(bound_params.len());
+    let bound_names = bound_params.iter().map(|par| Literal::string(&par.name));
+    let bound_refs = bound_params.iter().map(|par| {
+        let id = format_ident!("{}", par.name);
+        quote!(&mut self.#id)
+    });
+    let param_zero = p.params.iter().map(|par| {
+        let id = format_ident!("{}", par.name);
+        let z = param_zero(&par.shape);
+        quote!(#id: #z,)
+    });
+
+    // Workspace
+    let ws_fields = p.arrays.iter().map(|a| {
+        let id = format_ident!("{}", a.name);
+        let doc = format!(" {}.", a.doc);
+        let (s, w) = (usize_lit(a.stages), usize_lit(a.width));
+        quote!(#[doc = #doc] #id: [[f64; #w]; #s],)
+    });
+    let ws_zero = p.arrays.iter().map(|a| {
+        let id = format_ident!("{}", a.name);
+        let (s, w) = (usize_lit(a.stages), usize_lit(a.width));
+        quote!(#id: [[0.0; #w]; #s],)
+    });
+    let sc_fields = p.scalars.iter().map(|s| {
+        let id = format_ident!("{}", s.name);
+        let doc = format!(" {}.", s.doc);
+        quote!(#[doc = #doc] #id: f64,)
+    });
+    let sc_zero = p.scalars.iter().map(|s| {
+        let id = format_ident!("{}", s.name);
+        quote!(#id: 0.0,)
+    });
+
+    let l = &p.layout;
+    let fns = [l.start, l.iterate, l.finish].into_iter().map(|f| {
+        let fun = p.function(f);
+        let id = format_ident!("{}", fun.name);
+        let doc = format!(" {}", fun.doc);
+        let body = cx.function_body(&fun.body);
+        quote!(
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = " Public for step-by-step use and testing; `solve` runs the whole step."]
+            pub fn #id(&mut self, p: &Params) { #body }
+        )
+    });
+    let solve_body = cx.function_body(&p.function(l.solve).body);
+    let sc = |s: ScalarId| cx.scalar(s);
+    let (s_primal, s_dual, s_start, s_capped, s_finite, s_iters) = (
+        sc(l.status_primal),
+        sc(l.status_dual),
+        sc(l.status_start),
+        sc(l.status_capped),
+        sc(l.status_finite),
+        sc(l.status_iterations),
+    );
+    let x = format_ident!("{}", p.arrays[l.x.0].name);
+    let du = format_ident!("{}", p.arrays[l.du.0].name);
+    let nu_arr = format_ident!("{}", p.arrays[l.nu.0].name);
+    let nu_terminal = match l.nu_terminal {
+        Some(a) => {
+            let id = format_ident!("{}", p.arrays[a.0].name);
+            quote!(self.#id[0])
+        }
+        None => quote!([0.0; 0]),
+    };
+    let slack_width = l.slack.map_or(0, |a| p.arrays[a.0].width);
+    let slack_w = usize_lit(slack_width);
+    let slacks = match l.slack {
+        Some(a) => {
+            let id = format_ident!("{}", p.arrays[a.0].name);
+            quote!(self.#id)
+        }
+        None => quote!([[0.0; 0]; HORIZON + 1]),
+    };
+    let soft_rows = l.soft_rows.iter().map(|&n| usize_lit(n));
+    let target_rows = p
+        .consts
+        .iter()
+        .find(|c| c.name == "TARGET_MATRIX")
+        .map_or(0, |c| c.rows.len());
+    let _ = target_rows;
+
+    quote! {
+        #[doc = #module_doc]
+        #[allow(unused_parens, unused_assignments, unused_mut, clippy::all)]
+        pub mod #name {
+            /// States (stacked axes, input-rate form included).
+            pub const NX: usize = #nx;
+            /// Decisions per stage (input changes in input-rate form).
+            pub const NU: usize = #nu;
+            /// Outputs (rows of `C`).
+            pub const NY: usize = #ny;
+            /// Prediction horizon T.
+            pub const HORIZON: usize = #th;
+            /// Terminal equalities `EF x(T) = eF`.
+            pub const N_TERMINAL: usize = #nf;
+            /// Newton iterations of `solve`.
+            pub const ITERATIONS: usize = #iters;
+            /// Most Newton iterations `solve_with_iterations` runs.
+            pub const MAX_ITERATIONS: usize = #max_iters;
+            /// Barrier weight.
+            pub const KAPPA: f64 = #kappa;
+            /// `kappa * p`: bound on the suboptimality of the barrier solution.
+            pub const GAP_BOUND: f64 = #gap;
+            /// Floating-point operations of one Newton iteration (one line-search trial).
+            pub const FLOPS_PER_ITERATION: usize = #flops_iter;
+            /// Floating-point operations of one `solve` with `ITERATIONS` iterations.
+            pub const FLOPS_PER_SOLVE: usize = #flops_solve;
+            /// Size of the workspace (`Solver`) in bytes.
+            pub const WORKSPACE_BYTES: usize = #ws_bytes;
+            /// Soft rows of each stage 0..=T (the columns of `Solver::slacks` in use).
+            pub const SOFT_ROWS: [usize; HORIZON + 1] = [#(#soft_rows),*];
+            #(#consts)*
+
+            /// What arrives at run time for one solve.
+            #[derive(Clone, Copy, Debug, PartialEq)]
+            pub struct Params { #(#param_fields)* }
+
+            /// Run-time box bounds, as fields of `Params`.
+            pub const N_BOUNDS: usize = #n_bounds;
+            /// Names of the run-time bound fields, in the order of `Params::bounds_mut`.
+            pub const BOUND_NAMES: [&str; N_BOUNDS] = [#(#bound_names),*];
+
+            impl Params {
+                /// All zeros.
+                pub const fn zeroed() -> Self { Params { #(#param_zero)* } }
+
+                /// The run-time bound fields in `BOUND_NAMES` order, for generic code.
+                pub fn bounds_mut(&mut self) -> [&mut f64; N_BOUNDS] { [#(#bound_refs),*] }
+            }
+
+            impl Default for Params {
+                fn default() -> Self { Self::zeroed() }
+            }
+
+            /// How a solve went.
+            #[derive(Clone, Copy, Debug, PartialEq)]
+            pub struct Status {
+                /// Newton iterations done.
+                pub iterations: u32,
+                /// `||r_p||` at the returned point.
+                pub primal_residual: f64,
+                /// `||(r_d, r_s)||` at the returned point.
+                pub dual_residual: f64,
+                /// `||r||` at the starting point of the solve.
+                pub start_residual: f64,
+                /// Whether a line search hit its cap of backtracking steps.
+                pub line_search_capped: bool,
+                /// `kappa * p`, the bound on suboptimality at convergence.
+                pub gap_bound: f64,
+                /// Whether the solution (z, s, nu) is finite.
+                pub finite: bool,
+            }
+
+            impl Status {
+                /// Finite, and the residual did not grow over the solve.
+                pub fn is_good(&self) -> bool {
+                    let end = libm::sqrt(self.primal_residual * self.primal_residual + self.dual_residual * self.dual_residual);
+                    self.finite && end <= self.start_residual
+                }
+            }
+
+            /// The solver's workspace, holding the warm start between solves.
+            #[derive(Clone, Debug)]
+            pub struct Solver {
+                #(#ws_fields)*
+                #(#sc_fields)*
+            }
+
+            impl Default for Solver {
+                fn default() -> Self { Self::new() }
+            }
+
+            impl Solver {
+                /// A zeroed workspace: the first solve starts cold.
+                pub const fn new() -> Self { Solver { #(#ws_zero)* #(#sc_zero)* } }
+
+                /// Forget the warm start.
+                pub fn reset(&mut self) { *self = Self::new(); }
+
+                /// One MPC step with `ITERATIONS` Newton iterations.
+                #[must_use]
+                pub fn solve(&mut self, p: &Params) -> Status { self.solve_with_iterations(p, ITERATIONS) }
+
+                /// One MPC step with `iterations` Newton iterations (at most `MAX_ITERATIONS`).
+                #[must_use]
+                pub fn solve_with_iterations(&mut self, p: &Params, iterations: usize) -> Status {
+                    #solve_body
+                    self.status()
+                }
+
+                #(#fns)*
+
+                /// The status of the last solve.
+                pub fn status(&self) -> Status {
+                    Status {
+                        iterations: self.#s_iters as u32,
+                        primal_residual: self.#s_primal,
+                        dual_residual: self.#s_dual,
+                        start_residual: self.#s_start,
+                        line_search_capped: self.#s_capped > 0.5,
+                        gap_bound: GAP_BOUND,
+                        finite: self.#s_finite > 0.5,
+                    }
+                }
+
+                /// The first decision du(0), to apply now.
+                pub fn first_input(&self) -> [f64; NU] { self.#du[0] }
+
+                /// Decisions du(0..T).
+                pub fn inputs(&self) -> [[f64; NU]; HORIZON] {
+                    let mut out = [[0.0; NU]; HORIZON];
+                    for (k, o) in out.iter_mut().enumerate() { *o = self.#du[k]; }
+                    out
+                }
+
+                /// Predicted states x(1..=T).
+                pub fn states(&self) -> [[f64; NX]; HORIZON] {
+                    let mut out = [[0.0; NX]; HORIZON];
+                    for (k, o) in out.iter_mut().enumerate() { *o = self.#x[k + 1]; }
+                    out
+                }
+
+                /// Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w.
+                pub fn multipliers(&self) -> [[f64; NX]; HORIZON] { self.#nu_arr }
+
+                /// Multipliers of the terminal equalities.
+                pub fn terminal_multipliers(&self) -> [f64; N_TERMINAL] { #nu_terminal }
+
+                /// Slacks of the soft rows per stage 0..=T (the first `SOFT_ROWS[k]` of each).
+                pub fn slacks(&self) -> [[f64; #slack_w]; HORIZON + 1] { #slacks }
+            }
+
+            /// Target state for a position setpoint and disturbance estimate
+            /// (eq. 10): the least-squares solution of `[I - A; C] xS = (w, rS)`.
+            pub fn target_state(setpoint: &[f64; NY], w: &[f64; NX]) -> [f64; NX] {
+                let mut xs = [0.0; NX];
+                for (i, x) in xs.iter_mut().enumerate() {
+                    let mut acc = 0.0;
+                    for j in 0..NX { acc += TARGET_MATRIX[i][j] * w[j]; }
+                    for j in 0..NY { acc += TARGET_MATRIX[i][NX + j] * setpoint[j]; }
+                    *x = acc;
+                }
+                xs
+            }
+        }
+    }
+}
+
+fn param_type(shape: &ParamShape) -> TokenStream {
+    match shape {
+        ParamShape::Scalar => quote!(f64),
+        ParamShape::Vector(n) => {
+            let n = usize_lit(*n);
+            quote!([f64; #n])
+        }
+        ParamShape::Staged { stages, dims } => {
+            let mut ty = quote!(f64);
+            for d in dims.iter().rev() {
+                let d = usize_lit(*d);
+                ty = quote!([#ty; #d]);
+            }
+            let s = usize_lit(*stages);
+            quote!([#ty; #s])
+        }
+    }
+}
+
+fn param_zero(shape: &ParamShape) -> TokenStream {
+    match shape {
+        ParamShape::Scalar => quote!(0.0),
+        ParamShape::Vector(n) => {
+            let n = usize_lit(*n);
+            quote!([0.0; #n])
+        }
+        ParamShape::Staged { stages, dims } => {
+            let mut z = quote!(0.0);
+            for d in dims.iter().rev() {
+                let d = usize_lit(*d);
+                z = quote!([#z; #d]);
+            }
+            let s = usize_lit(*stages);
+            quote!([#z; #s])
+        }
+    }
+}

@@ -1,0 +1,1135 @@
+//! The reference Fast MPC solver: run-time sizes (nalgebra), written for
+//! clarity. It is the yardstick every generated solver must match to 1e-12,
+//! iteration by iteration, so the algorithm is pinned down here exactly; the
+//! solver description (`crate::describe`) follows the same text.
+//!
+//! # The algorithm (ALGORITHM.md sections 2-3, made exact)
+//!
+//! Unknowns: `z` (stage blocks, see [`crate::problem`]), `nu` (T*nx dynamics
+//! rows, then the terminal rows), and one slack `s_i` per soft row.
+//! For row i with `a_i' z <= f_i` (+ `s_i` when soft):
+//! `t_i = f_i + s_i - a_i' z` (soft) or `t_i = f_i - a_i' z` (hard).
+//! Slacks are numbered by stage 0..=T, and within a stage in the order of
+//! [`crate::Problem::stage_rows`], counting soft rows only (the flat export,
+//! [`crate::export`], appends them after z in the same order).
+//!
+//! Objective of the barrier problem:
+//! `z'Hz + g'z + sum_soft (rho1 s + rho2 s^2) - kappa sum log t - kappa sum_soft log s`,
+//! subject to `C z = b` (dynamics `x(k+1) - A x(k) - B du(k) = w`, with
+//! `b_0 = A x0 + w`, and `EF x(T) = eF`).
+//!
+//! Residuals at (z, s, nu):
+//! - `r_d = 2Hz + g + kappa sum_i a_i / t_i + C' nu`
+//! - `r_s,i = rho1 + 2 rho2 s_i - kappa / t_i - kappa / s_i` (soft rows)
+//! - `r_p = C z - b`
+//! - the residual norm is `||(r_d, r_s, r_p)||_2`.
+//!
+//! Newton step (soft slacks eliminated per row, section 3), with
+//! `h_i = kappa / t_i^2` and, for soft rows, `H_ss,i = 2 rho2 + h_i + kappa / s_i^2`:
+//! - `Phi = 2H + sum_hard h_i a_i a_i' + sum_soft (h_i - h_i^2 / H_ss,i) a_i a_i'`
+//!   (block diagonal by stage);
+//! - reduced dual residual `rt_d = r_d + sum_soft (h_i r_s,i / H_ss,i) a_i`;
+//! - `Y = C Phi^-1 C'`, `Y dnu = r_p - C Phi^-1 rt_d` by block Cholesky with
+//!   the terminal rows last (paper appendix A); `dz = -Phi^-1 (rt_d + C' dnu)`;
+//! - `ds_i = -(r_s,i - h_i a_i' dz) / H_ss,i`.
+//!
+//! The blocks of `Y`, written for any Phi block (also when a row couples
+//! `x(k)` and `du(k)`): dynamics block row k (0..T) touches stage k through
+//! `E_k` (`[-B]` for k = 0, `[-A -B]` for 0 < k < T) and stage k+1 through
+//! `D_(k+1)` (`[I 0]`, or `[I]` at stage T); the terminal rows touch stage T
+//! through `F = [EF]`. Then, with `Phi_k` factored as `L_k L_k'`,
+//! - `Y_kk = E_k Phi_k^-1 E_k' + D_(k+1) Phi_(k+1)^-1 D_(k+1)'`,
+//! - `Y_k,k+1 = D_(k+1) Phi_(k+1)^-1 E_(k+1)'`,
+//! - `YFC = D_T Phi_T^-1 F'` (block row T-1, terminal column), `YFF = F Phi_T^-1 F'`
+//!
+//! (Wang and Boyd's `B Rt^-1 B' + Qt^-1`, `-Qt^-1 A'` when Phi has no cross
+//! terms). Block Cholesky `Y = L L'`: `L_00 L_00' = Y_00`; for k = 1..T-1,
+//! `L_(k,k-1)' = L_(k-1,k-1)^-1 Y_(k-1,k)` and
+//! `L_kk L_kk' = Y_kk - L_(k,k-1) L_(k,k-1)'`; then `LFC = L_(T-1,T-1)^-1 YFC`
+//! and `LFF LFF' = YFF - LFC' LFC`. Forward substitution block by block (the
+//! terminal block last), then back substitution in reverse.
+//!
+//! Line search, both phases bounded by `max_backtracks` (M), `step = 1`:
+//! 1. feasibility: `for j in 0..M { if every t_i > 0 and every s_i > 0 at
+//!    (z + step dz, s + step ds) { ok; break } step *= beta }`; if not ok,
+//!    `step = 0` and the iteration is capped (nothing moves).
+//! 2. decrease (only when step > 0): `for j in 0..M { if ||r(z + step dz,
+//!    s + step ds, nu + step dnu)|| <= (1 - alpha step) ||r(z, s, nu)|| { ok;
+//!    break } step *= beta }`; if not ok, the iteration is capped, and the
+//!    step the loop leaves (beta^M times the step phase 2 started from; never
+//!    tested itself, still feasible when the current point is) is taken anyway.
+//!
+//! Then `z += step dz`, `s += step ds`, `nu += step dnu`. A Phi block or a
+//! block of `Y` that is not positive definite (Cholesky fails) gives no
+//! direction: the iteration is capped with `step = 0`.
+//!
+//! Start of a solve ([`ReferenceSolver::start`]):
+//! - cold (first solve, after `reset`, or warm start off): `du = 0`,
+//!   `x(k+1) = A x(k) + w` from x0, `nu = 0`;
+//! - warm: shift by one stage: `du(k) <- du(k+1)`, `x(k) <- x(k+1)`,
+//!   `du(T-1) <- 0`, `x(T) <- A x(T) + B 0 + w` (the old x(T) rolled on);
+//!   dynamics blocks of nu shift the same way (the last block is kept),
+//!   terminal nu is kept;
+//! - pull inside (both cases): for each stage and each variable with hard
+//!   box rows (single-term rows with coefficient +-1), with `l` the largest
+//!   lower and `u` the smallest upper bound: `m = 0.01 (u - l)` when both
+//!   exist, else `m = 0.01 max(1, |bound|)`; clip the variable to
+//!   `[l + m, u - m]` (only the sides that exist; nothing when `u - l <= 0`);
+//! - slacks: `s_i = max(a_i' z - f_i, 0) + SLACK_MARGIN` for every soft row.
+//!
+//! A solve is `start`, then `iterations` Newton iterations, then the status:
+//! residual norms at the final point, whether any line search was capped,
+//! `gap_bound = kappa * p` (p = [`crate::Problem::barrier_terms`]), whether
+//! z, s and nu are all finite, and the residual norm at the start.
+//!
+//! # What the start cannot repair
+//!
+//! The pull inside only moves variables with hard *box* rows. A start that
+//! violates any other hard row (a hard polytope row, or a hard box whose
+//! bounds leave no interior, `u - l <= 0`) is outside the barrier's domain:
+//! its residual is meaningless, the feasibility phase may find no step (the
+//! status then reports `line_search_capped` and the solve goes nowhere) and
+//! later iterates are not guaranteed feasible. Constraints that can be
+//! violated at the start (obstacle faces, an operating region the vehicle may
+//! be outside of) should be soft: their slack is raised at the start instead.
+//!
+//! # Convergence helper (tests only)
+//!
+//! [`converge`] is not the embedded algorithm: it runs Newton to a tiny
+//! residual at the spec's kappa, then lowers kappa tenfold per round down to a
+//! final value (continuation), with a longer but still bounded line search
+//! ([`CONVERGE_MAX_BACKTRACKS`]). The golden tests compare it with Clarabel.
+
+use nalgebra::{Cholesky, DMatrix, DVector, DVectorView, Dyn};
+
+use crate::params::{Params, StructuredQp};
+use crate::problem::{Problem, Settings, Value};
+
+/// Slack of a soft row above its violation at the start of a solve.
+pub const SLACK_MARGIN: f64 = 1e-3;
+/// Fraction of a hard box's width the start is pulled inside by.
+pub const PULL_INSIDE: f64 = 0.01;
+
+/// What one solve reports (the generated solvers report the same fields).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Status {
+    /// Newton iterations done.
+    pub iterations: u32,
+    /// `||r_p||` at the returned point.
+    pub primal_residual: f64,
+    /// `||(r_d, r_s)||` at the returned point.
+    pub dual_residual: f64,
+    /// Full residual norm at the starting (warm or cold) point.
+    pub start_residual: f64,
+    /// Whether any line search hit its cap (or found no direction).
+    pub line_search_capped: bool,
+    /// `kappa * p`: the bound on suboptimality at the barrier problem's solution.
+    pub gap_bound: f64,
+    /// Whether z, the slacks and nu are all finite.
+    pub finite: bool,
+}
+
+impl Status {
+    /// Full residual norm at the returned point.
+    pub fn residual(&self) -> f64 {
+        self.primal_residual.hypot(self.dual_residual)
+    }
+
+    /// Finite, and the residual did not grow over the solve.
+    pub fn is_good(&self) -> bool {
+        self.finite && self.residual() <= self.start_residual
+    }
+}
+
+/// What one Newton iteration did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationInfo {
+    /// The step length taken (0 when nothing moved).
+    pub step: f64,
+    /// Whether the line search hit its cap (or no direction was found).
+    pub capped: bool,
+    /// Whether every Phi and Y block could be factored.
+    pub factored: bool,
+    /// Residual norm before and after the iteration.
+    pub residual_before: f64,
+    pub residual_after: f64,
+}
+
+/// The residuals at one point (see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Residuals {
+    /// `r_d`, length nz.
+    pub dual: DVector<f64>,
+    /// `r_s`, one per soft row.
+    pub slack: DVector<f64>,
+    /// `r_p = C z - b`, dynamics rows then terminal rows.
+    pub primal: DVector<f64>,
+}
+
+impl Residuals {
+    /// `||(r_d, r_s, r_p)||_2`.
+    pub fn norm(&self) -> f64 {
+        (sum_squares(&self.dual) + sum_squares(&self.slack) + sum_squares(&self.primal)).sqrt()
+    }
+
+    /// `||(r_d, r_s)||_2`.
+    pub fn dual_norm(&self) -> f64 {
+        (sum_squares(&self.dual) + sum_squares(&self.slack)).sqrt()
+    }
+
+    /// `||r_p||_2`.
+    pub fn primal_norm(&self) -> f64 {
+        sum_squares(&self.primal).sqrt()
+    }
+}
+
+fn sum_squares(v: &DVector<f64>) -> f64 {
+    v.iter().map(|x| x * x).sum()
+}
+
+/// A Newton direction: `(dz, ds, dnu)`.
+pub type Direction = (DVector<f64>, DVector<f64>, DVector<f64>);
+
+/// A hard box on one variable of a stage: the rows `c * v <= rhs`, `c = +-1`.
+#[derive(Debug, Clone)]
+struct BoxedVar {
+    /// Index within the stage block.
+    local: usize,
+    /// (row index within the stage, coefficient +-1).
+    rows: Vec<(usize, f64)>,
+}
+
+/// Per soft row, the numbers the slack elimination needs.
+struct SoftElimination {
+    stage: usize,
+    row: usize,
+    slack: usize,
+    h: f64,
+    h_ss: f64,
+}
+
+/// The reference solver with its warm start.
+#[derive(Debug, Clone)]
+pub struct ReferenceSolver {
+    problem: Problem,
+    settings: Settings,
+    kappa: f64,
+    z: DVector<f64>,
+    s: DVector<f64>,
+    nu: DVector<f64>,
+    /// Whether z, s and nu hold a solution to shift from.
+    has_solution: bool,
+    /// Offset and length of each stage block in z.
+    offsets: Vec<usize>,
+    sizes: Vec<usize>,
+    /// Per stage, per row: the index of the row's slack when soft.
+    slack_of: Vec<Vec<Option<usize>>>,
+    /// Per stage: the variables with hard box rows.
+    boxes: Vec<Vec<BoxedVar>>,
+    /// `E_k` for k = 0..T (nx by stage k's size).
+    e_blocks: Vec<DMatrix<f64>>,
+    /// `D_k` for k = 1..=T, stored at index k-1.
+    d_blocks: Vec<DMatrix<f64>>,
+    /// `F = EF` over stage T's block.
+    f_block: DMatrix<f64>,
+    // Bookkeeping of the current solve.
+    iterations: usize,
+    capped: bool,
+    start_residual: f64,
+}
+
+impl ReferenceSolver {
+    /// A solver for `problem` with the spec's settings.
+    pub fn new(problem: &Problem) -> Self {
+        Self::with_settings(problem, problem.settings)
+    }
+
+    /// A solver for `problem` with other settings.
+    pub fn with_settings(problem: &Problem, settings: Settings) -> Self {
+        let (nx, nu, t) = (problem.nx(), problem.nu(), problem.horizon);
+        let sizes: Vec<usize> = (0..=t).map(|k| problem.stage_vars(k).len()).collect();
+        let offsets: Vec<usize> = (0..=t).map(|k| problem.stage_offset(k)).collect();
+
+        let mut slack_of = Vec::with_capacity(t + 1);
+        let mut boxes = Vec::with_capacity(t + 1);
+        let mut n_soft = 0;
+        for k in 0..=t {
+            let rows = problem.stage_rows(k);
+            let mut stage_slacks = Vec::with_capacity(rows.len());
+            let mut stage_boxes: Vec<BoxedVar> = Vec::new();
+            for (i, row) in rows.iter().enumerate() {
+                if row.soft.is_some() {
+                    stage_slacks.push(Some(n_soft));
+                    n_soft += 1;
+                    continue;
+                }
+                stage_slacks.push(None);
+                if let [(var, Value::Fixed(c))] = row.terms.as_slice()
+                    && c.abs() == 1.0
+                    && let Some(local) = problem.local_index(k, *var)
+                {
+                    match stage_boxes.iter_mut().find(|b| b.local == local) {
+                        Some(b) => b.rows.push((i, *c)),
+                        None => stage_boxes.push(BoxedVar {
+                            local,
+                            rows: vec![(i, *c)],
+                        }),
+                    }
+                }
+            }
+            stage_boxes.sort_by_key(|b| b.local);
+            slack_of.push(stage_slacks);
+            boxes.push(stage_boxes);
+        }
+
+        let a = &problem.model.a;
+        let b = &problem.model.b;
+        let e_blocks = (0..t)
+            .map(|k| {
+                let mut e = DMatrix::zeros(nx, sizes[k]);
+                if k == 0 {
+                    e.copy_from(&(-b));
+                } else {
+                    e.view_mut((0, 0), (nx, nx)).copy_from(&(-a));
+                    e.view_mut((0, nx), (nx, nu)).copy_from(&(-b));
+                }
+                e
+            })
+            .collect();
+        let d_blocks = (1..=t)
+            .map(|k| {
+                let mut d = DMatrix::zeros(nx, sizes[k]);
+                d.view_mut((0, 0), (nx, nx)).fill_with_identity();
+                d
+            })
+            .collect();
+        let f_block = problem.ef();
+
+        let nz = problem.nz();
+        ReferenceSolver {
+            problem: problem.clone(),
+            settings,
+            kappa: settings.kappa,
+            z: DVector::zeros(nz),
+            s: DVector::zeros(n_soft),
+            nu: DVector::zeros(problem.n_eq()),
+            has_solution: false,
+            offsets,
+            sizes,
+            slack_of,
+            boxes,
+            e_blocks,
+            d_blocks,
+            f_block,
+            iterations: 0,
+            capped: false,
+            start_residual: 0.0,
+        }
+    }
+
+    /// Forget the warm start: the next solve starts cold.
+    pub fn reset(&mut self) {
+        self.z.fill(0.0);
+        self.s.fill(0.0);
+        self.nu.fill(0.0);
+        self.has_solution = false;
+    }
+
+    pub fn problem(&self) -> &Problem {
+        &self.problem
+    }
+
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    pub fn set_settings(&mut self, settings: Settings) {
+        self.settings = settings;
+    }
+
+    /// The barrier weight the iterations use.
+    pub fn kappa(&self) -> f64 {
+        self.kappa
+    }
+
+    /// Change the barrier weight (continuation); the point is kept.
+    pub fn set_kappa(&mut self, kappa: f64) {
+        self.kappa = kappa;
+    }
+
+    /// One solve with the spec's settings: start, `settings.iterations`
+    /// Newton iterations, status.
+    ///
+    /// `params` must fit the problem ([`crate::params_file::check_params`]).
+    pub fn solve(&mut self, params: &Params) -> Status {
+        self.solve_with(params, self.settings.iterations, self.settings.kappa)
+    }
+
+    /// One solve with a given number of iterations and kappa.
+    pub fn solve_with(&mut self, params: &Params, iterations: usize, kappa: f64) -> Status {
+        self.kappa = kappa;
+        let qp = StructuredQp::new(&self.problem, params);
+        self.start_on(params, &qp);
+        for _ in 0..iterations {
+            self.iterate(&qp);
+        }
+        self.status(&qp)
+    }
+
+    /// Set up the starting point of a solve (cold or warm, pulled inside,
+    /// slacks raised) and reset the solve's bookkeeping.
+    pub fn start(&mut self, params: &Params) {
+        let qp = StructuredQp::new(&self.problem, params);
+        self.start_on(params, &qp);
+    }
+
+    fn start_on(&mut self, params: &Params, qp: &StructuredQp) {
+        let (nx, t) = (self.problem.nx(), self.problem.horizon);
+        if self.settings.warm_start && self.has_solution {
+            self.shift(params);
+        } else {
+            // Cold: du = 0 and the states rolled on from x0.
+            self.z.fill(0.0);
+            let mut x = params.x0.clone();
+            for k in 1..=t {
+                x = &qp.a * &x + &params.w;
+                let o = self.x_offset(k);
+                self.z.rows_mut(o, nx).copy_from(&x);
+            }
+            self.nu.fill(0.0);
+        }
+        self.pull_inside(qp);
+        self.raise_slacks(qp);
+        self.has_solution = true;
+        self.iterations = 0;
+        self.capped = false;
+        self.start_residual = self.residuals(qp).norm();
+    }
+
+    /// Warm start: shift z and nu by one stage and roll x(T) on.
+    fn shift(&mut self, params: &Params) {
+        let (nx, nu, t) = (self.problem.nx(), self.problem.nu(), self.problem.horizon);
+        let old = self.z.clone();
+        for k in 0..t - 1 {
+            let (to, from) = (self.du_offset(k), self.du_offset(k + 1));
+            self.z.rows_mut(to, nu).copy_from(&old.rows(from, nu));
+        }
+        for k in 1..t {
+            let (to, from) = (self.x_offset(k), self.x_offset(k + 1));
+            self.z.rows_mut(to, nx).copy_from(&old.rows(from, nx));
+        }
+        let last_du = self.du_offset(t - 1);
+        self.z.rows_mut(last_du, nu).fill(0.0);
+        let xt = self.x_offset(t);
+        let rolled = &self.problem.model.a * old.rows(xt, nx) + &params.w;
+        self.z.rows_mut(xt, nx).copy_from(&rolled);
+
+        let old_nu = self.nu.clone();
+        for k in 0..t - 1 {
+            self.nu
+                .rows_mut(k * nx, nx)
+                .copy_from(&old_nu.rows((k + 1) * nx, nx));
+        }
+    }
+
+    /// Clip variables with hard box rows strictly inside their box.
+    fn pull_inside(&mut self, qp: &StructuredQp) {
+        for k in 0..self.boxes.len() {
+            let o = self.offsets[k];
+            for bv in &self.boxes[k] {
+                let mut lower = f64::NEG_INFINITY;
+                let mut upper = f64::INFINITY;
+                for &(i, c) in &bv.rows {
+                    let bound = qp.stages[k].rows[i].rhs / c;
+                    if c > 0.0 {
+                        upper = upper.min(bound);
+                    } else {
+                        lower = lower.max(bound);
+                    }
+                }
+                let (has_l, has_u) = (lower.is_finite(), upper.is_finite());
+                let margin = if has_l && has_u {
+                    if upper - lower <= 0.0 {
+                        continue;
+                    }
+                    PULL_INSIDE * (upper - lower)
+                } else if has_l {
+                    PULL_INSIDE * lower.abs().max(1.0)
+                } else {
+                    PULL_INSIDE * upper.abs().max(1.0)
+                };
+                let v = &mut self.z[o + bv.local];
+                if has_l && *v < lower + margin {
+                    *v = lower + margin;
+                }
+                if has_u && *v > upper - margin {
+                    *v = upper - margin;
+                }
+            }
+        }
+    }
+
+    /// `s_i = max(a_i' z - f_i, 0) + SLACK_MARGIN` for every soft row.
+    fn raise_slacks(&mut self, qp: &StructuredQp) {
+        for (k, stage) in qp.stages.iter().enumerate() {
+            let zk = self.z.rows(self.offsets[k], self.sizes[k]);
+            for (i, row) in stage.rows.iter().enumerate() {
+                if let Some(j) = self.slack_of[k][i] {
+                    self.s[j] = (row.a.dot(&zk) - row.rhs).max(0.0) + SLACK_MARGIN;
+                }
+            }
+        }
+    }
+
+    /// One Newton iteration with the bounded two-phase line search.
+    pub fn iterate(&mut self, qp: &StructuredQp) -> IterationInfo {
+        let residual_before = self.residuals(qp).norm();
+        let (alpha, beta, m) = (
+            self.settings.alpha,
+            self.settings.beta,
+            self.settings.max_backtracks,
+        );
+        let mut info = IterationInfo {
+            step: 0.0,
+            capped: true,
+            factored: false,
+            residual_before,
+            residual_after: residual_before,
+        };
+        self.iterations += 1;
+        let Some((dz, ds, dnu)) = self.direction(qp) else {
+            self.capped = true;
+            return info;
+        };
+        info.factored = true;
+
+        let mut step = 1.0;
+        let mut feasible = false;
+        for _ in 0..m {
+            if self.strictly_feasible(qp, &(&self.z + &dz * step), &(&self.s + &ds * step)) {
+                feasible = true;
+                break;
+            }
+            step *= beta;
+        }
+        let mut capped = !feasible;
+        if feasible {
+            let mut decreased = false;
+            for _ in 0..m {
+                let trial = self.residuals_at(
+                    qp,
+                    &(&self.z + &dz * step),
+                    &(&self.s + &ds * step),
+                    &(&self.nu + &dnu * step),
+                );
+                if trial.norm() <= (1.0 - alpha * step) * residual_before {
+                    decreased = true;
+                    break;
+                }
+                step *= beta;
+            }
+            capped = !decreased;
+        } else {
+            step = 0.0;
+        }
+
+        self.z += &dz * step;
+        self.s += &ds * step;
+        self.nu += &dnu * step;
+        self.capped |= capped;
+        info.step = step;
+        info.capped = capped;
+        info.residual_after = self.residuals(qp).norm();
+        info
+    }
+
+    /// The Newton direction `(dz, ds, dnu)` at the current point; NaN
+    /// everywhere when a block cannot be factored.
+    pub fn newton_step(&self, qp: &StructuredQp) -> Direction {
+        self.direction(qp).unwrap_or_else(|| {
+            (
+                DVector::from_element(self.z.len(), f64::NAN),
+                DVector::from_element(self.s.len(), f64::NAN),
+                DVector::from_element(self.nu.len(), f64::NAN),
+            )
+        })
+    }
+
+    fn direction(&self, qp: &StructuredQp) -> Option<Direction> {
+        let (nx, t) = (self.problem.nx(), self.problem.horizon);
+        let nf = self.f_block.nrows();
+        let kappa = self.kappa;
+        let r = self.residuals(qp);
+
+        // Phi blocks and the reduced dual residual, soft slacks eliminated.
+        let mut phi_factors: Vec<Cholesky<f64, Dyn>> = Vec::with_capacity(t + 1);
+        let mut rt: Vec<DVector<f64>> = Vec::with_capacity(t + 1);
+        let mut eliminated = Vec::new();
+        for (k, stage) in qp.stages.iter().enumerate() {
+            let (o, n) = (self.offsets[k], self.sizes[k]);
+            let zk = self.z.rows(o, n);
+            let mut phi = &stage.h * 2.0;
+            let mut rtk = r.dual.rows(o, n).into_owned();
+            for (i, row) in stage.rows.iter().enumerate() {
+                match (self.slack_of[k][i], row.soft) {
+                    (Some(j), Some(soft)) => {
+                        let tt = row.rhs + self.s[j] - row.a.dot(&zk);
+                        let h = kappa / (tt * tt);
+                        let h_ss = 2.0 * soft.rho2 + h + kappa / (self.s[j] * self.s[j]);
+                        phi += (h - h * h / h_ss) * &row.a * row.a.transpose();
+                        rtk += (h * r.slack[j] / h_ss) * &row.a;
+                        eliminated.push(SoftElimination {
+                            stage: k,
+                            row: i,
+                            slack: j,
+                            h,
+                            h_ss,
+                        });
+                    }
+                    _ => {
+                        let tt = row.rhs - row.a.dot(&zk);
+                        let h = kappa / (tt * tt);
+                        phi += h * &row.a * row.a.transpose();
+                    }
+                }
+            }
+            phi_factors.push(Cholesky::new(phi)?);
+            rt.push(rtk);
+        }
+
+        // Y = C Phi^-1 C', block tridiagonal plus the terminal block row.
+        let phi_inv_et: Vec<DMatrix<f64>> = (0..t)
+            .map(|k| phi_factors[k].solve(&self.e_blocks[k].transpose()))
+            .collect();
+        let phi_inv_dt: Vec<DMatrix<f64>> = (1..=t)
+            .map(|k| phi_factors[k].solve(&self.d_blocks[k - 1].transpose()))
+            .collect();
+        let phi_inv_ft = phi_factors[t].solve(&self.f_block.transpose());
+        let d = |k: usize| &self.d_blocks[k - 1];
+        let y_diag: Vec<DMatrix<f64>> = (0..t)
+            .map(|k| &self.e_blocks[k] * &phi_inv_et[k] + d(k + 1) * &phi_inv_dt[k])
+            .collect();
+        let y_next: Vec<DMatrix<f64>> = (0..t.saturating_sub(1))
+            .map(|k| d(k + 1) * &phi_inv_et[k + 1])
+            .collect();
+        let y_fc = d(t) * &phi_inv_ft;
+        let y_ff = &self.f_block * &phi_inv_ft;
+
+        // Block Cholesky of Y.
+        let mut l_diag: Vec<DMatrix<f64>> = Vec::with_capacity(t);
+        // l_sub_t[k-1] = L_(k,k-1)', k = 1..T.
+        let mut l_sub_t: Vec<DMatrix<f64>> = Vec::with_capacity(t);
+        l_diag.push(cholesky_factor(y_diag[0].clone())?);
+        for k in 1..t {
+            let lt = lower_solve(&l_diag[k - 1], &y_next[k - 1])?;
+            let schur = &y_diag[k] - lt.transpose() * &lt;
+            l_diag.push(cholesky_factor(schur)?);
+            l_sub_t.push(lt);
+        }
+        let (l_fc, l_ff) = if nf > 0 {
+            let l_fc = lower_solve(&l_diag[t - 1], &y_fc)?;
+            let l_ff = cholesky_factor(&y_ff - l_fc.transpose() * &l_fc)?;
+            (l_fc, l_ff)
+        } else {
+            (DMatrix::zeros(nx, 0), DMatrix::zeros(0, 0))
+        };
+
+        // Right-hand side r_p - C Phi^-1 rt_d.
+        let mut phi_inv_rt = DVector::zeros(self.z.len());
+        for k in 0..=t {
+            phi_inv_rt
+                .rows_mut(self.offsets[k], self.sizes[k])
+                .copy_from(&phi_factors[k].solve(&rt[k]));
+        }
+        let rhs = &r.primal - self.apply_c(qp, &phi_inv_rt);
+
+        // Forward substitution L v = rhs.
+        let mut v: Vec<DVector<f64>> = Vec::with_capacity(t + 1);
+        for k in 0..t {
+            let mut b = rhs.rows(k * nx, nx).into_owned();
+            if k >= 1 {
+                b -= l_sub_t[k - 1].transpose() * &v[k - 1];
+            }
+            v.push(lower_solve_vec(&l_diag[k], &b)?);
+        }
+        let v_f = if nf > 0 {
+            let b = rhs.rows(t * nx, nf) - l_fc.transpose() * &v[t - 1];
+            lower_solve_vec(&l_ff, &b)?
+        } else {
+            DVector::zeros(0)
+        };
+
+        // Back substitution L' dnu = v.
+        let mut dnu = DVector::zeros(self.nu.len());
+        let dnu_f = if nf > 0 {
+            upper_solve_vec(&l_ff, &v_f)?
+        } else {
+            DVector::zeros(0)
+        };
+        dnu.rows_mut(t * nx, nf).copy_from(&dnu_f);
+        for k in (0..t).rev() {
+            let mut b = v[k].clone();
+            if k + 1 < t {
+                b -= &l_sub_t[k] * dnu.rows((k + 1) * nx, nx);
+            }
+            if k + 1 == t && nf > 0 {
+                b -= &l_fc * &dnu_f;
+            }
+            let dnu_k = upper_solve_vec(&l_diag[k], &b)?;
+            dnu.rows_mut(k * nx, nx).copy_from(&dnu_k);
+        }
+
+        // dz = -Phi^-1 (rt_d + C' dnu), per stage.
+        let ct_dnu = self.apply_ct(&dnu);
+        let mut dz = DVector::zeros(self.z.len());
+        for k in 0..=t {
+            let (o, n) = (self.offsets[k], self.sizes[k]);
+            let b = &rt[k] + ct_dnu.rows(o, n);
+            dz.rows_mut(o, n).copy_from(&(-phi_factors[k].solve(&b)));
+        }
+
+        // ds_i = -(r_s,i - h_i a_i' dz) / H_ss,i.
+        let mut ds = DVector::zeros(self.s.len());
+        for e in &eliminated {
+            let a = &qp.stages[e.stage].rows[e.row].a;
+            let dzk = dz.rows(self.offsets[e.stage], self.sizes[e.stage]);
+            ds[e.slack] = -(r.slack[e.slack] - e.h * a.dot(&dzk)) / e.h_ss;
+        }
+        Some((dz, ds, dnu))
+    }
+
+    /// Every `t_i > 0` and every `s_i > 0` at `(z, s)`.
+    fn strictly_feasible(&self, qp: &StructuredQp, z: &DVector<f64>, s: &DVector<f64>) -> bool {
+        if !s.iter().all(|&x| x > 0.0) {
+            return false;
+        }
+        qp.stages.iter().enumerate().all(|(k, stage)| {
+            let zk = z.rows(self.offsets[k], self.sizes[k]);
+            stage
+                .rows
+                .iter()
+                .enumerate()
+                .all(|(i, row)| row_margin(row, &zk, self.slack_of[k][i].map(|j| s[j])) > 0.0)
+        })
+    }
+
+    /// The residuals at the current point.
+    pub fn residuals(&self, qp: &StructuredQp) -> Residuals {
+        self.residuals_at(qp, &self.z, &self.s, &self.nu)
+    }
+
+    /// The residuals at any point, with the current kappa.
+    pub fn residuals_at(
+        &self,
+        qp: &StructuredQp,
+        z: &DVector<f64>,
+        s: &DVector<f64>,
+        nu: &DVector<f64>,
+    ) -> Residuals {
+        let kappa = self.kappa;
+        let mut dual = self.apply_ct(nu);
+        let mut slack = DVector::zeros(s.len());
+        for (k, stage) in qp.stages.iter().enumerate() {
+            let (o, n) = (self.offsets[k], self.sizes[k]);
+            let zk = z.rows(o, n);
+            let mut rk = &stage.h * zk * 2.0 + &stage.g;
+            for (i, row) in stage.rows.iter().enumerate() {
+                let sj = self.slack_of[k][i].map(|j| s[j]);
+                let tt = row_margin(row, &zk, sj);
+                rk += (kappa / tt) * &row.a;
+                if let (Some(j), Some(soft)) = (self.slack_of[k][i], row.soft) {
+                    slack[j] = soft.rho1 + 2.0 * soft.rho2 * s[j] - kappa / tt - kappa / s[j];
+                }
+            }
+            let mut dk = dual.rows_mut(o, n);
+            dk += rk;
+        }
+        let primal = self.apply_c(qp, z) - self.rhs_b(qp);
+        Residuals {
+            dual,
+            slack,
+            primal,
+        }
+    }
+
+    /// The status at the current point.
+    pub fn status(&self, qp: &StructuredQp) -> Status {
+        let r = self.residuals(qp);
+        let finite = self
+            .z
+            .iter()
+            .chain(self.s.iter())
+            .chain(self.nu.iter())
+            .all(|x| x.is_finite());
+        Status {
+            iterations: self.iterations as u32,
+            primal_residual: r.primal_norm(),
+            dual_residual: r.dual_norm(),
+            start_residual: self.start_residual,
+            line_search_capped: self.capped,
+            gap_bound: self.kappa * self.problem.barrier_terms() as f64,
+            finite,
+        }
+    }
+
+    /// Run Newton at the current kappa from the current point until the
+    /// residual norm is at most `tolerance`, an iteration cannot reduce it any
+    /// more (its line search capped: the round-off floor, which grows like
+    /// multiplier^2 * eps / kappa), or `max_iterations` are done.
+    pub fn converge_at(
+        &mut self,
+        qp: &StructuredQp,
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> Convergence {
+        let mut done = Convergence {
+            iterations: 0,
+            residual: self.residuals(qp).norm(),
+            reached: false,
+            stalled: false,
+        };
+        while done.iterations < max_iterations {
+            if done.residual <= tolerance {
+                break;
+            }
+            let info = self.iterate(qp);
+            done.iterations += 1;
+            done.residual = info.residual_after;
+            if info.capped {
+                done.stalled = true;
+                break;
+            }
+        }
+        done.reached = done.residual <= tolerance;
+        done
+    }
+
+    /// `C z` (dynamics rows, then terminal rows).
+    fn apply_c(&self, qp: &StructuredQp, z: &DVector<f64>) -> DVector<f64> {
+        let (nx, nu, t) = (qp.nx, qp.nu, qp.horizon);
+        let nf = qp.ef.nrows();
+        let mut out = DVector::zeros(t * nx + nf);
+        for k in 0..t {
+            let mut row = z.rows(self.x_offset(k + 1), nx) - &qp.b * z.rows(self.du_offset(k), nu);
+            if k >= 1 {
+                row -= &qp.a * z.rows(self.x_offset(k), nx);
+            }
+            out.rows_mut(k * nx, nx).copy_from(&row);
+        }
+        if nf > 0 {
+            let term = &qp.ef * z.rows(self.x_offset(t), nx);
+            out.rows_mut(t * nx, nf).copy_from(&term);
+        }
+        out
+    }
+
+    /// `C' nu`.
+    fn apply_ct(&self, nu_vec: &DVector<f64>) -> DVector<f64> {
+        let (nx, nu, t) = (self.problem.nx(), self.problem.nu(), self.problem.horizon);
+        let nf = self.f_block.nrows();
+        let (a, b) = (&self.problem.model.a, &self.problem.model.b);
+        let mut out = DVector::zeros(self.z.len());
+        for k in 0..t {
+            let nk = nu_vec.rows(k * nx, nx);
+            let mut x_next = out.rows_mut(self.x_offset(k + 1), nx);
+            x_next += nk;
+            let mut du = out.rows_mut(self.du_offset(k), nu);
+            du -= b.transpose() * nk;
+            if k >= 1 {
+                let mut x = out.rows_mut(self.x_offset(k), nx);
+                x -= a.transpose() * nk;
+            }
+        }
+        if nf > 0 {
+            let mut x_t = out.rows_mut(self.x_offset(t), nx);
+            x_t += self.f_block.transpose() * nu_vec.rows(t * nx, nf);
+        }
+        out
+    }
+
+    /// `b`: the dynamics right-hand sides, then `eF`.
+    fn rhs_b(&self, qp: &StructuredQp) -> DVector<f64> {
+        let nx = qp.nx;
+        let mut b = DVector::zeros(self.nu.len());
+        for (k, bk) in qp.b_dyn.iter().enumerate() {
+            b.rows_mut(k * nx, nx).copy_from(bk);
+        }
+        b.rows_mut(qp.horizon * nx, qp.ef_rhs.len())
+            .copy_from(&qp.ef_rhs);
+        b
+    }
+
+    /// Offset of x(k), k in 1..=T, in z.
+    fn x_offset(&self, k: usize) -> usize {
+        self.offsets[k]
+    }
+
+    /// Offset of du(k), k in 0..T, in z.
+    fn du_offset(&self, k: usize) -> usize {
+        self.offsets[k] + if k >= 1 { self.problem.nx() } else { 0 }
+    }
+
+    /// The decision vector `(du(0), x(1), ..., du(T-1), x(T))`.
+    pub fn z(&self) -> &DVector<f64> {
+        &self.z
+    }
+
+    /// The soft rows' slacks (numbered as in the module docs).
+    pub fn slacks(&self) -> &DVector<f64> {
+        &self.s
+    }
+
+    /// The multipliers of the equality rows (dynamics, then terminal).
+    pub fn nu(&self) -> &DVector<f64> {
+        &self.nu
+    }
+
+    /// du(0): the decision to apply now.
+    pub fn first_input(&self) -> DVector<f64> {
+        self.z
+            .rows(self.du_offset(0), self.problem.nu())
+            .into_owned()
+    }
+
+    /// du(0..T).
+    pub fn inputs(&self) -> Vec<DVector<f64>> {
+        (0..self.problem.horizon)
+            .map(|k| {
+                self.z
+                    .rows(self.du_offset(k), self.problem.nu())
+                    .into_owned()
+            })
+            .collect()
+    }
+
+    /// x(1..=T).
+    pub fn states(&self) -> Vec<DVector<f64>> {
+        (1..=self.problem.horizon)
+            .map(|k| {
+                self.z
+                    .rows(self.x_offset(k), self.problem.nx())
+                    .into_owned()
+            })
+            .collect()
+    }
+}
+
+/// `t = f + s - a' z_k` (s only for soft rows).
+fn row_margin(row: &crate::params::NumericRow, zk: &DVectorView<f64>, s: Option<f64>) -> f64 {
+    row.rhs + s.unwrap_or(0.0) - row.a.dot(zk)
+}
+
+/// The lower Cholesky factor, or None when not positive definite.
+fn cholesky_factor(m: DMatrix<f64>) -> Option<DMatrix<f64>> {
+    Cholesky::new(m).map(|c| c.l())
+}
+
+/// `L^-1 B` for lower triangular L.
+fn lower_solve(l: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    l.solve_lower_triangular(b)
+}
+
+fn lower_solve_vec(l: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
+    l.solve_lower_triangular(b)
+}
+
+/// `L'^-1 b` for lower triangular L.
+fn upper_solve_vec(l: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
+    l.tr_solve_lower_triangular(b)
+}
+
+/// Line-search cap of [`converge`]: with beta = 0.9 the shortest step is about 2e-3.
+pub const CONVERGE_MAX_BACKTRACKS: usize = 60;
+/// Residual norm [`converge`] drives each round to.
+pub const CONVERGE_TOLERANCE: f64 = 1e-9;
+/// Newton iterations [`converge`] allows per kappa.
+pub const CONVERGE_MAX_ITERATIONS: usize = 200;
+
+/// The settings [`converge`] uses: the spec's, cold start, long line search.
+pub fn convergence_settings(problem: &Problem) -> Settings {
+    Settings {
+        max_backtracks: CONVERGE_MAX_BACKTRACKS,
+        warm_start: false,
+        ..problem.settings
+    }
+}
+
+/// How [`ReferenceSolver::converge_at`] ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Convergence {
+    pub iterations: usize,
+    /// Residual norm at the end.
+    pub residual: f64,
+    /// The residual norm reached the tolerance.
+    pub reached: bool,
+    /// An iteration could not reduce the residual norm (line search capped).
+    pub stalled: bool,
+}
+
+impl Convergence {
+    /// Ended by the tolerance or at the round-off floor, not by the iteration cap.
+    pub fn settled(&self) -> bool {
+        self.reached || self.stalled
+    }
+}
+
+/// A solver run to convergence (tests only; see the module docs).
+#[derive(Debug, Clone)]
+pub struct Converged {
+    pub solver: ReferenceSolver,
+    pub status: Status,
+    /// Whether every round settled ([`Convergence::settled`]). Not a proof of
+    /// optimality: the golden tests compare the point with Clarabel's.
+    pub converged: bool,
+    /// The kappa of the last round.
+    pub kappa: f64,
+}
+
+/// Newton to convergence at the spec's kappa, then kappa lowered tenfold per
+/// round (each round converged) down to `kappa_final`. With `kappa_final`
+/// at or above the spec's kappa, one round at `kappa_final`.
+pub fn converge(problem: &Problem, params: &Params, kappa_final: f64) -> Converged {
+    let qp = StructuredQp::new(problem, params);
+    let mut solver = ReferenceSolver::with_settings(problem, convergence_settings(problem));
+    let mut kappa = problem.settings.kappa.max(kappa_final);
+    solver.set_kappa(kappa);
+    solver.start_on(params, &qp);
+    let mut converged = true;
+    loop {
+        solver.set_kappa(kappa);
+        converged &= solver
+            .converge_at(&qp, CONVERGE_TOLERANCE, CONVERGE_MAX_ITERATIONS)
+            .settled();
+        if kappa <= kappa_final {
+            break;
+        }
+        kappa = (kappa * 0.1).max(kappa_final);
+    }
+    let status = solver.status(&qp);
+    Converged {
+        solver,
+        status,
+        converged,
+        kappa,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(name: &str) -> Problem {
+        crate::load(format!(
+            "{}/../generated/models/{name}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("shipped model loads")
+    }
+
+    fn axis_params(p: &Problem) -> Params {
+        let mut params = Params::zeros(p);
+        params.x0[1] = 0.3; // moving
+        params.target[0] = 1.0; // away from the setpoint
+        params.bounds = vec![-0.5, 0.5];
+        params
+    }
+
+    #[test]
+    fn cold_start_rolls_the_states_on_from_x0() {
+        let p = model("ardrone_axis");
+        let mut params = axis_params(&p);
+        params.w[0] = 0.001;
+        let mut solver = ReferenceSolver::new(&p);
+        solver.start(&params);
+        let mut x = params.x0.clone();
+        for (k, xk) in solver.states().iter().enumerate() {
+            x = &p.model.a * &x + &params.w;
+            assert!((xk - &x).amax() < 1e-15, "stage {}", k + 1);
+        }
+        assert!(solver.inputs().iter().all(|u| u.amax() == 0.0));
+        assert!(solver.nu().amax() == 0.0);
+    }
+
+    #[test]
+    fn warm_start_shifts_by_one_stage() {
+        let p = model("ardrone_axis");
+        let params = axis_params(&p);
+        let mut solver = ReferenceSolver::new(&p);
+        let status = solver.solve(&params);
+        assert!(status.finite);
+        let (xs, us, nu) = (solver.states(), solver.inputs(), solver.nu().clone());
+        solver.start(&params);
+        let t = p.horizon;
+        let (xs2, us2) = (solver.states(), solver.inputs());
+        for k in 0..t - 1 {
+            // Shifted, then pulled inside (|u| <= 0.37 may clip) — compare
+            // the p, v, a states, which have no hard box.
+            assert_eq!(us2[k], us[k + 1]);
+            assert_eq!(xs2[k].rows(0, 3), xs[k + 1].rows(0, 3));
+        }
+        assert_eq!(us2[t - 1].amax(), 0.0);
+        let rolled = &p.model.a * &xs[t - 1] + &params.w;
+        assert_eq!(xs2[t - 1].rows(0, 3), rolled.rows(0, 3));
+        let nx = p.nx();
+        assert_eq!(solver.nu().rows(0, nx * (t - 1)), nu.rows(nx, nx * (t - 1)));
+        assert_eq!(
+            solver.nu().rows(nx * (t - 1), nx),
+            nu.rows(nx * (t - 1), nx)
+        );
+    }
+
+    #[test]
+    fn start_pulls_hard_boxes_inside_and_raises_slacks() {
+        let p = model("ardrone_axis");
+        let mut params = axis_params(&p);
+        params.x0[3] = 0.37; // the input state on its hard bound
+        params.x0[1] = 0.9; // velocity beyond its soft bound
+        let mut solver = ReferenceSolver::new(&p);
+        solver.start(&params);
+        let qp = StructuredQp::new(&p, &params);
+        for x in solver.states() {
+            // 0.37 clipped to 0.37 - 0.01 * 0.74.
+            assert!((x[3] - (0.37 - 0.0074)).abs() < 1e-15, "{x}");
+        }
+        assert!(solver.strictly_feasible(&qp, solver.z(), solver.slacks()));
+        assert!(solver.slacks().iter().all(|&s| s >= SLACK_MARGIN));
+        assert!(
+            solver.slacks().iter().any(|&s| s > 0.1),
+            "v violation raised"
+        );
+    }
+
+    #[test]
+    fn iterations_stay_strictly_feasible_and_reduce_the_residual() {
+        for name in ["ardrone_axis", "ardrone_planar", "masses"] {
+            let p = model(name);
+            let mut params = Params::zeros(&p);
+            params.x0[0] = 1.0;
+            let qp = StructuredQp::new(&p, &params);
+            let mut solver = ReferenceSolver::new(&p);
+            solver.start(&params);
+            let r0 = solver.residuals(&qp).norm();
+            for _ in 0..p.settings.iterations {
+                let info = solver.iterate(&qp);
+                assert!(info.factored && info.step > 0.0, "{name}: {info:?}");
+                assert!(solver.strictly_feasible(&qp, solver.z(), solver.slacks()));
+            }
+            let status = solver.status(&qp);
+            assert!(status.is_good(), "{name}: {status:?}");
+            assert!(status.residual() < 0.1 * r0, "{name}: {status:?} from {r0}");
+        }
+    }
+
+    #[test]
+    fn converged_point_is_central() {
+        let p = model("ardrone_axis");
+        let params = axis_params(&p);
+        let c = converge(&p, &params, p.settings.kappa);
+        assert!(c.converged, "{:?}", c.status);
+        assert!(c.status.residual() <= 1e-8, "{:?}", c.status);
+        assert_eq!(
+            c.status.gap_bound,
+            p.settings.kappa * p.barrier_terms() as f64
+        );
+    }
+}

@@ -1,0 +1,414 @@
+//! The closed loop at the control rate (20 Hz in the paper): convexify,
+//! target state (eq. 10), solve, apply the first input change, or fall back
+//! on the shifted previous plan when a solve's status is bad.
+//!
+//! Frames. *Tracking* (the paper's choice) keeps one fixed frame and passes
+//! the target state xS to the solver. *Regulation* moves the origin to the
+//! setpoint `r`: states, target and constraints are shifted by `C' r` before
+//! the solve and the plan is shifted back. The shift is exact for this model
+//! (position columns of `A` are unit columns, so `(A - I) C' r = 0`) and
+//! leaves the velocity and input bounds unchanged; the solver's warm start,
+//! however, stays in the frame of the previous setpoint, which is what makes
+//! regulation struggle when the setpoint jumps (paper Fig. 6).
+//!
+//! Fallback. A bad status (not finite, or the residual grew) leaves the
+//! previous good plan in force: the input change applied is that plan's
+//! `du(j)` for the `j`-th step since it was made (0 beyond its horizon), and
+//! it also supplies the predictions. A non-finite solve also resets the
+//! solver's warm start. Every bad solve is counted.
+//!
+//! Nothing here allocates: plans and regions are fixed-size arrays and the
+//! obstacles are borrowed slices.
+
+use crate::disturbance::DisturbanceEstimator;
+use crate::estimator::AxisEstimate;
+use crate::geometry::{Rect, Segment, Vec2};
+use crate::linalg::{mat_t_vec, mat_vec};
+use crate::mpc::{
+    AXIS_NX, AxisMpc, Mpc, PLANAR_NX, PlanarMpc, Polytopes, PositionBounds, Setup, SolveStatus,
+};
+use crate::orthogonal::{OperatingRectangle, OrthogonalConvexifier};
+use crate::polygon::{FACES, PolygonConfig, PolygonConvexifier, PolygonRegions};
+
+/// Setpoint formulation (paper section III and Fig. 6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Formulation {
+    Tracking,
+    Regulation,
+}
+
+/// Loop options.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerConfig {
+    pub formulation: Formulation,
+    /// Estimate `w` from the prediction error (off: `w = 0`).
+    pub disturbance_estimate: bool,
+    /// Low-pass weight of a new prediction error, in (0, 1].
+    pub disturbance_filter: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            formulation: Formulation::Tracking,
+            disturbance_estimate: true,
+            disturbance_filter: 0.2,
+        }
+    }
+}
+
+/// What one control step did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepReport {
+    /// Inputs to apply now (x, y).
+    pub u: Vec2,
+    pub setpoint: Vec2,
+    /// Solves this step, and how many had a bad status.
+    pub solves: u32,
+    pub bad_solves: u32,
+    /// Position estimate now minus the position the plan in force predicted
+    /// for now (`None` on the first step).
+    pub prediction_error: Option<Vec2>,
+    /// The disturbance estimate's position and velocity parts (x, y).
+    pub w_position: Vec2,
+    pub w_velocity: Vec2,
+}
+
+/// The plan in force: the last good solve's inputs and (absolute) states.
+#[derive(Clone, Copy, Debug)]
+struct Plan<const NX: usize, const NU: usize, const H: usize> {
+    inputs: [[f64; NU]; H],
+    states: [[f64; NX]; H],
+    /// Control steps since the plan was made.
+    elapsed: usize,
+    valid: bool,
+}
+
+impl<const NX: usize, const NU: usize, const H: usize> Plan<NX, NU, H> {
+    const EMPTY: Self = Plan {
+        inputs: [[0.0; NU]; H],
+        states: [[0.0; NX]; H],
+        elapsed: 0,
+        valid: false,
+    };
+
+    fn store(&mut self, inputs: &[[f64; NU]; H], states: &[[f64; NX]; H], shift: &[f64; NX]) {
+        self.inputs = *inputs;
+        for (dst, src) in self.states.iter_mut().zip(states) {
+            for i in 0..NX {
+                dst[i] = src[i] + shift[i];
+            }
+        }
+        self.elapsed = 0;
+        self.valid = true;
+    }
+
+    /// Input change for now: `du(elapsed)`.
+    fn input_now(&self) -> [f64; NU] {
+        if self.valid && self.elapsed < H {
+            self.inputs[self.elapsed]
+        } else {
+            [0.0; NU]
+        }
+    }
+
+    /// Predicted state `i` steps from now (`i >= 0`), `x(elapsed + i)`, held
+    /// at the plan's end; `None` for "now" right after the plan was made.
+    fn predicted(&self, i: usize) -> Option<[f64; NX]> {
+        let j = self.elapsed + i;
+        (self.valid && j >= 1).then(|| self.states[(j - 1).min(H - 1)])
+    }
+}
+
+/// Bookkeeping of one solver in the loop.
+#[derive(Clone, Copy, Debug)]
+struct SolverLoop<const NX: usize, const NU: usize, const H: usize> {
+    plan: Plan<NX, NU, H>,
+    previous: Option<([f64; NX], [f64; NU])>,
+    disturbance: DisturbanceEstimator<NX>,
+}
+
+impl<const NX: usize, const NU: usize, const H: usize> SolverLoop<NX, NU, H> {
+    fn new<const NY: usize>(
+        model: &crate::mpc::Model<NX, NU, NY>,
+        config: &ControllerConfig,
+    ) -> Self {
+        SolverLoop {
+            plan: Plan::EMPTY,
+            previous: None,
+            disturbance: DisturbanceEstimator::new(
+                &model.a,
+                config.disturbance_filter,
+                config.disturbance_estimate,
+            ),
+        }
+    }
+
+    /// Start of a step: advance the plan, update `w`; returns `w` and the
+    /// state the plan in force predicted for now.
+    fn begin<const NY: usize>(
+        &mut self,
+        x0: &[f64; NX],
+        model: &crate::mpc::Model<NX, NU, NY>,
+    ) -> ([f64; NX], Option<[f64; NX]>) {
+        if self.plan.valid {
+            self.plan.elapsed += 1;
+        }
+        let predicted_now = self.plan.predicted(0);
+        let w = match self.previous {
+            Some((x, du)) => {
+                let ax = mat_vec(&model.a, &x);
+                let bu = mat_vec(&model.b, &du);
+                let pred: [f64; NX] = core::array::from_fn(|i| ax[i] + bu[i]);
+                self.disturbance.update(x0, &pred)
+            }
+            None => self.disturbance.estimate(),
+        };
+        (w, predicted_now)
+    }
+
+    /// After the solve: keep its plan when good, else stay on the old one;
+    /// returns the input change to apply.
+    fn finish<const NY: usize, S: Mpc<NX, NU, NY, H>>(
+        &mut self,
+        solver: &mut S,
+        status: &SolveStatus,
+        x0: &[f64; NX],
+        shift: &[f64; NX],
+    ) -> [f64; NU] {
+        if status.good {
+            self.plan.store(solver.inputs(), solver.states(), shift);
+        } else if !status.finite {
+            solver.reset();
+        }
+        let du = self.plan.input_now();
+        self.previous = Some((*x0, du));
+        du
+    }
+
+    fn reset(&mut self) {
+        self.plan = Plan::EMPTY;
+        self.previous = None;
+        self.disturbance.reset();
+    }
+}
+
+fn shifted<const NX: usize>(x: &[f64; NX], shift: &[f64; NX]) -> [f64; NX] {
+    core::array::from_fn(|i| x[i] - shift[i])
+}
+
+/// Orthogonal convexifier driving two per-axis solvers (paper II.A).
+pub struct OrthogonalController<S: AxisMpc<H>, const H: usize> {
+    pub solvers: [S; 2],
+    pub convexifier: OrthogonalConvexifier,
+    pub config: ControllerConfig,
+    loops: [SolverLoop<AXIS_NX, 1, H>; 2],
+    u: [f64; 2],
+    region: Option<OperatingRectangle>,
+}
+
+impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
+    pub fn new(solvers: [S; 2], arena: Rect, config: ControllerConfig) -> Self {
+        let loops = [
+            SolverLoop::new(solvers[0].model(), &config),
+            SolverLoop::new(solvers[1].model(), &config),
+        ];
+        OrthogonalController {
+            solvers,
+            convexifier: OrthogonalConvexifier::new(arena),
+            config,
+            loops,
+            u: [0.0; 2],
+            region: None,
+        }
+    }
+
+    /// The operating rectangle of the last step.
+    pub fn region(&self) -> Option<&OperatingRectangle> {
+        self.region.as_ref()
+    }
+
+    /// The plan in force, axis `axis`: predicted position `i` steps ahead.
+    pub fn predicted_position(&self, axis: usize, i: usize) -> Option<f64> {
+        self.loops[axis].plan.predicted(i).map(|x| x[0])
+    }
+
+    pub fn reset(&mut self) {
+        for (s, l) in self.solvers.iter_mut().zip(self.loops.iter_mut()) {
+            s.reset();
+            l.reset();
+        }
+        self.u = [0.0; 2];
+        self.region = None;
+    }
+
+    /// One control step from the state estimate of each axis, towards
+    /// `target`, among inflated axis-aligned `obstacles`.
+    pub fn step(
+        &mut self,
+        estimate: [AxisEstimate; 2],
+        target: Vec2,
+        obstacles: &[Rect],
+    ) -> StepReport {
+        let position = Vec2::new(estimate[0].p, estimate[1].p);
+        let region = self.convexifier.region(position, target, obstacles);
+        self.region = Some(region);
+        let mut report = StepReport {
+            u: Vec2::ZERO,
+            setpoint: region.setpoint,
+            solves: 2,
+            bad_solves: 0,
+            prediction_error: None,
+            w_position: Vec2::ZERO,
+            w_velocity: Vec2::ZERO,
+        };
+        let mut error = Vec2::ZERO;
+        let mut have_error = true;
+        for axis in 0..2 {
+            let e = estimate[axis];
+            let x0 = [e.p, e.v, e.a, self.u[axis]];
+            let solver = &mut self.solvers[axis];
+            let lp = &mut self.loops[axis];
+            let (w, predicted_now) = lp.begin(&x0, solver.model());
+            match predicted_now {
+                Some(p) => error.set(axis, x0[0] - p[0]),
+                None => have_error = false,
+            }
+            report.w_position.set(axis, w[0]);
+            report.w_velocity.set(axis, w[1]);
+            let setpoint = [region.setpoint.get(axis)];
+            let target_state = solver.target_state(&setpoint, &w);
+            let shift = match self.config.formulation {
+                Formulation::Tracking => [0.0; AXIS_NX],
+                Formulation::Regulation => mat_t_vec(&solver.model().c, &setpoint),
+            };
+            let setup = Setup {
+                x0: shifted(&x0, &shift),
+                w,
+                target: shifted(&target_state, &shift),
+            };
+            let bounds = PositionBounds {
+                lower: region.rect.min_along(axis) - shift[0],
+                upper: region.rect.max_along(axis) - shift[0],
+            };
+            let status = solver.solve(&setup, &bounds);
+            if !status.good {
+                report.bad_solves += 1;
+            }
+            let du = lp.finish(solver, &status, &x0, &shift);
+            self.u[axis] += du[0];
+            report.u.set(axis, self.u[axis]);
+        }
+        report.prediction_error = have_error.then_some(error);
+        report
+    }
+}
+
+/// Non-orthogonal convexifier driving the planar solver (paper II.B).
+pub struct PolygonController<S: PlanarMpc<H>, const H: usize> {
+    pub solver: S,
+    pub convexifier: PolygonConvexifier,
+    pub config: ControllerConfig,
+    lp: SolverLoop<PLANAR_NX, 2, H>,
+    u: [f64; 2],
+    /// State indices of p_x and p_y (from C).
+    position_index: [usize; 2],
+}
+
+impl<S: PlanarMpc<H>, const H: usize> PolygonController<S, H> {
+    pub fn new(solver: S, shape: PolygonConfig, config: ControllerConfig) -> Self {
+        let lp = SolverLoop::new(solver.model(), &config);
+        let c = &solver.model().c;
+        let position_index =
+            core::array::from_fn(|r| (0..PLANAR_NX).find(|&j| c[r][j] != 0.0).unwrap_or(0));
+        PolygonController {
+            solver,
+            convexifier: PolygonConvexifier::new(shape),
+            config,
+            lp,
+            u: [0.0; 2],
+            position_index,
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.solver.reset();
+        self.lp.reset();
+        self.convexifier.reset();
+        self.u = [0.0; 2];
+    }
+
+    /// The plan in force: predicted position `i` steps ahead.
+    pub fn predicted_position(&self, i: usize) -> Option<Vec2> {
+        self.lp
+            .plan
+            .predicted(i)
+            .map(|x| Vec2::new(x[self.position_index[0]], x[self.position_index[1]]))
+    }
+
+    /// One control step from the state estimate of each axis, towards
+    /// `target`, among inflated obstacle `faces`; also returns the regions.
+    pub fn step(
+        &mut self,
+        estimate: [AxisEstimate; 2],
+        target: Vec2,
+        faces: &[Segment],
+    ) -> (StepReport, PolygonRegions<H>) {
+        let position = Vec2::new(estimate[0].p, estimate[1].p);
+        let x0 = [
+            estimate[0].p,
+            estimate[0].v,
+            estimate[0].a,
+            self.u[0],
+            estimate[1].p,
+            estimate[1].v,
+            estimate[1].a,
+            self.u[1],
+        ];
+        let (w, predicted_now) = self.lp.begin(&x0, self.solver.model());
+        // Previous plan's positions for times t .. t+H-1 (step 6 of polygon.rs).
+        let previous: Option<[Vec2; H]> = self
+            .lp
+            .plan
+            .valid
+            .then(|| core::array::from_fn(|i| self.predicted_position(i).unwrap_or(position)));
+        let regions = self
+            .convexifier
+            .regions(position, target, previous.as_ref(), faces);
+        let setpoint = [regions.setpoint.x, regions.setpoint.y];
+        let target_state = self.solver.target_state(&setpoint, &w);
+        let shift = match self.config.formulation {
+            Formulation::Tracking => [0.0; PLANAR_NX],
+            Formulation::Regulation => mat_t_vec(&self.solver.model().c, &setpoint),
+        };
+        let shift_position =
+            Vec2::new(shift[self.position_index[0]], shift[self.position_index[1]]);
+        let mut polytopes = Polytopes::<FACES, H>::open();
+        for (k, quad) in regions.stages.iter().enumerate() {
+            for (i, face) in quad.faces.iter().enumerate() {
+                polytopes.a[k][i] = [face.normal.x, face.normal.y];
+                polytopes.b[k][i] = face.offset - face.normal.dot(shift_position);
+            }
+        }
+        let setup = Setup {
+            x0: shifted(&x0, &shift),
+            w,
+            target: shifted(&target_state, &shift),
+        };
+        let status = self.solver.solve(&setup, &polytopes);
+        let du = self.lp.finish(&mut self.solver, &status, &x0, &shift);
+        self.u[0] += du[0];
+        self.u[1] += du[1];
+        let [ix, iy] = self.position_index;
+        let report = StepReport {
+            u: Vec2::new(self.u[0], self.u[1]),
+            setpoint: regions.setpoint,
+            solves: 1,
+            bad_solves: u32::from(!status.good),
+            prediction_error: predicted_now.map(|p| Vec2::new(x0[ix] - p[ix], x0[iy] - p[iy])),
+            w_position: Vec2::new(w[ix], w[iy]),
+            w_velocity: Vec2::new(w[ix + 1], w[iy + 1]),
+        };
+        (report, regions)
+    }
+}

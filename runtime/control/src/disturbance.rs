@@ -1,0 +1,56 @@
+//! The disturbance estimate `w` of the MPC's model `x+ = A x + B du + w`,
+//! from the prediction error (paper section III, ref. 21): the state estimate
+//! now minus what the model predicted for now from the previous state
+//! estimate and the input change applied, optionally low-pass filtered.
+//!
+//! Components whose row of `A` is a unit row (`x_i+ = x_i + B_i du`: the
+//! applied input held in the state of the input-rate form) are known exactly
+//! and kept at zero; that also keeps eq. 10 consistent, whose row for them
+//! reads `0 = w_i`.
+
+/// First-order low-pass estimate of `w`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DisturbanceEstimator<const NX: usize> {
+    w: [f64; NX],
+    /// Weight of a new prediction error, in (0, 1]; 1 means no filtering.
+    pub filter: f64,
+    /// Off: `w` stays zero.
+    pub enabled: bool,
+    exact: [bool; NX],
+}
+
+impl<const NX: usize> DisturbanceEstimator<NX> {
+    pub fn new(a: &[[f64; NX]; NX], filter: f64, enabled: bool) -> Self {
+        let exact =
+            core::array::from_fn(|i| (0..NX).all(|j| a[i][j] == if i == j { 1.0 } else { 0.0 }));
+        DisturbanceEstimator {
+            w: [0.0; NX],
+            filter: filter.clamp(f64::MIN_POSITIVE, 1.0),
+            enabled,
+            exact,
+        }
+    }
+
+    /// Fold in one prediction error `measured - predicted` (prediction without `w`).
+    pub fn update(&mut self, measured: &[f64; NX], predicted: &[f64; NX]) -> [f64; NX] {
+        if self.enabled {
+            for i in 0..NX {
+                let raw = if self.exact[i] {
+                    0.0
+                } else {
+                    measured[i] - predicted[i]
+                };
+                self.w[i] += self.filter * (raw - self.w[i]);
+            }
+        }
+        self.w
+    }
+
+    pub fn estimate(&self) -> [f64; NX] {
+        self.w
+    }
+
+    pub fn reset(&mut self) {
+        self.w = [0.0; NX];
+    }
+}

@@ -1,0 +1,269 @@
+//! What the control loop needs from an MPC solver, whoever implements it
+//! (the generated modules through [`generated_axis_mpc!`] and
+//! [`generated_planar_mpc!`], or an adapter around the reference solver).
+//!
+//! Sizes are const generics so the loop stays allocation-free: `NX` states,
+//! `NU` decisions (input changes), `NY` outputs (positions), horizon `H`.
+
+/// States of one axis: `(p, v, a, u)`, `u` the last applied input (paper eq. 6).
+pub const AXIS_NX: usize = 4;
+/// States of the planar model: both axes stacked, `(p_x v_x a_x u_x p_y v_y a_y u_y)`.
+pub const PLANAR_NX: usize = 8;
+
+/// The discrete model `x+ = A x + B du + w`, `r = C x` (row-major).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Model<const NX: usize, const NU: usize, const NY: usize> {
+    pub a: [[f64; NX]; NX],
+    pub b: [[f64; NU]; NX],
+    pub c: [[f64; NX]; NY],
+}
+
+/// The run-time vectors of one solve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Setup<const NX: usize> {
+    /// Current state estimate x(0).
+    pub x0: [f64; NX],
+    /// Disturbance estimate, added to every predicted step.
+    pub w: [f64; NX],
+    /// Target state xS (eq. 10).
+    pub target: [f64; NX],
+}
+
+/// The outcome of one solve, as the loop sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveStatus {
+    /// Finite, and the residual did not grow: the plan may be used.
+    pub good: bool,
+    pub finite: bool,
+    pub iterations: u32,
+    pub primal_residual: f64,
+    pub dual_residual: f64,
+    pub start_residual: f64,
+}
+
+/// Run-time position bounds of one axis (the operating rectangle's sides).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PositionBounds {
+    pub lower: f64,
+    pub upper: f64,
+}
+
+/// Run-time polytope rows on `(p_x, p_y)` per stage `k = 1..=H` (index
+/// `k - 1`): `a[k][i] . (p_x, p_y) <= b[k][i]`, `R` rows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Polytopes<const R: usize, const H: usize> {
+    pub a: [[[f64; 2]; R]; H],
+    pub b: [[f64; R]; H],
+}
+
+impl<const R: usize, const H: usize> Polytopes<R, H> {
+    /// Rows `0 <= 1` everywhere (no constraint).
+    pub const fn open() -> Self {
+        Polytopes {
+            a: [[[0.0; 2]; R]; H],
+            b: [[1.0; R]; H],
+        }
+    }
+}
+
+/// A fixed-size MPC solver with warm start.
+pub trait Mpc<const NX: usize, const NU: usize, const NY: usize, const H: usize> {
+    /// The run-time constraint data besides x0, w and xS.
+    type Constraints;
+
+    fn model(&self) -> &Model<NX, NU, NY>;
+
+    /// Eq. 10: the target state for a position setpoint and disturbance estimate.
+    fn target_state(&self, setpoint: &[f64; NY], w: &[f64; NX]) -> [f64; NX];
+
+    /// One solve (warm-started from the previous one when the solver does that).
+    fn solve(&mut self, setup: &Setup<NX>, constraints: &Self::Constraints) -> SolveStatus;
+
+    /// Planned input changes du(0..H) of the last solve.
+    fn inputs(&self) -> &[[f64; NU]; H];
+
+    /// Predicted states x(1..=H) of the last solve.
+    fn states(&self) -> &[[f64; NX]; H];
+
+    /// Forget the warm start.
+    fn reset(&mut self);
+}
+
+/// A per-axis solver: state `(p, v, a, u)`, run-time bounds on `p`.
+pub trait AxisMpc<const H: usize>: Mpc<AXIS_NX, 1, 1, H, Constraints = PositionBounds> {}
+impl<const H: usize, T: Mpc<AXIS_NX, 1, 1, H, Constraints = PositionBounds>> AxisMpc<H> for T {}
+
+/// The planar solver: both axes, 4 run-time polytope rows per stage on the positions.
+pub trait PlanarMpc<const H: usize>:
+    Mpc<PLANAR_NX, 2, 2, H, Constraints = Polytopes<{ crate::polygon::FACES }, H>>
+{
+}
+impl<const H: usize, T> PlanarMpc<H> for T where
+    T: Mpc<PLANAR_NX, 2, 2, H, Constraints = Polytopes<{ crate::polygon::FACES }, H>>
+{
+}
+
+/// Wraps a generated per-axis module (API of the generator: `Params` with
+/// `x0`, `w`, `target`, `lower_p`, `upper_p`; `Solver`; `Status`;
+/// `target_state`; constants `A`, `B`, `C`, `NX`, `NU`, `NY`, `HORIZON`) in a
+/// new type `$name` implementing [`AxisMpc`].
+///
+/// `fastmpc_control::generated_axis_mpc!(pub AxisSolver, fastmpc_generated::ardrone_axis);`
+#[macro_export]
+macro_rules! generated_axis_mpc {
+    ($vis:vis $name:ident, $($m:ident)::+) => {
+        /// The generated solver behind [`fastmpc_control::mpc::AxisMpc`].
+        $vis struct $name {
+            solver: $($m)::+::Solver,
+        }
+
+        impl $name {
+            pub const MODEL: $crate::mpc::Model<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }> =
+                $crate::mpc::Model { a: $($m)::+::A, b: $($m)::+::B, c: $($m)::+::C };
+
+            pub const fn new() -> Self {
+                $name { solver: $($m)::+::Solver::new() }
+            }
+        }
+
+        impl ::core::default::Default for $name {
+            fn default() -> Self {
+                Self::new()
+            }
+        }
+
+        impl $crate::mpc::Mpc<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }, { $($m)::+::HORIZON }>
+            for $name
+        {
+            type Constraints = $crate::mpc::PositionBounds;
+
+            fn model(&self) -> &$crate::mpc::Model<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }> {
+                &Self::MODEL
+            }
+
+            fn target_state(
+                &self,
+                setpoint: &[f64; $($m)::+::NY],
+                w: &[f64; $($m)::+::NX],
+            ) -> [f64; $($m)::+::NX] {
+                $($m)::+::target_state(setpoint, w)
+            }
+
+            fn solve(
+                &mut self,
+                setup: &$crate::mpc::Setup<{ $($m)::+::NX }>,
+                bounds: &$crate::mpc::PositionBounds,
+            ) -> $crate::mpc::SolveStatus {
+                let mut params = $($m)::+::Params::zeroed();
+                params.x0 = setup.x0;
+                params.w = setup.w;
+                params.target = setup.target;
+                params.lower_p = bounds.lower;
+                params.upper_p = bounds.upper;
+                let status = self.solver.solve(&params);
+                $crate::mpc::SolveStatus {
+                    good: status.is_good(),
+                    finite: status.finite,
+                    iterations: status.iterations,
+                    primal_residual: status.primal_residual,
+                    dual_residual: status.dual_residual,
+                    start_residual: status.start_residual,
+                }
+            }
+
+            fn inputs(&self) -> &[[f64; $($m)::+::NU]; $($m)::+::HORIZON] {
+                self.solver.inputs()
+            }
+
+            fn states(&self) -> &[[f64; $($m)::+::NX]; $($m)::+::HORIZON] {
+                self.solver.states()
+            }
+
+            fn reset(&mut self) {
+                self.solver.reset()
+            }
+        }
+    };
+}
+
+/// Wraps a generated planar module (as [`generated_axis_mpc!`], with
+/// `polytope0_a` and `polytope0_b` instead of the position bounds) in a new
+/// type `$name` implementing [`PlanarMpc`].
+///
+/// `fastmpc_control::generated_planar_mpc!(pub PlanarSolver, fastmpc_generated::ardrone_planar);`
+#[macro_export]
+macro_rules! generated_planar_mpc {
+    ($vis:vis $name:ident, $($m:ident)::+) => {
+        /// The generated solver behind [`fastmpc_control::mpc::PlanarMpc`].
+        $vis struct $name {
+            solver: $($m)::+::Solver,
+        }
+
+        impl $name {
+            pub const MODEL: $crate::mpc::Model<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }> =
+                $crate::mpc::Model { a: $($m)::+::A, b: $($m)::+::B, c: $($m)::+::C };
+
+            pub const fn new() -> Self {
+                $name { solver: $($m)::+::Solver::new() }
+            }
+        }
+
+        impl ::core::default::Default for $name {
+            fn default() -> Self {
+                Self::new()
+            }
+        }
+
+        impl $crate::mpc::Mpc<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }, { $($m)::+::HORIZON }>
+            for $name
+        {
+            type Constraints = $crate::mpc::Polytopes<{ $crate::polygon::FACES }, { $($m)::+::HORIZON }>;
+
+            fn model(&self) -> &$crate::mpc::Model<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }> {
+                &Self::MODEL
+            }
+
+            fn target_state(
+                &self,
+                setpoint: &[f64; $($m)::+::NY],
+                w: &[f64; $($m)::+::NX],
+            ) -> [f64; $($m)::+::NX] {
+                $($m)::+::target_state(setpoint, w)
+            }
+
+            fn solve(
+                &mut self,
+                setup: &$crate::mpc::Setup<{ $($m)::+::NX }>,
+                polytopes: &Self::Constraints,
+            ) -> $crate::mpc::SolveStatus {
+                let mut params = $($m)::+::Params::zeroed();
+                params.x0 = setup.x0;
+                params.w = setup.w;
+                params.target = setup.target;
+                params.polytope0_a = polytopes.a;
+                params.polytope0_b = polytopes.b;
+                let status = self.solver.solve(&params);
+                $crate::mpc::SolveStatus {
+                    good: status.is_good(),
+                    finite: status.finite,
+                    iterations: status.iterations,
+                    primal_residual: status.primal_residual,
+                    dual_residual: status.dual_residual,
+                    start_residual: status.start_residual,
+                }
+            }
+
+            fn inputs(&self) -> &[[f64; $($m)::+::NU]; $($m)::+::HORIZON] {
+                self.solver.inputs()
+            }
+
+            fn states(&self) -> &[[f64; $($m)::+::NX]; $($m)::+::HORIZON] {
+                self.solver.states()
+            }
+
+            fn reset(&mut self) {
+                self.solver.reset()
+            }
+        }
+    };
+}

@@ -1,0 +1,175 @@
+//! Orthogonal convexification (paper section II.A): an obstacle-free
+//! axis-aligned operating rectangle around the vehicle and a setpoint in it.
+//!
+//! The paper's steps, made exact:
+//! 1. **Eq. 2-5.** Start from the arena (its walls limit the rectangle like
+//!    obstacles). For every (inflated) obstacle `i`: if `xmin_i >= r_x` the
+//!    right side becomes `min(right, xmin_i)` (eq. 2); if `xmax_i <= r_x` the
+//!    left side becomes `max(left, xmax_i)` (eq. 3); likewise in y (eq. 4, 5).
+//!    As in the paper every obstacle to one side counts, whatever its extent
+//!    on the other axis. The result's interior meets no obstacle: an obstacle
+//!    not separated in x (it straddles `r_x`) is separated in y, unless the
+//!    vehicle is inside it.
+//! 2. **Vehicle inside an inflated obstacle** (the paper does not say): the
+//!    construction starts from the nearest point of that obstacle's boundary
+//!    instead, so the rectangle stays obstacle-free and the soft position
+//!    bounds pull the vehicle out.
+//! 3. **Expansion towards the destination.** The primary axis is the one
+//!    along which `|target - r|` is larger (x on a tie). Expanding along an
+//!    axis moves only the side facing the target, outwards to the nearest
+//!    obstacle whose near side lies at or beyond it and whose extent on the
+//!    other axis overlaps the rectangle's open interval there (or to the
+//!    arena). "Cannot be expanded" means the target already lies within the
+//!    rectangle's range on that axis, or the side cannot move by more than
+//!    [`MIN_EXPANSION`]. Then the other axis is tried the same way; if
+//!    neither moves, there is no expansion. One expansion at most.
+//! 4. **Setpoint.** The target if it is inside the (expanded) rectangle, else
+//!    the rectangle's nearest point to it (the target clamped to it).
+
+use crate::geometry::{Rect, Vec2};
+
+/// Smallest outward move of a side that counts as an expansion (m).
+pub const MIN_EXPANSION: f64 = 1e-6;
+
+/// Which axis the rectangle was expanded along.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Expansion {
+    None,
+    X,
+    Y,
+}
+
+/// The operating region for both per-axis MPCs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OperatingRectangle {
+    /// After the expansion.
+    pub rect: Rect,
+    /// From eq. 2-5 alone, before the expansion.
+    pub initial: Rect,
+    pub expansion: Expansion,
+    /// Position setpoint for the MPCs, inside `rect`.
+    pub setpoint: Vec2,
+}
+
+/// Builds [`OperatingRectangle`]s inside an arena.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrthogonalConvexifier {
+    /// The flyable area (already shrunk by the margin).
+    pub arena: Rect,
+}
+
+impl OrthogonalConvexifier {
+    pub fn new(arena: Rect) -> Self {
+        OrthogonalConvexifier { arena }
+    }
+
+    /// The operating rectangle for a vehicle at `position` heading for
+    /// `target`, among inflated axis-aligned `obstacles`.
+    pub fn region(&self, position: Vec2, target: Vec2, obstacles: &[Rect]) -> OperatingRectangle {
+        let r = self.reference_point(position, obstacles);
+        let initial = self.initial(r, obstacles);
+        let primary = if (target.y - r.y).abs() > (target.x - r.x).abs() {
+            1
+        } else {
+            0
+        };
+        let mut rect = initial;
+        let mut expansion = Expansion::None;
+        for axis in [primary, 1 - primary] {
+            if let Some(expanded) = self.expand(&initial, axis, target, obstacles) {
+                rect = expanded;
+                expansion = if axis == 0 {
+                    Expansion::X
+                } else {
+                    Expansion::Y
+                };
+                break;
+            }
+        }
+        OperatingRectangle {
+            rect,
+            initial,
+            expansion,
+            setpoint: rect.clamp(target),
+        }
+    }
+
+    /// `position`, or the nearest boundary point of the first inflated
+    /// obstacle that contains it (step 2 above).
+    fn reference_point(&self, position: Vec2, obstacles: &[Rect]) -> Vec2 {
+        let mut r = self.arena.clamp(position);
+        if let Some(o) = obstacles.iter().find(|o| o.contains_strictly(r)) {
+            let exits = [
+                (r.x - o.min.x, Vec2::new(o.min.x, r.y)),
+                (o.max.x - r.x, Vec2::new(o.max.x, r.y)),
+                (r.y - o.min.y, Vec2::new(r.x, o.min.y)),
+                (o.max.y - r.y, Vec2::new(r.x, o.max.y)),
+            ];
+            let mut best = exits[0];
+            for e in exits {
+                if e.0 < best.0 {
+                    best = e;
+                }
+            }
+            r = best.1;
+        }
+        r
+    }
+
+    /// Eq. 2-5 from reference point `r`.
+    fn initial(&self, r: Vec2, obstacles: &[Rect]) -> Rect {
+        let mut rect = self.arena;
+        for o in obstacles {
+            for axis in 0..2 {
+                let ra = r.get(axis);
+                if o.min_along(axis) >= ra {
+                    rect.max
+                        .set(axis, rect.max.get(axis).min(o.min_along(axis)));
+                }
+                if o.max_along(axis) <= ra {
+                    rect.min
+                        .set(axis, rect.min.get(axis).max(o.max_along(axis)));
+                }
+            }
+        }
+        rect
+    }
+
+    /// `rect` with its side facing `target` along `axis` moved out as far as
+    /// the obstacles and the arena allow, or `None` when it cannot move.
+    fn expand(&self, rect: &Rect, axis: usize, target: Vec2, obstacles: &[Rect]) -> Option<Rect> {
+        let other = 1 - axis;
+        let t = target.get(axis);
+        let (lo_o, hi_o) = (rect.min_along(other), rect.max_along(other));
+        let overlaps_other = |o: &Rect| o.min_along(other) < hi_o && o.max_along(other) > lo_o;
+        let mut out = *rect;
+        if t > rect.max_along(axis) {
+            let side = rect.max_along(axis);
+            let mut limit = self.arena.max_along(axis);
+            for o in obstacles.iter().filter(|o| overlaps_other(o)) {
+                if o.min_along(axis) >= side - MIN_EXPANSION {
+                    limit = limit.min(o.min_along(axis));
+                }
+            }
+            if limit <= side + MIN_EXPANSION {
+                return None;
+            }
+            out.max.set(axis, limit);
+        } else if t < rect.min_along(axis) {
+            let side = rect.min_along(axis);
+            let mut limit = self.arena.min_along(axis);
+            for o in obstacles.iter().filter(|o| overlaps_other(o)) {
+                if o.max_along(axis) <= side + MIN_EXPANSION {
+                    limit = limit.max(o.max_along(axis));
+                }
+            }
+            if limit >= side - MIN_EXPANSION {
+                return None;
+            }
+            out.min.set(axis, limit);
+        } else {
+            return None;
+        }
+        Some(out)
+    }
+}

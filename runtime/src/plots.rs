@@ -1,0 +1,414 @@
+//! The paper's section IV.C figures from simulated flights, as SVG and PNG.
+//! PNG text uses the DejaVu Sans font shipped in `runtime/assets` (licence
+//! beside it), so no system fonts are needed.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::flight::{Convexifier, FlightLog, Region};
+use crate::scenario::Scenario;
+
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+const FAMILY: &str = "sans-serif";
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // Registering the shipped font cannot fail unless the file is broken.
+        let _ = plotters::style::register_font(FAMILY, FontStyle::Normal, FONT);
+    });
+}
+
+type PlotResult = Result<(), String>;
+
+fn e<T: std::fmt::Display>(err: T) -> String {
+    err.to_string()
+}
+
+/// Render `draw` to `<out>/<name>.svg` and `<out>/<name>.png`.
+macro_rules! render {
+    ($out:expr, $name:expr, $size:expr, $draw:ident ( $($arg:expr),* )) => {{
+        register_font();
+        let svg = $out.join(format!("{}.svg", $name));
+        {
+            let root = SVGBackend::new(&svg, $size).into_drawing_area();
+            $draw(&root, $($arg),*)?;
+            root.present().map_err(|err| format!("{}: {err}", svg.display()))?;
+        }
+        let png = $out.join(format!("{}.png", $name));
+        {
+            let root = BitMapBackend::new(&png, $size).into_drawing_area();
+            $draw(&root, $($arg),*)?;
+            root.present().map_err(|err| format!("{}: {err}", png.display()))?;
+        }
+        Ok::<(), String>(())
+    }};
+}
+
+fn colour(c: Convexifier) -> RGBColor {
+    match c {
+        Convexifier::Orthogonal => RGBColor(31, 119, 180),
+        Convexifier::Polygon => RGBColor(214, 39, 40),
+    }
+}
+
+/// Fig. 5a: the routes, obstacles, inflated margins and some operating regions.
+pub fn route(
+    out: &Path,
+    scenario: &Scenario,
+    flights: &[FlightLog],
+    region_every_s: f64,
+) -> PlotResult {
+    render!(
+        out,
+        "route",
+        (800, 800),
+        draw_route(scenario, flights, region_every_s)
+    )
+}
+
+fn draw_route<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    scenario: &Scenario,
+    flights: &[FlightLog],
+    region_every_s: f64,
+) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(e)?;
+    let a = scenario.arena;
+    let mut chart = ChartBuilder::on(root)
+        .caption(format!("Route: {}", scenario.name), (FAMILY, 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(a.min.x..a.max.x, a.min.y..a.max.y)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("x-position (m)")
+        .y_desc("y-position (m)")
+        .label_style((FAMILY, 15))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(e)?;
+    let poly = |vs: &[fastmpc_control::Vec2]| vs.iter().map(|v| (v.x, v.y)).collect::<Vec<_>>();
+    let closed = |vs: &[fastmpc_control::Vec2]| {
+        let mut p = poly(vs);
+        p.push(p[0]);
+        p
+    };
+    for f in flights {
+        let c = colour(f.convexifier);
+        let mut next = 0.0;
+        for s in &f.samples {
+            if s.t + 1e-9 < next {
+                continue;
+            }
+            next = s.t + region_every_s;
+            let vertices = match s.region {
+                Region::Rect(r) => r.corners().to_vec(),
+                Region::Quad(q) => q.to_vec(),
+            };
+            chart
+                .draw_series(std::iter::once(Polygon::new(poly(&vertices), c.mix(0.06))))
+                .map_err(e)?;
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    closed(&vertices),
+                    c.mix(0.35),
+                )))
+                .map_err(e)?;
+        }
+    }
+    for o in scenario.inflated_obstacles() {
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                closed(&o.vertices),
+                BLACK.mix(0.6).stroke_width(1),
+            )))
+            .map_err(e)?;
+    }
+    for o in &scenario.obstacles {
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                poly(&o.vertices),
+                RGBColor(90, 90, 90).filled(),
+            )))
+            .map_err(e)?;
+    }
+    for f in flights {
+        let c = colour(f.convexifier);
+        chart
+            .draw_series(LineSeries::new(
+                f.track.iter().map(|p| (p.x, p.y)),
+                c.stroke_width(2),
+            ))
+            .map_err(e)?
+            .label(format!("{} convexifier", f.convexifier.name()))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .draw_series(std::iter::once(Circle::new(
+            (scenario.start.x, scenario.start.y),
+            6,
+            GREEN.filled(),
+        )))
+        .map_err(e)?
+        .label("start")
+        .legend(|(x, y)| Circle::new((x + 10, y), 5, GREEN.filled()));
+    chart
+        .draw_series(std::iter::once(TriangleMarker::new(
+            (scenario.target.x, scenario.target.y),
+            8,
+            MAGENTA.filled(),
+        )))
+        .map_err(e)?
+        .label("target")
+        .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, MAGENTA.filled()));
+    chart
+        .configure_series_labels()
+        .label_font((FAMILY, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(e)?;
+    Ok(())
+}
+
+/// Fig. 5b: x and y velocity against time, with the limit.
+pub fn velocity(out: &Path, flights: &[FlightLog], limit: f64) -> PlotResult {
+    let titles: Vec<String> = flights
+        .iter()
+        .map(|f| format!("{} convexifier", f.convexifier.name()))
+        .collect();
+    let logs: Vec<&FlightLog> = flights.iter().collect();
+    render!(
+        out,
+        "velocity",
+        (900, 330 * flights.len().max(1) as u32),
+        draw_velocities(&logs, &titles, limit)
+    )
+}
+
+/// Fig. 7b: velocity profiles for several Newton iteration counts.
+pub fn newton_velocity(out: &Path, profiles: &[(usize, FlightLog)], limit: f64) -> PlotResult {
+    let titles: Vec<String> = profiles
+        .iter()
+        .map(|(n, _)| format!("{n} Newton iterations"))
+        .collect();
+    let logs: Vec<&FlightLog> = profiles.iter().map(|(_, f)| f).collect();
+    render!(
+        out,
+        "newton_velocity",
+        (900, 300 * profiles.len().max(1) as u32),
+        draw_velocities(&logs, &titles, limit)
+    )
+}
+
+fn draw_velocities<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    flights: &[&FlightLog],
+    titles: &[String],
+    limit: f64,
+) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(e)?;
+    let t_max = flights
+        .iter()
+        .filter_map(|f| f.samples.last().map(|s| s.t))
+        .fold(1.0, f64::max);
+    let panels = root.split_evenly((flights.len().max(1), 1));
+    for ((panel, f), title) in panels.iter().zip(flights).zip(titles) {
+        let mut chart = ChartBuilder::on(panel)
+            .caption(title, (FAMILY, 20))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..t_max, -0.4..(limit + 0.45))
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc("velocity (m/s)")
+            .label_style((FAMILY, 14))
+            .light_line_style(WHITE)
+            .draw()
+            .map_err(e)?;
+        for (level, name) in [(limit, "limit"), (-limit, "")] {
+            let s = chart
+                .draw_series(LineSeries::new(
+                    vec![(0.0, level), (t_max, level)],
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(e)?;
+            if !name.is_empty() {
+                s.label(format!("limit {limit} m/s"))
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+            }
+        }
+        for (axis, name, c) in [(0, "x velocity", BLUE), (1, "y velocity", RED)] {
+            chart
+                .draw_series(LineSeries::new(
+                    f.samples.iter().map(|s| (s.t, s.velocity.get(axis))),
+                    c.stroke_width(2),
+                ))
+                .map_err(e)?
+                .label(name)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FAMILY, 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(e)?;
+    }
+    Ok(())
+}
+
+/// Fig. 6: position prediction error, tracking against regulation.
+pub fn prediction_error(out: &Path, tracking: &FlightLog, regulation: &FlightLog) -> PlotResult {
+    render!(
+        out,
+        "prediction_error",
+        (1200, 450),
+        draw_prediction_error(tracking, regulation)
+    )
+}
+
+fn draw_prediction_error<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    tracking: &FlightLog,
+    regulation: &FlightLog,
+) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(e)?;
+    let errors = |f: &FlightLog| -> Vec<(f64, f64, f64)> {
+        f.samples
+            .iter()
+            .filter_map(|s| s.prediction_error.map(|p| (s.t, p.x * 1e3, p.y * 1e3)))
+            .collect()
+    };
+    let (et, er) = (errors(tracking), errors(regulation));
+    let bound = et
+        .iter()
+        .chain(&er)
+        .map(|&(_, x, y)| x.abs().max(y.abs()))
+        .fold(5.0, f64::max)
+        * 1.1;
+    let t_max = et.iter().chain(&er).map(|p| p.0).fold(1.0, f64::max);
+    let panels = root.split_evenly((1, 2));
+    for (panel, (data, title)) in panels.iter().zip([
+        (et, "(a) Tracking: target as setpoint"),
+        (er, "(b) Regulation: target as origin"),
+    ]) {
+        let mut chart = ChartBuilder::on(panel)
+            .caption(title, (FAMILY, 20))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_max, -bound..bound)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc("prediction error (mm)")
+            .label_style((FAMILY, 14))
+            .light_line_style(WHITE)
+            .draw()
+            .map_err(e)?;
+        for (name, c, pick) in [("x error", BLUE, 0), ("y error", RED, 1)] {
+            chart
+                .draw_series(LineSeries::new(
+                    data.iter()
+                        .map(|&(t, x, y)| (t, if pick == 0 { x } else { y })),
+                    c.stroke_width(2),
+                ))
+                .map_err(e)?
+                .label(name)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FAMILY, 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(e)?;
+    }
+    Ok(())
+}
+
+/// Fig. 7a: mean solve time per control step against Newton iterations.
+pub fn newton_time(out: &Path, points: &[(usize, f64)], solver: &str) -> PlotResult {
+    render!(
+        out,
+        "newton_time",
+        (800, 500),
+        draw_newton_time(points, solver)
+    )
+}
+
+fn draw_newton_time<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    points: &[(usize, f64)],
+    solver: &str,
+) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(e)?;
+    let n_min = points.iter().map(|p| p.0).min().unwrap_or(4) as f64;
+    let n_max = points.iter().map(|p| p.0).max().unwrap_or(20) as f64;
+    let y_max = points.iter().map(|p| p.1).fold(1.0, f64::max) * 1.15;
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!("Turnaround vs Newton iterations ({solver})"),
+            (FAMILY, 20),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d((n_min - 0.5)..(n_max + 0.5), 0.0..y_max)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("Newton iterations")
+        .y_desc("mean solve time per step (µs)")
+        .label_style((FAMILY, 14))
+        .light_line_style(WHITE)
+        .x_label_formatter(&|n| format!("{n:.0}"))
+        .draw()
+        .map_err(e)?;
+    chart
+        .draw_series(LineSeries::new(
+            points.iter().map(|&(n, t)| (n as f64, t)),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(e)?;
+    chart
+        .draw_series(
+            points
+                .iter()
+                .map(|&(n, t)| Circle::new((n as f64, t), 4, BLUE.filled())),
+        )
+        .map_err(e)?;
+    Ok(())
+}

@@ -1,0 +1,203 @@
+//! The generated Rust solvers against the reference solver and the
+//! interpreter of the solver description: iteration by iteration on seeded
+//! random instances, and over a closed loop with warm starts.
+
+use fastmpc_codegen::describe::{self, interp};
+use fastmpc_codegen::reference::ReferenceSolver;
+use fastmpc_codegen::{Params, Problem, StructuredQp};
+use fastmpc_tests::{load_model, random_params, seeded};
+use nalgebra::DVector;
+
+/// `max |a - b| <= tol * max(1, max |b|)`.
+fn assert_close(what: &str, a: &[f64], b: &[f64], tol: f64) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+    let err = a
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(
+        err <= tol * scale,
+        "{what}: max difference {err:.3e} > {tol:.0e} * {scale:.3e}\n  got      {a:?}\n  expected {b:?}"
+    );
+}
+
+/// The state of a generated solver as flat (z, s, nu) in the reference's order.
+struct Flat {
+    z: Vec<f64>,
+    s: Vec<f64>,
+    nu: Vec<f64>,
+}
+
+macro_rules! generated_model {
+    ($m:ident) => {
+        mod $m {
+            use super::{Flat, Problem, set_polytopes};
+            pub use fastmpc_generated::$m::{HORIZON, Params, SOFT_ROWS, Solver};
+
+            pub fn params(problem: &Problem, p: &fastmpc_codegen::Params) -> Params {
+                let mut g = Params::zeroed();
+                g.x0.copy_from_slice(p.x0.as_slice());
+                g.w.copy_from_slice(p.w.as_slice());
+                g.target.copy_from_slice(p.target.as_slice());
+                for (slot, field) in g.bounds_mut().into_iter().enumerate() {
+                    *field = p.bounds[slot];
+                }
+                set_polytopes(problem, p, &mut g);
+                g
+            }
+
+            pub fn flat(s: &Solver) -> Flat {
+                let mut z = Vec::new();
+                let (x, du) = (s.states(), s.inputs());
+                for k in 0..HORIZON {
+                    z.extend_from_slice(&du[k]);
+                    z.extend_from_slice(&x[k]);
+                }
+                let slacks = s.slacks();
+                let sl = (0..=HORIZON)
+                    .flat_map(|k| slacks[k][..SOFT_ROWS[k]].to_vec())
+                    .collect();
+                let mut nu: Vec<f64> = s.multipliers().iter().flatten().copied().collect();
+                nu.extend_from_slice(&s.terminal_multipliers());
+                Flat { z, s: sl, nu }
+            }
+        }
+    };
+}
+
+generated_model!(ardrone_axis);
+generated_model!(ardrone_planar);
+generated_model!(masses);
+
+fn set_polytopes<P: SetPolytopes>(problem: &Problem, p: &Params, g: &mut P) {
+    g.set(problem, p);
+}
+
+trait SetPolytopes {
+    fn set(&mut self, problem: &Problem, p: &Params);
+}
+impl SetPolytopes for fastmpc_generated::ardrone_axis::Params {
+    fn set(&mut self, _: &Problem, _: &Params) {}
+}
+impl SetPolytopes for fastmpc_generated::masses::Params {
+    fn set(&mut self, _: &Problem, _: &Params) {}
+}
+impl SetPolytopes for fastmpc_generated::ardrone_planar::Params {
+    fn set(&mut self, problem: &Problem, p: &Params) {
+        let g = &problem.polytopes[0];
+        for (k, st) in p.polytopes[0].iter().enumerate() {
+            for r in 0..g.rows {
+                for c in 0..g.states.len() {
+                    self.polytope0_a[k][r][c] = st.a[(r, c)];
+                }
+                self.polytope0_b[k][r] = st.b[r];
+            }
+        }
+    }
+}
+
+/// Nalgebra vector as a slice.
+fn v(x: &DVector<f64>) -> &[f64] {
+    x.as_slice()
+}
+
+/// z and the slacks: the 1e-12 (measured: at most 2e-13).
+const TOL: f64 = 1e-12;
+/// The multipliers inherit the conditioning of Y = C Phi^-1 C' (barrier
+/// curvatures up to 1e6 next to 2R = 1): two backward-stable factorizations
+/// (Cholesky in the reference, L D L' here) differ by up to 7e-12 of max |nu|
+/// on 3500 axis iterates, while z agrees to 2e-13.
+const TOL_NU: f64 = 1e-11;
+
+macro_rules! iteration_by_iteration {
+    ($test:ident, $m:ident, $name:literal, $instances:expr) => {
+        #[test]
+        fn $test() {
+            let problem = load_model($name);
+            let mut rng = seeded(0xfa57 ^ $instances);
+            let iterations = problem.settings.iterations;
+            for instance in 0..$instances {
+                let params = random_params(&problem, &mut rng);
+                let qp = StructuredQp::new(&problem, &params);
+                let gp = $m::params(&problem, &params);
+                let mut reference = ReferenceSolver::new(&problem);
+                let mut generated = $m::Solver::new();
+                reference.start(&params);
+                generated.start(&gp);
+                for it in 0..=iterations {
+                    if it > 0 {
+                        reference.iterate(&qp);
+                        generated.iterate(&gp);
+                    }
+                    let f = $m::flat(&generated);
+                    let what = format!("{} instance {instance} after {it} iterations", $name);
+                    assert_close(&format!("{what}: z"), &f.z, v(reference.z()), TOL);
+                    assert_close(&format!("{what}: s"), &f.s, v(reference.slacks()), TOL);
+                    assert_close(&format!("{what}: nu"), &f.nu, v(reference.nu()), TOL_NU);
+                }
+                generated.finish(&gp);
+                let (gs, rs) = (generated.status(), reference.status(&qp));
+                assert_close(
+                    &format!("{} instance {instance}: residuals", $name),
+                    &[gs.primal_residual, gs.dual_residual],
+                    &[rs.primal_residual, rs.dual_residual],
+                    1e-9,
+                );
+                assert_eq!(
+                    gs.line_search_capped, rs.line_search_capped,
+                    "{} instance {instance}: capped",
+                    $name
+                );
+                assert_eq!(gs.iterations, rs.iterations);
+                assert_eq!(gs.finite, rs.finite);
+            }
+        }
+    };
+}
+
+iteration_by_iteration!(
+    axis_matches_reference_iteration_by_iteration,
+    ardrone_axis,
+    "ardrone_axis",
+    500
+);
+iteration_by_iteration!(
+    planar_matches_reference_iteration_by_iteration,
+    ardrone_planar,
+    "ardrone_planar",
+    500
+);
+iteration_by_iteration!(
+    masses_matches_reference_iteration_by_iteration,
+    masses,
+    "masses",
+    500
+);
+
+/// The compiled module runs exactly the program the interpreter runs.
+#[test]
+fn compiled_axis_equals_interpreted_description_bit_for_bit() {
+    let problem = load_model("ardrone_axis");
+    let program = describe::describe(&problem, Default::default());
+    let mut rng = seeded(7);
+    let mut machine = interp::Machine::new(&program);
+    let mut generated = ardrone_axis::Solver::new();
+    for step in 0..50 {
+        let params = random_params(&problem, &mut rng);
+        machine.run(
+            &program,
+            program.layout.solve,
+            &interp::param_values(&problem, &params),
+            program.iterations,
+        );
+        let _ = generated.solve(&ardrone_axis::params(&problem, &params));
+        let x: Vec<f64> = generated.states().iter().flatten().copied().collect();
+        let xi: Vec<f64> = machine.arrays[program.layout.x.0][1..]
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        assert_eq!(x, xi, "step {step}");
+    }
+}

@@ -1,0 +1,303 @@
+//! Golden tests: the reference Fast MPC solver against Clarabel on the flat
+//! QP, and its Newton step against a dense KKT solve (issue "Foundation",
+//! "Golden tests against Clarabel", items 1-4).
+
+use fastmpc_codegen::export::export_qp;
+use fastmpc_codegen::reference::{
+    CONVERGE_MAX_ITERATIONS, CONVERGE_TOLERANCE, ReferenceSolver, converge, convergence_settings,
+};
+use fastmpc_codegen::{Params, Problem, StructuredQp};
+use fastmpc_tests::{
+    clarabel_solve, dense_newton_step, hard_version, load_model, random_params, seeded,
+};
+use nalgebra::DVector;
+
+/// Random instances per shipped model.
+const INSTANCES: u64 = 10;
+/// Where the continuation drives kappa to before comparing points.
+const KAPPA_FINAL: f64 = 1e-8;
+
+/// A different seed stream per model.
+fn seed_of(name: &str, i: u64) -> u64 {
+    name.bytes()
+        .fold(i, |h, b| h.wrapping_mul(31).wrapping_add(b as u64))
+}
+
+fn point(solver: &ReferenceSolver) -> Vec<f64> {
+    solver
+        .z()
+        .iter()
+        .chain(solver.slacks().iter())
+        .copied()
+        .collect()
+}
+
+/// `max |x - y|` over the larger of 1 and the reference's magnitude.
+fn scaled_distance(x: &[f64], reference: &[f64]) -> f64 {
+    let range = reference.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    x.iter()
+        .zip(reference)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+        / range
+}
+
+/// Largest `|EF x(T) - eF|`.
+fn terminal_error(problem: &Problem, solver: &ReferenceSolver) -> f64 {
+    let states = solver.states();
+    let Some(xt) = states.last() else { return 0.0 };
+    problem
+        .terminal
+        .iter()
+        .map(|t| (xt[t.state] - t.value).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Items 1 and 4 for one model: the barrier solution at the spec's kappa is
+/// within `kappa * p` above Clarabel's optimum; with kappa driven to 1e-8 the
+/// point matches Clarabel's; terminal equalities hold at convergence.
+fn golden(name: &str) {
+    let problem = load_model(name);
+    let kappa = problem.settings.kappa;
+    let p = problem.barrier_terms() as f64;
+    let (mut worst_gap, mut worst_distance) = (f64::NEG_INFINITY, 0.0f64);
+    for i in 0..INSTANCES {
+        let seed = seed_of(name, i);
+        let params = random_params(&problem, &mut seeded(seed));
+        let flat = export_qp(&problem, &params);
+        let clarabel = clarabel_solve(&flat);
+        assert!(
+            clarabel.solved(),
+            "{name} seed {seed}: Clarabel {:?}",
+            clarabel.status
+        );
+
+        let qp = StructuredQp::new(&problem, &params);
+        let mut solver = ReferenceSolver::with_settings(&problem, convergence_settings(&problem));
+        solver.start(&params);
+        assert!(
+            solver.converge_at(&qp, CONVERGE_TOLERANCE, CONVERGE_MAX_ITERATIONS),
+            "{name} seed {seed}: no convergence at kappa {kappa}: {:?}",
+            solver.status(&qp)
+        );
+        let j = flat.objective_at(solver.z(), solver.slacks());
+        let tolerance = 1e-6 * (1.0 + j.abs());
+        let gap = j - clarabel.objective;
+        assert!(
+            gap >= -tolerance && gap <= kappa * p + tolerance,
+            "{name} seed {seed}: J - J* = {gap:e}, bound kappa p = {}",
+            kappa * p
+        );
+        worst_gap = worst_gap.max(gap / (kappa * p));
+        let terminal = terminal_error(&problem, &solver);
+        assert!(
+            terminal <= 1e-8,
+            "{name} seed {seed}: terminal error {terminal:e}"
+        );
+
+        let mut k = kappa;
+        while k > KAPPA_FINAL {
+            k = (k * 0.1).max(KAPPA_FINAL);
+            solver.set_kappa(k);
+            assert!(
+                solver.converge_at(&qp, CONVERGE_TOLERANCE, CONVERGE_MAX_ITERATIONS),
+                "{name} seed {seed}: no convergence at kappa {k:e}: {:?}",
+                solver.status(&qp)
+            );
+        }
+        let x = point(&solver);
+        let distance = scaled_distance(&x, &clarabel.x);
+        assert!(
+            distance <= 1e-4,
+            "{name} seed {seed}: max |x - x*| = {distance:e}"
+        );
+        worst_distance = worst_distance.max(distance);
+        let j_final = flat.objective(&x);
+        let gap_final = j_final - clarabel.objective;
+        assert!(
+            gap_final.abs() <= KAPPA_FINAL * p + 1e-6 * (1.0 + j_final.abs()),
+            "{name} seed {seed}: J - J* = {gap_final:e} at kappa {KAPPA_FINAL:e}"
+        );
+        let terminal = terminal_error(&problem, &solver);
+        assert!(
+            terminal <= 1e-8,
+            "{name} seed {seed}: terminal error {terminal:e}"
+        );
+    }
+    eprintln!(
+        "{name}: {INSTANCES} instances, worst (J - J*) / (kappa p) = {worst_gap:.3e}, worst scaled |x - x*| = {worst_distance:.3e}"
+    );
+}
+
+#[test]
+fn reference_matches_clarabel_ardrone_axis() {
+    golden("ardrone_axis");
+}
+
+#[test]
+fn reference_matches_clarabel_ardrone_planar() {
+    golden("ardrone_planar");
+}
+
+#[test]
+fn reference_matches_clarabel_masses() {
+    golden("masses");
+}
+
+/// Item 2: one Newton step (structured: Phi and Y blocks, soft slacks
+/// eliminated) equals the dense KKT solve of the explicit-slack problem.
+#[test]
+fn newton_step_matches_dense_kkt() {
+    for name in fastmpc_tests::MODELS {
+        let problem = load_model(name);
+        for i in 0..4 {
+            let seed = seed_of(name, 1000 + i);
+            let params = random_params(&problem, &mut seeded(seed));
+            let flat = export_qp(&problem, &params);
+            let qp = StructuredQp::new(&problem, &params);
+            let mut solver = ReferenceSolver::new(&problem);
+            solver.start(&params);
+            // At the start (nu = 0, dynamics infeasible when warm) and after
+            // some iterations (nu non-zero).
+            for iteration in 0..3 {
+                let (dz, ds, dnu) = solver.newton_step(&qp);
+                let (dx_dense, dnu_dense) = dense_newton_step(
+                    &flat,
+                    &point(&solver),
+                    solver.nu().as_slice(),
+                    solver.kappa(),
+                )
+                .expect("the KKT matrix is non-singular");
+                let dx: Vec<f64> = dz.iter().chain(ds.iter()).copied().collect();
+                let scale = 1.0 + dx_dense.amax();
+                let dx_error = DVector::from_vec(dx) - &dx_dense;
+                assert!(
+                    dx_error.amax() <= 1e-9 * scale,
+                    "{name} seed {seed} iteration {iteration}: |dx - dense| = {:e} (scale {scale:e})",
+                    dx_error.amax()
+                );
+                let nu_scale = 1.0 + dnu_dense.amax();
+                let dnu_error = (&dnu - &dnu_dense).amax();
+                assert!(
+                    dnu_error <= 1e-9 * nu_scale,
+                    "{name} seed {seed} iteration {iteration}: |dnu - dense| = {dnu_error:e} (scale {nu_scale:e})"
+                );
+                solver.iterate(&qp);
+            }
+        }
+    }
+}
+
+/// An instance of a model with soft rows whose start is far outside them.
+fn outside_start(problem: &Problem, seed: u64) -> Params {
+    let mut params = random_params(problem, &mut seeded(seed));
+    let nx_axis = problem.nx() / problem.axes;
+    for ax in 0..problem.axes {
+        let p = ax * nx_axis;
+        // 2..3 m away, on either side, and too fast.
+        let side = if (seed + ax as u64) % 2 == 0 {
+            1.0
+        } else {
+            -1.0
+        };
+        params.x0[p] = side * (2.0 + (seed % 10) as f64 / 10.0);
+        params.x0[p + 1] = -side * 1.0;
+    }
+    // Operating bands and polytopes around the origin, well away from x0.
+    for (slot, s) in problem.bound_slots.iter().enumerate() {
+        params.bounds[slot] = if s.upper { 0.5 } else { -0.5 };
+    }
+    for group in &mut params.polytopes {
+        for stage in group.iter_mut() {
+            // keep the random normals, centre the region on the origin
+            stage.b = DVector::from_element(stage.b.len(), 0.5);
+        }
+    }
+    params
+}
+
+/// Item 3: soft rows keep an instance solvable whose hard version is
+/// infeasible; the result is finite and matches Clarabel on the explicit-slack QP.
+#[test]
+fn soft_rows_absorb_an_infeasible_start() {
+    for name in ["ardrone_axis", "ardrone_planar"] {
+        let problem = load_model(name);
+        for i in 0..10 {
+            let seed = seed_of(name, 2000 + i);
+            let params = outside_start(&problem, seed);
+            let flat = export_qp(&problem, &params);
+            let hard = clarabel_solve(&hard_version(&flat));
+            assert!(
+                matches!(
+                    hard.status,
+                    clarabel::solver::SolverStatus::PrimalInfeasible
+                        | clarabel::solver::SolverStatus::AlmostPrimalInfeasible
+                ),
+                "{name} seed {seed}: the hard version should be infeasible, Clarabel says {:?}",
+                hard.status
+            );
+
+            // The embedded path: a few Newton iterations from the start.
+            let mut solver = ReferenceSolver::new(&problem);
+            let status = solver.solve(&params);
+            assert!(
+                status.finite && status.is_good(),
+                "{name} seed {seed}: {status:?}"
+            );
+            assert!(
+                solver.slacks().amax() > 0.5,
+                "{name} seed {seed}: the soft rows are violated"
+            );
+
+            let soft = clarabel_solve(&flat);
+            assert!(
+                soft.solved(),
+                "{name} seed {seed}: Clarabel {:?}",
+                soft.status
+            );
+            let converged = converge(&problem, &params, KAPPA_FINAL);
+            assert!(
+                converged.converged,
+                "{name} seed {seed}: {:?}",
+                converged.status
+            );
+            let x = point(&converged.solver);
+            let distance = scaled_distance(&x, &soft.x);
+            assert!(
+                distance <= 1e-4,
+                "{name} seed {seed}: max |x - x*| = {distance:e}"
+            );
+            let j = flat.objective(&x);
+            assert!(
+                (j - soft.objective).abs() <= 1e-6 * (1.0 + j.abs()),
+                "{name} seed {seed}: J = {j}, J* = {}",
+                soft.objective
+            );
+        }
+    }
+}
+
+/// Item 4 on its own: the terminal equalities of the AR.Drone models hold to
+/// 1e-8 at convergence (also checked for every golden instance above).
+#[test]
+fn terminal_equalities_hold_at_convergence() {
+    for name in ["ardrone_axis", "ardrone_planar"] {
+        let problem = load_model(name);
+        assert!(!problem.terminal.is_empty(), "{name} has terminal rows");
+        for i in 0..10 {
+            let seed = seed_of(name, 3000 + i);
+            let params = random_params(&problem, &mut seeded(seed));
+            let converged = converge(&problem, &params, problem.settings.kappa);
+            assert!(
+                converged.converged,
+                "{name} seed {seed}: {:?}",
+                converged.status
+            );
+            let error = terminal_error(&problem, &converged.solver);
+            assert!(
+                error <= 1e-8,
+                "{name} seed {seed}: terminal error {error:e}"
+            );
+        }
+    }
+}
