@@ -3,7 +3,7 @@ fn main() {
     for f in ["ardrone_axis", "ardrone_planar", "masses"] {
         let p = fastmpc_codegen::load(format!("generated/models/{f}.toml")).unwrap();
         let t0 = std::time::Instant::now();
-        let prog = describe::describe(&p, Default::default());
+        let prog = describe::describe(&p, Default::default()).expect("describes");
         let el = t0.elapsed();
         println!(
             "{f}: describe {:?}, flops/iter {}, flops/solve {}, ws bytes {}",

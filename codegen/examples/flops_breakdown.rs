@@ -46,7 +46,7 @@ fn flops(body: &[Stmt]) -> usize {
 fn main() {
     let f = std::env::args().nth(1).unwrap_or("ardrone_axis".into());
     let p = fastmpc_codegen::load(format!("generated/models/{f}.toml")).unwrap();
-    let prog = describe::describe(&p, Default::default());
+    let prog = describe::describe(&p, Default::default()).expect("describes");
     let mut out = Vec::new();
     let mut c = String::new();
     walk(
@@ -67,6 +67,19 @@ fn main() {
     for (k, v) in agg {
         if v > 0 {
             println!("{v:7} {k}");
+        }
+    }
+}
+#[allow(dead_code)]
+pub fn count_ops(body: &[Stmt], mult: usize, acc: &mut std::collections::BTreeMap<&'static str, usize>) {
+    for s in body {
+        match s {
+            Stmt::Let(_, op) => { let n = match op { Op::Add(..) => "add", Op::Sub(..) => "sub", Op::Mul(..) => "mul", Op::Div(..) => "div", Op::Neg(_) => "neg", Op::Min(..) | Op::Max(..) => "minmax", Op::Sqrt(_) => "sqrt", Op::Load(_) => "load", Op::LoadParam(_) => "param", Op::LoadScalar(_) => "scalar" }; *acc.entry(n).or_default() += mult; }
+            Stmt::Store(..) => *acc.entry("store").or_default() += mult,
+            Stmt::For { start, end, body, .. } => count_ops(body, mult * (end - start), acc),
+            Stmt::Block { body, .. } | Stmt::Repeat { body, .. } => count_ops(body, mult, acc),
+            Stmt::If { then, otherwise, .. } => { count_ops(then, mult, acc); count_ops(otherwise, mult, acc); }
+            _ => {}
         }
     }
 }

@@ -1,12 +1,10 @@
 //! The build-script doorway, prost-build style:
 //!
 //! ```no_run
-//! // build.rs
-//! fn main() {
-//!     if let Err(e) = fastmpc_codegen::Builder::new().spec("models/ardrone_axis.toml").generate() {
-//!         eprintln!("{e}");
-//!         std::process::exit(1);
-//!     }
+//! // build.rs: a bad spec fails the build with the same message the CLI prints
+//! if let Err(e) = fastmpc_codegen::Builder::new().spec("models/ardrone_axis.toml").generate() {
+//!     eprintln!("error: {e}");
+//!     std::process::exit(1);
 //! }
 //! ```
 //! and in the crate: `include!(concat!(env!("OUT_DIR"), "/ardrone_axis.rs"));`,
@@ -78,13 +76,29 @@ impl Builder {
     }
 }
 
+/// The solver description of a validated problem; `source` names the spec in errors.
+pub fn program(
+    problem: &crate::Problem,
+    options: Options,
+    source: &str,
+) -> Result<describe::Program, Error> {
+    describe::describe(problem, options).map_err(|e| {
+        Error::Spec(crate::SpecError {
+            file: source.to_string(),
+            field: "cost.q".into(),
+            line_col: None,
+            message: e.to_string(),
+        })
+    })
+}
+
 /// The Rust module for a validated problem.
 pub fn rust_source(
     problem: &crate::Problem,
     options: Options,
     source: &str,
 ) -> Result<String, Error> {
-    let program = describe::describe(problem, options);
+    let program = program(problem, options, source)?;
     emit::rust::emit_module(&program, source).map_err(|e| {
         Error::Params(format!(
             "internal error: the emitted Rust does not parse: {e}"

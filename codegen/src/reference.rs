@@ -95,9 +95,11 @@
 //!
 //! # Convergence helper (tests only)
 //!
-//! [`converge`] is not the embedded algorithm: it runs Newton to a tiny
-//! residual at the spec's kappa, then lowers kappa tenfold per round down to a
-//! final value (continuation), with a longer but still bounded line search
+//! [`converge`] is not the embedded algorithm: it follows the central path,
+//! starting at kappa = [`CONVERGE_KAPPA_START`] and lowering kappa tenfold
+//! per round (through the spec's kappa) down to a final value, each round
+//! run to a tiny residual or to the round-off floor (where the line search
+//! can no longer reduce it), with a longer but still bounded line search
 //! ([`CONVERGE_MAX_BACKTRACKS`]). The golden tests compare it with Clarabel.
 
 use nalgebra::{Cholesky, DMatrix, DVector, DVectorView, Dyn};
@@ -804,6 +806,24 @@ impl ReferenceSolver {
         done
     }
 
+    /// Continuation: converge at `from`, then at kappa lowered tenfold per
+    /// round (the last round exactly at `to`). Returns whether every round
+    /// settled ([`Convergence::settled`]). Leaves kappa at `to`.
+    pub fn continuation(&mut self, qp: &StructuredQp, from: f64, to: f64) -> bool {
+        let mut kappa = from;
+        let mut settled = true;
+        loop {
+            self.set_kappa(kappa);
+            settled &= self
+                .converge_at(qp, CONVERGE_TOLERANCE, CONVERGE_MAX_ITERATIONS)
+                .settled();
+            if kappa <= to {
+                return settled;
+            }
+            kappa = (kappa * 0.1).max(to);
+        }
+    }
+
     /// `C z` (dynamics rows, then terminal rows).
     fn apply_c(&self, qp: &StructuredQp, z: &DVector<f64>) -> DVector<f64> {
         let (nx, nu, t) = (qp.nx, qp.nu, qp.horizon);
@@ -944,6 +964,9 @@ pub const CONVERGE_MAX_BACKTRACKS: usize = 60;
 pub const CONVERGE_TOLERANCE: f64 = 1e-9;
 /// Newton iterations [`converge`] allows per kappa.
 pub const CONVERGE_MAX_ITERATIONS: usize = 200;
+/// Where [`converge`] starts its continuation: far from the boundaries, where
+/// the fixed-kappa Newton method takes long steps even from a poor start.
+pub const CONVERGE_KAPPA_START: f64 = 1.0;
 
 /// The settings [`converge`] uses: the spec's, cold start, long line search.
 pub fn convergence_settings(problem: &Problem) -> Settings {
@@ -985,32 +1008,30 @@ pub struct Converged {
     pub kappa: f64,
 }
 
-/// Newton to convergence at the spec's kappa, then kappa lowered tenfold per
-/// round (each round converged) down to `kappa_final`. With `kappa_final`
-/// at or above the spec's kappa, one round at `kappa_final`.
+/// Newton to convergence along the central path: kappa from
+/// [`CONVERGE_KAPPA_START`] (or `kappa_final`, when larger) lowered tenfold
+/// per round, each round converged, down to `kappa_final`. The spec's kappa
+/// is one of the rounds when `kappa_final` is below it.
 pub fn converge(problem: &Problem, params: &Params, kappa_final: f64) -> Converged {
     let qp = StructuredQp::new(problem, params);
     let mut solver = ReferenceSolver::with_settings(problem, convergence_settings(problem));
-    let mut kappa = problem.settings.kappa.max(kappa_final);
-    solver.set_kappa(kappa);
+    let kappa_spec = problem.settings.kappa;
+    let start = CONVERGE_KAPPA_START.max(kappa_final);
+    solver.set_kappa(start);
     solver.start_on(params, &qp);
     let mut converged = true;
-    loop {
-        solver.set_kappa(kappa);
-        converged &= solver
-            .converge_at(&qp, CONVERGE_TOLERANCE, CONVERGE_MAX_ITERATIONS)
-            .settled();
-        if kappa <= kappa_final {
-            break;
-        }
-        kappa = (kappa * 0.1).max(kappa_final);
+    if kappa_final < kappa_spec {
+        converged &= solver.continuation(&qp, start, kappa_spec);
+        converged &= solver.continuation(&qp, kappa_spec, kappa_final);
+    } else {
+        converged &= solver.continuation(&qp, start, kappa_final);
     }
     let status = solver.status(&qp);
     Converged {
         solver,
         status,
         converged,
-        kappa,
+        kappa: kappa_final,
     }
 }
 

@@ -16,7 +16,7 @@ use serde::Serialize;
 
 use crate::scenario::Scenario;
 use crate::sim::{PositionSensor, Vehicle};
-use crate::solvers::{self, HORIZON, Timed};
+use crate::solvers::{self, HORIZON, SolverKind, Timed};
 
 /// Integration step of the vehicle (s).
 pub const SIM_DT: f64 = 0.001;
@@ -51,6 +51,7 @@ pub struct FlightOptions {
     pub shape: PolygonConfig,
     /// End the flight this long after the target is first reached (None: fly the whole duration).
     pub stop_after_reached_s: Option<f64>,
+    pub solver: SolverKind,
 }
 
 impl FlightOptions {
@@ -60,6 +61,7 @@ impl FlightOptions {
             controller: ControllerConfig::default(),
             shape: PolygonConfig::default(),
             stop_after_reached_s: Some(3.0),
+            solver: SolverKind::Reference, // TEMP
         }
     }
 }
@@ -162,7 +164,7 @@ impl<S: PlanarMpc<H>, const H: usize> Autopilot for PolygonPilot<S, H> {
     }
 }
 
-/// Fly `scenario` with the runtime's solvers ([`crate::solvers`]).
+/// Fly `scenario` with the solvers `options.solver` names ([`crate::solvers`]).
 pub fn fly(scenario: &Scenario, options: &FlightOptions) -> FlightLog {
     match options.convexifier {
         Convexifier::Orthogonal => fly_orthogonal::<_, HORIZON>(

@@ -4,6 +4,7 @@
 //! ([`solvers`]) and the plots of the paper's section IV.C ([`plots`]).
 
 pub mod flight;
+pub mod generated_adapter;
 pub mod plots;
 pub mod reference_adapter;
 pub mod report;

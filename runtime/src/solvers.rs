@@ -1,42 +1,67 @@
 //! Which solvers the runtime flies with, and a timing wrapper.
 //!
-//! Until the generated modules (`fastmpc_generated::{ardrone_axis,
-//! ardrone_planar}`) exist, the flights use the reference solver through
-//! [`crate::reference_adapter`]. Switching is this file only: point
-//! [`AxisSolver`] and [`PlanarSolver`] at the wrappers of
-//! [`crate::generated_adapter`].
+//! The flights use the generated modules (`fastmpc_generated::{ardrone_axis,
+//! ardrone_planar}`) through [`crate::generated_adapter`]. The reference
+//! solver ([`crate::reference_adapter`]) implements the same traits; pointing
+//! the aliases below at it is all it takes to fly with it instead.
 
 use std::time::{Duration, Instant};
 
 use fastmpc_control::mpc::{Model, Mpc, Setup, SolveStatus};
 
+use crate::generated_adapter::{GeneratedAxis, GeneratedPlanar};
 use crate::reference_adapter::{ReferenceAxis, ReferencePlanar, axis_problem, planar_problem};
 
 /// Horizon of the shipped specs.
-pub const HORIZON: usize = 20;
+pub const HORIZON: usize = fastmpc_generated::ardrone_axis::HORIZON;
 
 /// The per-axis solver the flights use.
-pub type AxisSolver = ReferenceAxis<HORIZON>;
+pub type AxisSolver = GeneratedAxis;
 /// The planar solver the flights use.
-pub type PlanarSolver = ReferencePlanar<HORIZON>;
+pub type PlanarSolver = GeneratedPlanar;
 /// Named in reports.
-pub const SOLVER_NAME: &str = "reference solver (run-time sizes)";
+pub const SOLVER_NAME: &str = "generated (fastmpc_generated::ardrone_axis, ardrone_planar)";
 
 pub fn axis_solver() -> AxisSolver {
-    ReferenceAxis::new(&axis_problem()).expect("the shipped axis spec fits the axis loop")
+    GeneratedAxis::new()
 }
 
 pub fn planar_solver() -> PlanarSolver {
-    ReferencePlanar::new(&planar_problem()).expect("the shipped planar spec fits the planar loop")
+    GeneratedPlanar::new()
 }
 
-/// A per-axis solver whose Newton iteration count is set at run time
+/// A per-axis solver doing `iterations` Newton iterations per solve
 /// (the paper's Fig. 7 study).
-pub fn axis_solver_with_iterations(iterations: usize) -> ReferenceAxis<HORIZON> {
-    let mut s =
-        ReferenceAxis::new(&axis_problem()).expect("the shipped axis spec fits the axis loop");
+pub fn axis_solver_with_iterations(iterations: usize) -> AxisSolver {
+    let mut s = GeneratedAxis::new();
     s.set_iterations(iterations);
     s
+}
+
+/// Which implementation a flight uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolverKind {
+    /// The generated modules (the default).
+    Generated,
+    /// The reference solver (run-time sizes), for cross-checks.
+    Reference,
+}
+
+impl SolverKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverKind::Generated => SOLVER_NAME,
+            SolverKind::Reference => "reference (fastmpc_codegen::reference::ReferenceSolver)",
+        }
+    }
+}
+
+pub fn reference_axis_solver() -> ReferenceAxis<HORIZON> {
+    ReferenceAxis::new(&axis_problem()).expect("the shipped axis spec fits the axis loop")
+}
+
+pub fn reference_planar_solver() -> ReferencePlanar<HORIZON> {
+    ReferencePlanar::new(&planar_problem()).expect("the shipped planar spec fits the planar loop")
 }
 
 /// Wraps a solver and adds up the wall-clock time of its solves.

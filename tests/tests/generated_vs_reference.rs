@@ -179,7 +179,7 @@ iteration_by_iteration!(
 #[test]
 fn compiled_axis_equals_interpreted_description_bit_for_bit() {
     let problem = load_model("ardrone_axis");
-    let program = describe::describe(&problem, Default::default());
+    let program = describe::describe(&problem, Default::default()).expect("describes");
     let mut rng = seeded(7);
     let mut machine = interp::Machine::new(&program);
     let mut generated = ardrone_axis::Solver::new();
@@ -200,4 +200,41 @@ fn compiled_axis_equals_interpreted_description_bit_for_bit() {
             .collect();
         assert_eq!(x, xi, "step {step}");
     }
+}
+
+/// 200 closed-loop steps of a setpoint change on the axis model with warm
+/// starts: the plant is the discrete model itself, the generated solver and
+/// the reference each fly their own loop, and they agree at every step.
+#[test]
+fn axis_closed_loop_setpoint_change_agrees_at_every_step() {
+    let problem = load_model("ardrone_axis");
+    let (nx, nu) = (problem.nx(), problem.nu());
+    let mut reference = ReferenceSolver::new(&problem);
+    let mut generated = ardrone_axis::Solver::new();
+    let mut x_ref = DVector::zeros(nx);
+    let mut x_gen = DVector::zeros(nx);
+    let a = &problem.model.a;
+    let b = &problem.model.b;
+    let mut moved = 0.0f64;
+    for step in 0..200 {
+        let setpoint = if step < 20 { 0.0 } else { 1.5 };
+        let mut params = Params::zeros(&problem);
+        params.bounds = vec![-2.0, 2.0];
+        params.target = fastmpc_codegen::target::target_state(&problem, &DVector::from_element(1, setpoint), &DVector::zeros(nx));
+        params.x0 = x_ref.clone();
+        let rs = reference.solve(&params);
+        params.x0 = x_gen.clone();
+        let gs = generated.solve(&ardrone_axis::params(&problem, &params));
+        assert!(rs.is_good() && gs.is_good(), "step {step}: {rs:?} {gs:?}");
+        let du_ref = reference.first_input();
+        let du_gen = DVector::from_column_slice(&generated.first_input());
+        assert_close(&format!("step {step}: du(0)"), du_gen.as_slice(), du_ref.as_slice(), 1e-10);
+        x_ref = a * &x_ref + b * &du_ref;
+        x_gen = a * &x_gen + b * &du_gen;
+        assert_close(&format!("step {step}: x"), x_gen.as_slice(), x_ref.as_slice(), 1e-10);
+        moved = moved.max(x_ref[0]);
+        assert_eq!(du_ref.len(), nu);
+    }
+    // The loop really tracked the new setpoint (the test is not vacuous).
+    assert!((x_ref[0] - 1.5).abs() < 0.05 && moved > 1.4, "final position {}", x_ref[0]);
 }

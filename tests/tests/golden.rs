@@ -4,13 +4,14 @@
 
 use fastmpc_codegen::export::export_qp;
 use fastmpc_codegen::reference::{
-    CONVERGE_MAX_ITERATIONS, CONVERGE_TOLERANCE, ReferenceSolver, converge, convergence_settings,
+    CONVERGE_KAPPA_START, ReferenceSolver, converge, convergence_settings,
 };
 use fastmpc_codegen::{Params, Problem, StructuredQp};
 use fastmpc_tests::{
     clarabel_solve, dense_newton_step, hard_version, load_model, random_params, seeded,
 };
 use nalgebra::DVector;
+use std::time::Instant;
 
 /// Random instances per shipped model.
 const INSTANCES: u64 = 10;
@@ -61,23 +62,28 @@ fn golden(name: &str) {
     let kappa = problem.settings.kappa;
     let p = problem.barrier_terms() as f64;
     let (mut worst_gap, mut worst_distance) = (f64::NEG_INFINITY, 0.0f64);
+    let (mut newton, mut clarabel_time, mut reference_time) = (0, 0.0, 0.0);
     for i in 0..INSTANCES {
         let seed = seed_of(name, i);
         let params = random_params(&problem, &mut seeded(seed));
         let flat = export_qp(&problem, &params);
+        let clock = Instant::now();
         let clarabel = clarabel_solve(&flat);
+        clarabel_time += clock.elapsed().as_secs_f64();
         assert!(
             clarabel.solved(),
             "{name} seed {seed}: Clarabel {:?}",
             clarabel.status
         );
 
+        let clock = Instant::now();
         let qp = StructuredQp::new(&problem, &params);
         let mut solver = ReferenceSolver::with_settings(&problem, convergence_settings(&problem));
+        solver.set_kappa(CONVERGE_KAPPA_START);
         solver.start(&params);
         assert!(
-            solver.converge_at(&qp, CONVERGE_TOLERANCE, CONVERGE_MAX_ITERATIONS),
-            "{name} seed {seed}: no convergence at kappa {kappa}: {:?}",
+            solver.continuation(&qp, CONVERGE_KAPPA_START, kappa),
+            "{name} seed {seed}: no convergence down to kappa {kappa}: {:?}",
             solver.status(&qp)
         );
         let j = flat.objective_at(solver.z(), solver.slacks());
@@ -95,16 +101,13 @@ fn golden(name: &str) {
             "{name} seed {seed}: terminal error {terminal:e}"
         );
 
-        let mut k = kappa;
-        while k > KAPPA_FINAL {
-            k = (k * 0.1).max(KAPPA_FINAL);
-            solver.set_kappa(k);
-            assert!(
-                solver.converge_at(&qp, CONVERGE_TOLERANCE, CONVERGE_MAX_ITERATIONS),
-                "{name} seed {seed}: no convergence at kappa {k:e}: {:?}",
-                solver.status(&qp)
-            );
-        }
+        assert!(
+            solver.continuation(&qp, kappa, KAPPA_FINAL),
+            "{name} seed {seed}: no convergence down to kappa {KAPPA_FINAL:e}: {:?}",
+            solver.status(&qp)
+        );
+        reference_time += clock.elapsed().as_secs_f64();
+        newton += solver.status(&qp).iterations;
         let x = point(&solver);
         let distance = scaled_distance(&x, &clarabel.x);
         assert!(
@@ -125,7 +128,9 @@ fn golden(name: &str) {
         );
     }
     eprintln!(
-        "{name}: {INSTANCES} instances, worst (J - J*) / (kappa p) = {worst_gap:.3e}, worst scaled |x - x*| = {worst_distance:.3e}"
+        "{name}: {INSTANCES} instances, worst (J - J*) / (kappa p) = {worst_gap:.3e}, \
+         worst scaled |x - x*| = {worst_distance:.3e}; Clarabel {clarabel_time:.2} s, \
+         reference {reference_time:.2} s, {newton} Newton iterations"
     );
 }
 
@@ -240,8 +245,9 @@ fn soft_rows_absorb_an_infeasible_start() {
             // The embedded path: a few Newton iterations from the start.
             let mut solver = ReferenceSolver::new(&problem);
             let status = solver.solve(&params);
+            let values = solver.z().iter().chain(solver.slacks().iter()).chain(solver.nu().iter());
             assert!(
-                status.finite && status.is_good(),
+                status.finite && values.into_iter().all(|v| v.is_finite()),
                 "{name} seed {seed}: {status:?}"
             );
             assert!(

@@ -54,6 +54,31 @@ enum Command {
         #[arg(long, value_name = "FILE.json")]
         params: Option<PathBuf>,
     },
+    /// Write the generated solver as a folder: C (header, source, build files,
+    /// example) or a standalone Rust crate.
+    Generate {
+        /// The problem spec (TOML).
+        spec: PathBuf,
+        /// The language of the solver.
+        #[arg(long, value_enum)]
+        lang: Lang,
+        /// The folder to write (created if missing; files in it are replaced).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Prefix of the C symbols and files (default: the spec's name).
+        #[arg(long, value_name = "NAME")]
+        prefix: Option<String>,
+        /// Unroll the horizon too: straight-line code for every stage.
+        #[arg(long)]
+        unroll_horizon: bool,
+    },
+}
+
+/// Languages of `generate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Lang {
+    C,
+    Rust,
 }
 
 fn parse_iterations(s: &str) -> Result<usize, String> {
@@ -84,7 +109,7 @@ fn main() -> ExitCode {
                 }
                 ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
                     eprintln!(
-                        "fastmpc-codegen: expected a command: inspect, solve or export-qp (see `fastmpc-codegen --help`)"
+                        "fastmpc-codegen: expected a command: inspect, solve, export-qp or generate (see `fastmpc-codegen --help`)"
                     );
                     return ExitCode::from(2);
                 }
@@ -144,7 +169,47 @@ fn run(command: &Command) -> Result<Value, String> {
             let params = read_params(&problem, params.as_deref())?;
             serde_json::to_value(export_qp(&problem, &params)).map_err(|e| e.to_string())
         }
+        Command::Generate {
+            spec,
+            lang,
+            out,
+            prefix,
+            unroll_horizon,
+        } => generate(spec, *lang, out, prefix.as_deref(), *unroll_horizon),
     }
+}
+
+/// Write the solver folder; prints the files written.
+fn generate(
+    spec: &Path,
+    lang: Lang,
+    out: &Path,
+    prefix: Option<&str>,
+    unroll_horizon: bool,
+) -> Result<Value, String> {
+    use fastmpc_codegen::emit::c;
+    let problem = load(spec)?;
+    let options = fastmpc_codegen::describe::Options { unroll_horizon };
+    // The file name only, so the output does not depend on where it ran.
+    let source = spec
+        .file_name()
+        .map_or_else(|| spec.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let files = match lang {
+        Lang::C => {
+            let mut config = c::Config::new(source);
+            if let Some(prefix) = prefix {
+                config = config.with_prefix(prefix);
+            }
+            c::emit_problem(&problem, options, &config)
+        }
+        Lang::Rust => c::rust_crate(&problem, options, &source),
+    }
+    .map_err(|e| e.to_string())?;
+    let written = c::write_files(&files, out).map_err(|e| e.to_string())?;
+    Ok(json!({
+        "name": problem.name,
+        "files": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+    }))
 }
 
 fn load(spec: &Path) -> Result<Problem, String> {

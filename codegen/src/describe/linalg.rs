@@ -2,6 +2,9 @@
 //! order the operations are done. Structural zeros fold away in the tracer,
 //! so a dense loop here becomes sparse code.
 
+// Index loops here read as the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
 use super::trace::{Sym, Tracer};
 
 /// Square matrix of symbols, row-major.

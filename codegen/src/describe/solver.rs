@@ -13,13 +13,15 @@
 //! 4. `step`, per stage: `dz`, `ds`, row slack directions, the longest step;
 //! 5. the bounded line search, then the update.
 
-use std::collections::HashSet;
+
+// Index loops here read as the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
 
 use nalgebra::DMatrix;
 
 use super::ir::*;
 use super::linalg::{self, SymMat, packed, packed_strict};
-use super::trace::{CondKind, Element, Stage, Sym, Tracer};
+use super::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
 use crate::problem::{Problem, Softness, Value, Var};
 use crate::reference::{PULL_INSIDE, SLACK_MARGIN};
 
@@ -31,16 +33,40 @@ pub struct Options {
 }
 
 /// Describe the solver for `problem`.
-pub fn describe(problem: &Problem, options: Options) -> Program {
-    let mut known: HashSet<Element> = HashSet::new();
+///
+/// Fails when a pivot of the Newton system is structurally zero: a variable
+/// with no cost and no constraint row makes Phi singular.
+pub fn describe(problem: &Problem, options: Options) -> Result<Program, Singular> {
+    let mut known: Knowledge = Knowledge::new();
     loop {
-        let (program, written) = trace_once(problem, options, known.clone());
+        let (program, written, singular) = trace_once(problem, options, known.clone());
         if written == known {
+            if let Some(s) = singular.into_iter().next() {
+                return Err(s);
+            }
             let mut program = program;
             super::prune::prune(&mut program);
-            return program;
+            return Ok(program);
         }
         known = written;
+    }
+}
+
+/// A structurally singular Newton system.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Singular {
+    /// The variable whose pivot is zero.
+    pub variable: String,
+    pub stage: usize,
+}
+
+impl std::fmt::Display for Singular {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "`{}` at stage {} has no cost and no constraint row, so the Newton system (Phi) is singular; expected a positive weight on it in `cost.q`/`cost.qf`, or a box on it",
+            self.variable, self.stage
+        )
     }
 }
 
@@ -71,6 +97,13 @@ struct Arrays {
     inv_s: Option<ArrayId>,
     rs: Option<ArrayId>,
     rlin: ArrayId,
+    rd: ArrayId,
+    t_try: Option<ArrayId>,
+    inv_t_try: Option<ArrayId>,
+    inv_s_try: Option<ArrayId>,
+    rs_try: Option<ArrayId>,
+    rd_try: ArrayId,
+    rlin_try: ArrayId,
     dlin: ArrayId,
     rtd: ArrayId,
     phi_l: ArrayId,
@@ -98,7 +131,7 @@ struct Arrays {
 
 struct Scalars {
     warm: ScalarId,
-    first: ScalarId,
+    left: ScalarId,
     res2: ScalarId,
     rp2: ScalarId,
     gamma: ScalarId,
@@ -136,13 +169,15 @@ struct Desc<'p> {
     options: Options,
     /// Rows of each stage 0..=T.
     rows: Vec<Vec<Row>>,
+    /// Structurally zero pivots found.
+    singular: Vec<Singular>,
 }
 
 fn trace_once(
     problem: &Problem,
     options: Options,
-    known: HashSet<Element>,
-) -> (Program, HashSet<Element>) {
+    known: Knowledge,
+) -> (Program, Knowledge, Vec<Singular>) {
     let mut t = Tracer::new(known);
     let (nx, nu, nf, th) = (
         problem.nx(),
@@ -191,6 +226,9 @@ fn trace_once(
     let opt = |t: &mut Tracer, cond: bool, name: &str, doc: &str, st: usize, w: usize| {
         cond.then(|| t.array(name, doc, st, w))
     };
+    let opt_scratch = |t: &mut Tracer, cond: bool, name: &str, doc: &str, st: usize, w: usize| {
+        cond.then(|| t.scratch_array(name, doc, st, w))
+    };
     let a = Arrays {
         x: t.array(
             "x",
@@ -221,10 +259,10 @@ fn trace_once(
             stages,
             max_soft,
         ),
-        dx: t.array("dx", "Newton direction of x", stages, nx),
-        ddu: t.array("ddu", "Newton direction of du", stages, nu),
-        dnu: t.array("dnu", "Newton direction of nu", th, nx),
-        dnuf: opt(
+        dx: t.scratch_array("dx", "Newton direction of x", stages, nx),
+        ddu: t.scratch_array("ddu", "Newton direction of du", stages, nu),
+        dnu: t.scratch_array("dnu", "Newton direction of nu", th, nx),
+        dnuf: opt_scratch(
             &mut t,
             nf > 0,
             "dnu_terminal",
@@ -232,7 +270,7 @@ fn trace_once(
             1,
             nf,
         ),
-        ds: opt(
+        ds: opt_scratch(
             &mut t,
             max_soft > 0,
             "dslack",
@@ -240,7 +278,7 @@ fn trace_once(
             stages,
             max_soft,
         ),
-        t_row: opt(
+        t_row: opt_scratch(
             &mut t,
             max_rows > 0,
             "row_slack",
@@ -248,7 +286,7 @@ fn trace_once(
             stages,
             max_rows,
         ),
-        dt_row: opt(
+        dt_row: opt_scratch(
             &mut t,
             max_rows > 0,
             "drow_slack",
@@ -256,7 +294,7 @@ fn trace_once(
             stages,
             max_rows,
         ),
-        h_row: opt(
+        h_row: opt_scratch(
             &mut t,
             max_soft > 0,
             "row_curvature",
@@ -264,7 +302,7 @@ fn trace_once(
             stages,
             max_soft,
         ),
-        hss: opt(
+        hss: opt_scratch(
             &mut t,
             max_soft > 0,
             "slack_inv_curvature",
@@ -272,7 +310,7 @@ fn trace_once(
             stages,
             max_soft,
         ),
-        inv_t: opt(
+        inv_t: opt_scratch(
             &mut t,
             max_rows > 0,
             "row_inv_slack",
@@ -280,7 +318,7 @@ fn trace_once(
             stages,
             max_rows,
         ),
-        inv_s: opt(
+        inv_s: opt_scratch(
             &mut t,
             max_soft > 0,
             "inv_slack",
@@ -288,7 +326,7 @@ fn trace_once(
             stages,
             max_soft,
         ),
-        rs: opt(
+        rs: opt_scratch(
             &mut t,
             max_soft > 0,
             "slack_residual",
@@ -296,38 +334,45 @@ fn trace_once(
             stages,
             max_soft,
         ),
-        rlin: t.array(
+        rd: t.scratch_array("dual_residual", "r_d = 2Hz + g + kappa sum a_i / t_i + C'nu at the current point", stages, n),
+        t_try: opt_scratch(&mut t, max_rows > 0, "row_slack_trial", "t_i at the line search's trial point", stages, max_rows),
+        inv_t_try: opt_scratch(&mut t, max_rows > 0, "row_inv_slack_trial", "1 / t_i at the trial point", stages, max_rows),
+        inv_s_try: opt_scratch(&mut t, max_soft > 0, "inv_slack_trial", "1 / s_i at the trial point", stages, max_soft),
+        rs_try: opt_scratch(&mut t, max_soft > 0, "slack_residual_trial", "r_s,i at the trial point", stages, max_soft),
+        rd_try: t.scratch_array("dual_residual_trial", "r_d at the trial point", stages, n),
+        rlin_try: t.scratch_array("dual_linear_trial", "2Hz + g + C'nu at the trial point", stages, n),
+        rlin: t.scratch_array(
             "dual_linear",
             "2Hz + g + C'nu (the dual residual without the barrier)",
             stages,
             n,
         ),
-        dlin: t.array(
+        dlin: t.scratch_array(
             "ddual_linear",
             "2H dz + C'dnu (its change along the step)",
             stages,
             n,
         ),
-        rtd: t.array(
+        rtd: t.scratch_array(
             "dual_reduced",
             "reduced dual residual rt_d (soft slacks eliminated)",
             stages,
             n,
         ),
-        phi_l: t.array(
+        phi_l: t.scratch_array(
             "phi_l",
             "unit lower factor of Phi_k = L D L', packed strict lower",
             stages,
             n * n.saturating_sub(1) / 2,
         ),
-        phi_invd: t.array("phi_inv_d", "1 / D of Phi_k = L D L'", stages, n),
-        rp: t.array(
+        phi_invd: t.scratch_array("phi_inv_d", "1 / D of Phi_k = L D L'", stages, n),
+        rp: t.scratch_array(
             "primal_residual",
             "r_p of the dynamics rows, one block per step",
             th,
             nx,
         ),
-        rpf: opt(
+        rpf: opt_scratch(
             &mut t,
             nf > 0,
             "primal_residual_terminal",
@@ -335,22 +380,22 @@ fn trace_once(
             1,
             nf,
         ),
-        yee: t.array(
+        yee: t.scratch_array(
             "y_ee",
             "E_k Phi_k^-1 E_k' (packed lower)",
             stages,
             nx * (nx + 1) / 2,
         ),
-        ydd: t.array(
+        ydd: t.scratch_array(
             "y_dd",
             "D_k Phi_k^-1 D_k' (packed lower)",
             stages,
             nx * (nx + 1) / 2,
         ),
-        yde: t.array("y_de", "D_k Phi_k^-1 E_k' = Y(k-1, k)", stages, nx * nx),
-        ev: t.array("e_v", "E_k Phi_k^-1 rt_d", stages, nx),
-        dv: t.array("d_v", "D_k Phi_k^-1 rt_d", stages, nx),
-        ydf: opt(
+        yde: t.scratch_array("y_de", "D_k Phi_k^-1 E_k' = Y(k-1, k)", stages, nx * nx),
+        ev: t.scratch_array("e_v", "E_k Phi_k^-1 rt_d", stages, nx),
+        dv: t.scratch_array("d_v", "D_k Phi_k^-1 rt_d", stages, nx),
+        ydf: opt_scratch(
             &mut t,
             nf > 0,
             "y_df",
@@ -358,7 +403,7 @@ fn trace_once(
             1,
             nx * nf,
         ),
-        yff: opt(
+        yff: opt_scratch(
             &mut t,
             nf > 0,
             "y_ff",
@@ -366,22 +411,22 @@ fn trace_once(
             1,
             nf * (nf + 1) / 2,
         ),
-        fv: opt(&mut t, nf > 0, "f_v", "EF Phi_T^-1 rt_d", 1, nf),
-        yl: t.array(
+        fv: opt_scratch(&mut t, nf > 0, "f_v", "EF Phi_T^-1 rt_d", 1, nf),
+        yl: t.scratch_array(
             "y_l",
             "unit lower factor of each diagonal block of Y, packed strict lower",
             th,
             nx * nx.saturating_sub(1) / 2,
         ),
-        yinvd: t.array("y_inv_d", "1 / D of each diagonal block of Y", th, nx),
-        g: t.array(
+        yinvd: t.scratch_array("y_inv_d", "1 / D of each diagonal block of Y", th, nx),
+        g: t.scratch_array(
             "y_g",
             "G_j' = L_(j-1)^-1 Y(j-1, j): the off-diagonal blocks of the factor",
             th,
             nx * nx,
         ),
-        yhat: t.array("y_hat", "D^-1 L^-1 beta, block by block", th, nx),
-        gf: opt(
+        yhat: t.scratch_array("y_hat", "D^-1 L^-1 beta, block by block", th, nx),
+        gf: opt_scratch(
             &mut t,
             nf > 0,
             "y_g_terminal",
@@ -389,7 +434,7 @@ fn trace_once(
             1,
             nx * nf,
         ),
-        ylf: opt(
+        ylf: opt_scratch(
             &mut t,
             nf > 0,
             "y_l_terminal",
@@ -397,7 +442,7 @@ fn trace_once(
             1,
             nf * nf.saturating_sub(1) / 2,
         ),
-        yinvdf: opt(
+        yinvdf: opt_scratch(
             &mut t,
             nf > 0,
             "y_inv_d_terminal",
@@ -405,7 +450,7 @@ fn trace_once(
             1,
             nf,
         ),
-        yhatf: opt(
+        yhatf: opt_scratch(
             &mut t,
             nf > 0,
             "y_hat_terminal",
@@ -425,10 +470,7 @@ fn trace_once(
             "warm",
             "1 when the workspace holds a solution to warm-start from",
         ),
-        first: t.scalar(
-            "first",
-            "1 until the first Newton iteration of a solve has run",
-        ),
+        left: t.scalar("backtracks_left", "shrinks the decrease phase may still make"),
         res2: t.scalar("residual2", "||r||^2 at the current point"),
         rp2: t.scalar("primal2", "||r_p||^2 at the current point"),
         gamma: t.scalar(
@@ -525,10 +567,11 @@ fn trace_once(
         horizon: th,
         options,
         rows,
+        singular: Vec::new(),
     };
     let program = d.build();
     let written = std::mem::take(&mut d.t.written);
-    (program, written)
+    (program, written, d.singular)
 }
 
 fn var_name(problem: &Problem, v: Var) -> String {
@@ -595,7 +638,7 @@ impl Desc<'_> {
             };
             // The tracer's closure gets the tracer; `f` needs all of `self`:
             // lend the tracer back into `self` around each call.
-            let mut t = std::mem::replace(&mut self.t, Tracer::new(HashSet::new()));
+            let mut t = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
             t.for_stages(comment, a, b, reverse, |tt, st| {
                 std::mem::swap(tt, &mut self.t);
                 f(self, st);
@@ -796,7 +839,7 @@ impl Desc<'_> {
             public: true,
         });
         let p = self.p;
-        let target = target_matrix(p);
+        let target = rows_of(&crate::target::target_matrix(p));
         Program {
             name: p.name.clone(),
             nx: self.nx,
@@ -892,7 +935,7 @@ impl Desc<'_> {
         let warm = self.s.warm;
         let nf = self.nf;
         // The warm branch and the cold branch, traced into an if/else.
-        let mut me = std::mem::replace(&mut self.t, Tracer::new(HashSet::new()));
+        let mut me = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
         let cold = |t: &mut Tracer| {
             t.comment("cold start: du = 0, x(k+1) = A x(k) + w, nu = 0");
             t.for_stages("du(k) = 0", 0, th, false, |t, st| {
@@ -1000,8 +1043,22 @@ impl Desc<'_> {
             );
         }
         self.t.set_scalar(self.s.capped, Sym::ZERO);
-        self.t.set_scalar(self.s.first, Sym::ONE);
         self.t.set_scalar(self.s.iterations, Sym::ZERO);
+        self.t.set_scalar(self.s.res2, Sym::ZERO);
+        self.t.set_scalar(self.s.rp2, Sym::ZERO);
+        self.per_stage(
+            "the residual at the starting point",
+            0..th + 1,
+            Self::stage_sig,
+            false,
+            &mut |d, st| d.point_residual(st, false),
+        );
+        let (res2, start) = (self.s.res2, self.s.start);
+        self.t.block("status: residual norm at the start", |t| {
+            let r = t.load_scalar(res2);
+            let n = t.sqrt(r);
+            t.set_scalar(start, n);
+        });
         Function {
             name: "start".into(),
             doc: "Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (reference.rs, ALGORITHM.md section 2).".into(),
@@ -1022,8 +1079,8 @@ impl Desc<'_> {
                 .filter(|r| r.soft.is_none() && r.terms.len() == 1 && r.terms[0].0 == c)
             {
                 match r.terms[0].1 {
-                    Value::Fixed(s) if s == 1.0 => uppers.push(self.value(r.rhs, st)),
-                    Value::Fixed(s) if s == -1.0 => {
+                    Value::Fixed(1.0) => uppers.push(self.value(r.rhs, st)),
+                    Value::Fixed(-1.0) => {
                         let f = self.value(r.rhs, st);
                         lowers.push(self.t.neg(f));
                     }
@@ -1125,99 +1182,106 @@ impl Desc<'_> {
 
     /// Residuals at the current point for stage k; returns (rd, rs, rp) sums of squares,
     /// and stores what `prepare` needs when `for_newton`.
-    fn residual_stage(&mut self, st: Stage, for_newton: bool) {
+    /// The residual at a point, for stage k (ALGORITHM.md section 2). At the
+    /// start of a solve the point is (z, s, nu) itself; in the line search it
+    /// is the trial point, where every row slack, the linear part of the dual
+    /// residual and the soft slacks are linear in the step
+    /// (`t + step dt`, `r_lin + step d_lin`, `s + step ds`). Stores what the
+    /// next Newton step needs (1/t, 1/s, r_s, r_d) into the current arrays
+    /// (start) or the trial arrays (line search), and adds the squared norm.
+    fn point_residual(&mut self, st: Stage, trial: bool) {
         let k = st.representative();
         let (nx, nu, th) = (self.nx, self.nu, self.horizon);
         let n = nx + nu;
         let kappa = self.kappa();
         let rows = self.rows[k].clone();
-        let z = self.load_z(st, k, self.a.x, self.a.du);
+        let live = self.live(k);
+        let a = &self.a;
+        let (t_out, inv_t_out, inv_s_out, rs_out, rd_out, rlin_out) = if trial {
+            (a.t_try, a.inv_t_try, a.inv_s_try, a.rs_try, a.rd_try, a.rlin_try)
+        } else {
+            (a.t_row, a.inv_t, a.inv_s, a.rs, a.rd, a.rlin)
+        };
+        let step = if trial { self.t.load_scalar(self.s.step) } else { Sym::ZERO };
+        let z = if trial { vec![Sym::ZERO; n] } else { self.load_z(st, k, self.a.x, self.a.du) };
         // linear part of the dual residual: 2Hz + g + C'nu
-        let two_hz = self.two_h(k, st, &z, true);
-        let ctnu = self.c_transpose(k, st, self.a.nu, self.a.nuf);
         let mut rlin = vec![Sym::ZERO; n];
-        for c in self.live(k) {
-            rlin[c] = self.t.add(two_hz[c], ctnu[c]);
+        if trial {
+            for &c in &live {
+                let r = self.t.load(self.a.rlin, st.here(), c);
+                let d = self.t.load(self.a.dlin, st.here(), c);
+                rlin[c] = self.t.fma(r, step, d);
+            }
+        } else {
+            let two_hz = self.two_h(k, st, &z, true);
+            let ctnu = self.c_transpose(k, st, self.a.nu, self.a.nuf);
+            for &c in &live {
+                rlin[c] = self.t.add(two_hz[c], ctnu[c]);
+            }
+        }
+        for &c in &live {
+            self.t.store(rlin_out, st.here(), c, rlin[c]);
         }
         let mut rd = rlin.clone();
-        // rows: t_i, barrier gradient kappa a_i / t_i, soft residuals
-        let mut sq_dual = Sym::ZERO;
-        // The reduced residual and Phi contributions, for the Newton step.
-        let mut rtd_terms: Vec<(Vec<(usize, Sym)>, Sym)> = Vec::new();
-        let mut phi_terms: Vec<(Vec<(usize, Sym)>, Sym)> = Vec::new();
+        let mut sq = Sym::ZERO;
         for (i, r) in rows.iter().enumerate() {
             let (terms, f) = self.row_numbers(r, st);
-            let az = self.row_dot(&terms, &z);
-            let (tv, s) = match r.soft {
-                Some((_, si)) => {
-                    let s = self.t.load(self.a.s.expect("slacks"), st.here(), si);
-                    let fs = self.t.add(f, s);
-                    (self.t.sub(fs, az), Some(s))
+            let (tv, s) = if trial {
+                let t0 = self.t.load(self.a.t_row.expect("rows"), st.here(), i);
+                let dt = self.t.load(self.a.dt_row.expect("rows"), st.here(), i);
+                let s = r.soft.map(|(_, si)| {
+                    let s0 = self.t.load(self.a.s.expect("soft"), st.here(), si);
+                    let ds = self.t.load(self.a.ds.expect("soft"), st.here(), si);
+                    self.t.fma(s0, step, ds)
+                });
+                (self.t.fma(t0, step, dt), s)
+            } else {
+                let az = self.row_dot(&terms, &z);
+                match r.soft {
+                    Some((_, si)) => {
+                        let s = self.t.load(self.a.s.expect("slacks"), st.here(), si);
+                        let fs = self.t.add(f, s);
+                        (self.t.sub(fs, az), Some(s))
+                    }
+                    None => (self.t.sub(f, az), None),
                 }
-                None => (self.t.sub(f, az), None),
             };
-            if for_newton {
-                self.t.store(self.a.t_row.expect("rows"), st.here(), i, tv);
-            }
+            self.t.store(t_out.expect("rows"), st.here(), i, tv);
             let inv_t = self.t.div(Sym::ONE, tv);
-            if for_newton {
-                self.t
-                    .store(self.a.inv_t.expect("rows"), st.here(), i, inv_t);
-            }
+            self.t.store(inv_t_out.expect("rows"), st.here(), i, inv_t);
             let kinv = self.t.mul(kappa, inv_t);
             for &(c, a) in &terms {
                 rd[c] = self.t.fma(rd[c], kinv, a);
             }
-            let h = self.t.mul(kinv, inv_t);
-            match (r.soft, s) {
-                (Some((soft, si)), Some(s)) => {
-                    // r_s = rho1 + 2 rho2 s - kappa/t - kappa/s
-                    let two_rho2_s = self.t.mul(Sym::C(2.0 * soft.rho2), s);
-                    let a1 = self.t.add(Sym::C(soft.rho1), two_rho2_s);
-                    let a2 = self.t.sub(a1, kinv);
-                    let inv_s = self.t.div(Sym::ONE, s);
-                    let kinv_s = self.t.mul(kappa, inv_s);
-                    let rs = self.t.sub(a2, kinv_s);
-                    sq_dual = self.t.fma(sq_dual, rs, rs);
-                    if for_newton {
-                        // H_ss = 2 rho2 + h + kappa / s^2
-                        let ks2 = self.t.mul(kinv_s, inv_s);
-                        let b1 = self.t.add(Sym::C(2.0 * soft.rho2), h);
-                        let hss = self.t.add(b1, ks2);
-                        let inv_hss = self.t.div(Sym::ONE, hss);
-                        self.t.store(self.a.rs.expect("soft"), st.here(), si, rs);
-                        self.t.store(self.a.h_row.expect("soft"), st.here(), si, h);
-                        self.t
-                            .store(self.a.hss.expect("soft"), st.here(), si, inv_hss);
-                        self.t
-                            .store(self.a.inv_s.expect("soft"), st.here(), si, inv_s);
-                        // weight in Phi: h - h^2 / H_ss; rt_d gets (h r_s / H_ss) a
-                        let h_over = self.t.mul(h, inv_hss);
-                        let hh = self.t.mul(h_over, h);
-                        let weight = self.t.sub(h, hh);
-                        let corr = self.t.mul(h_over, rs);
-                        phi_terms.push((terms.clone(), weight));
-                        rtd_terms.push((terms.clone(), corr));
-                    }
-                }
-                _ => {
-                    if for_newton {
-                        phi_terms.push((terms.clone(), h));
-                    }
-                }
+            if let (Some((soft, si)), Some(s)) = (r.soft, s) {
+                // r_s = rho1 + 2 rho2 s - kappa/t - kappa/s
+                let two_rho2_s = self.t.mul(Sym::C(2.0 * soft.rho2), s);
+                let a1 = self.t.add(Sym::C(soft.rho1), two_rho2_s);
+                let a2 = self.t.sub(a1, kinv);
+                let inv_s = self.t.div(Sym::ONE, s);
+                let kinv_s = self.t.mul(kappa, inv_s);
+                let rs = self.t.sub(a2, kinv_s);
+                sq = self.t.fma(sq, rs, rs);
+                self.t.store(rs_out.expect("soft"), st.here(), si, rs);
+                self.t.store(inv_s_out.expect("soft"), st.here(), si, inv_s);
             }
         }
-        for c in self.live(k) {
-            sq_dual = self.t.fma(sq_dual, rd[c], rd[c]);
+        for &c in &live {
+            sq = self.t.fma(sq, rd[c], rd[c]);
+            self.t.store(rd_out, st.here(), c, rd[c]);
+        }
+        if trial {
+            let n2 = self.t.load_scalar(self.s.n2);
+            let v = self.t.add(n2, sq);
+            self.t.set_scalar(self.s.n2, v);
+            return;
         }
         // primal residual of the dynamics block k: x(k+1) - A x(k) - B du(k) - w
         let mut sq_primal = Sym::ZERO;
         if k < th {
             let a = mat(&self.p.model.a);
             let b = mat(&self.p.model.b);
-            let xk: Vec<Sym> = (0..nx)
-                .map(|i| self.t.load(self.a.x, st.here(), i))
-                .collect();
+            let xk: Vec<Sym> = (0..nx).map(|i| self.t.load(self.a.x, st.here(), i)).collect();
             for i in 0..nx {
                 let next = self.t.load(self.a.x, st.at(1), i);
                 let axi = self.t.dot(&a[i], &xk);
@@ -1227,41 +1291,69 @@ impl Desc<'_> {
                 let r2 = self.t.sub(r1, bu);
                 let r = self.t.sub(r2, wi);
                 sq_primal = self.t.fma(sq_primal, r, r);
-                if for_newton {
-                    self.t.store(self.a.rp, st.here(), i, r);
-                }
+                self.t.store(self.a.rp, st.here(), i, r);
             }
         } else {
             for (row, term) in self.p.terminal.clone().iter().enumerate() {
                 let r = self.t.sub(z[term.state], Sym::C(term.value));
                 sq_primal = self.t.fma(sq_primal, r, r);
-                if for_newton {
-                    self.t
-                        .store(self.a.rpf.expect("terminal"), StageIndex::Fixed(0), row, r);
-                }
+                self.t.store(self.a.rpf.expect("terminal"), StageIndex::Fixed(0), row, r);
             }
         }
         let res2 = self.t.load_scalar(self.s.res2);
         let rp2 = self.t.load_scalar(self.s.rp2);
-        let a1 = self.t.add(res2, sq_dual);
+        let a1 = self.t.add(res2, sq);
         let a2 = self.t.add(a1, sq_primal);
         self.t.set_scalar(self.s.res2, a2);
         let b1 = self.t.add(rp2, sq_primal);
         self.t.set_scalar(self.s.rp2, b1);
-        if !for_newton {
-            return;
+    }
+
+    /// The Newton system's stage pieces at the current point: the soft-row
+    /// elimination (section 3), Phi_k = L D L', and Phi_k^-1 applied to the
+    /// stage's columns of C' and to rt_d.
+    fn prepare_stage(&mut self, st: Stage) {
+        let k = st.representative();
+        let (nx, th) = (self.nx, self.horizon);
+        let kappa = self.kappa();
+        let rows = self.rows[k].clone();
+        let live = self.live(k);
+        let mut rtd: Vec<Sym> = vec![Sym::ZERO; nx + self.nu];
+        for &c in &live {
+            rtd[c] = self.t.load(self.a.rd, st.here(), c);
         }
-        for c in self.live(k) {
-            self.t.store(self.a.rlin, st.here(), c, rlin[c]);
-        }
-        // reduced dual residual rt_d = r_d + sum (h r_s / H_ss) a
-        let mut rtd = rd;
-        for (terms, corr) in &rtd_terms {
-            for &(c, a) in terms {
-                rtd[c] = self.t.fma(rtd[c], *corr, a);
+        let mut phi_terms: Vec<(Vec<(usize, Sym)>, Sym)> = Vec::new();
+        for (i, r) in rows.iter().enumerate() {
+            let (terms, _) = self.row_numbers(r, st);
+            let inv_t = self.t.load(self.a.inv_t.expect("rows"), st.here(), i);
+            let kinv = self.t.mul(kappa, inv_t);
+            let h = self.t.mul(kinv, inv_t);
+            match r.soft {
+                Some((soft, si)) => {
+                    // H_ss = 2 rho2 + h + kappa / s^2
+                    let inv_s = self.t.load(self.a.inv_s.expect("soft"), st.here(), si);
+                    let rs = self.t.load(self.a.rs.expect("soft"), st.here(), si);
+                    let kinv_s = self.t.mul(kappa, inv_s);
+                    let ks2 = self.t.mul(kinv_s, inv_s);
+                    let b1 = self.t.add(Sym::C(2.0 * soft.rho2), h);
+                    let hss = self.t.add(b1, ks2);
+                    let inv_hss = self.t.div(Sym::ONE, hss);
+                    self.t.store(self.a.h_row.expect("soft"), st.here(), si, h);
+                    self.t.store(self.a.hss.expect("soft"), st.here(), si, inv_hss);
+                    // weight in Phi: h - h^2 / H_ss; rt_d gets (h r_s / H_ss) a
+                    let h_over = self.t.mul(h, inv_hss);
+                    let hh = self.t.mul(h_over, h);
+                    let weight = self.t.sub(h, hh);
+                    let corr = self.t.mul(h_over, rs);
+                    for &(c, a) in &terms {
+                        rtd[c] = self.t.fma(rtd[c], corr, a);
+                    }
+                    phi_terms.push((terms, weight));
+                }
+                None => phi_terms.push((terms, h)),
             }
         }
-        for c in self.live(k) {
+        for &c in &live {
             self.t.store(self.a.rtd, st.here(), c, rtd[c]);
         }
         // Phi_k = 2H + sum w_i a_i a_i' over the live columns
@@ -1286,6 +1378,15 @@ impl Desc<'_> {
             }
         }
         let (l, invd) = linalg::ldl(&mut self.t, &phi);
+        for (ii, d) in invd.iter().enumerate() {
+            if let Sym::C(c) = d
+                && !(c.is_finite() && *c > 0.0)
+            {
+                let c = live[ii];
+                let variable = if c < nx { self.p.state_names[c].clone() } else { self.p.input_names[c - nx].clone() };
+                self.singular.push(Singular { variable, stage: k });
+            }
+        }
         for ii in 0..m {
             self.t.store(self.a.phi_invd, st.here(), live[ii], invd[ii]);
             for jj in 0..ii {
@@ -1406,28 +1507,14 @@ impl Desc<'_> {
 
     fn iterate_fn(&mut self) -> Function {
         let th = self.horizon;
-        let (nx, nf) = (self.nx, self.nf);
-        self.t.set_scalar(self.s.res2, Sym::ZERO);
-        self.t.set_scalar(self.s.rp2, Sym::ZERO);
+        let nf = self.nf;
         self.per_stage(
-            "residuals, Phi_k = L D L', the stage's pieces of Y and beta",
+            "soft rows eliminated, Phi_k = L D L', the stage's pieces of Y and beta",
             0..th + 1,
             Self::stage_sig,
             false,
-            &mut |d, st| d.residual_stage(st, true),
+            &mut |d, st| d.prepare_stage(st),
         );
-        let (first, res2, start) = (self.s.first, self.s.res2, self.s.start);
-        self.t.if_then(
-            |t| (t.load_scalar(first), CondKind::Gt, Sym::C(0.5)),
-            |t| {
-                let r = t.load_scalar(res2);
-                let n = t.sqrt(r);
-                t.set_scalar(start, n);
-                t.set_scalar(first, Sym::ZERO);
-            },
-            |_| {},
-        );
-        // forward: block L D L' of Y and L y = beta
         self.per_stage(
             "block L D L' of Y, forward solve",
             0..th,
@@ -1437,9 +1524,6 @@ impl Desc<'_> {
         );
         if nf > 0 {
             self.factor_y_terminal();
-        }
-        // backward: L' dnu = y-hat
-        if nf > 0 {
             self.back_terminal();
         }
         self.per_stage(
@@ -1449,7 +1533,6 @@ impl Desc<'_> {
             true,
             &mut |d, st| d.back_y(st),
         );
-        // dz, ds and the longest feasible step
         self.t.set_scalar(self.s.gamma, Sym::ZERO);
         self.per_stage(
             "Newton step dz = -Phi^-1 (rt_d + C' dnu), ds, and the step bound",
@@ -1459,26 +1542,54 @@ impl Desc<'_> {
             &mut |d, st| d.step_stage(st),
         );
         self.line_search();
-        self.per_stage(
-            "update z, s, nu",
-            0..th + 1,
-            Self::stage_sig,
-            false,
-            &mut |d, st| d.update_stage(st),
+        let step = self.s.step;
+        let mut me = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
+        me.if_then(
+            |t| (t.load_scalar(step), CondKind::Gt, Sym::ZERO),
+            |t| {
+                std::mem::swap(t, &mut self.t);
+                self.accept_step();
+                std::mem::swap(t, &mut self.t);
+            },
+            |_| {},
         );
+        self.t = me;
         let it = self.s.iterations;
         self.t.block("count the iteration", |t| {
             let n = t.load_scalar(it);
             let n1 = t.add(n, Sym::ONE);
             t.set_scalar(it, n1);
         });
-        let _ = (nx, nf);
         Function {
             name: "iterate".into(),
             doc: "One infeasible-start Newton iteration with the bounded line search (ALGORITHM.md sections 2-3).".into(),
             body: self.t.take_body(),
             public: true,
         }
+    }
+
+    /// Move to the accepted trial point: z, s, nu by the step, the trial's
+    /// residual pieces become the current ones, r_p scales by (1 - step).
+    fn accept_step(&mut self) {
+        let th = self.horizon;
+        self.per_stage(
+            "move to the trial point",
+            0..th + 1,
+            Self::stage_sig,
+            false,
+            &mut |d, st| d.update_stage(st),
+        );
+        let (step, n2, res2, rp2) = (self.s.step, self.s.n2, self.s.res2, self.s.rp2);
+        self.t.block("residual norms at the new point", |t| {
+            let s = t.load_scalar(step);
+            let f = t.sub(Sym::ONE, s);
+            let f2 = t.mul(f, f);
+            let r = t.load_scalar(rp2);
+            let rn = t.mul(f2, r);
+            t.set_scalar(rp2, rn);
+            let n = t.load_scalar(n2);
+            t.set_scalar(res2, n);
+        });
     }
 
     fn load_packed(&mut self, arr: ArrayId, idx: StageIndex, n: usize) -> SymMat {
@@ -1648,7 +1759,7 @@ impl Desc<'_> {
 
     /// Trace `f` inside a block scope of the tracer.
     fn scoped(&mut self, comment: &str, f: &mut dyn FnMut(&mut Self)) {
-        let mut t = std::mem::replace(&mut self.t, Tracer::new(HashSet::new()));
+        let mut t = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
         t.block(comment.to_string(), |tt| {
             std::mem::swap(tt, &mut self.t);
             f(self);
@@ -1790,11 +1901,13 @@ impl Desc<'_> {
 
     fn line_search(&mut self) {
         let s = &self.s;
-        let (step, ok, gamma, capped, n2, rp2, res2) =
-            (s.step, s.ok, s.gamma, s.capped, s.n2, s.rp2, s.res2);
+        let (step, ok, gamma, capped, n2, rp2, res2, left) =
+            (s.step, s.ok, s.gamma, s.capped, s.n2, s.rp2, s.res2, s.left);
         let st = &self.p.settings;
         let (beta, alpha, m) = (st.beta, st.alpha, st.max_backtracks);
-        self.t.comment(format!("line search, phase 1: shrink until strictly feasible (step * gamma < 1), at most {m} times"));
+        self.t.comment(format!(
+            "line search, phase 1: shrink until strictly feasible (step * gamma < 1), at most {m} times"
+        ));
         self.t.set_scalar(step, Sym::ONE);
         self.t.set_scalar(ok, Sym::ZERO);
         self.t.repeat(Count::Fixed(m), |t| {
@@ -1822,13 +1935,17 @@ impl Desc<'_> {
             },
             |_| {},
         );
-        self.t.comment(format!("line search, phase 2: shrink until ||r|| decreases by (1 - {alpha} step), at most {m} times"));
-        let mut me = std::mem::replace(&mut self.t, Tracer::new(HashSet::new()));
+        self.t.comment(format!(
+            "line search, phase 2: shrink until ||r|| decreases by (1 - {alpha} step), at most {m} times; \
+             the residual at the last step tried is the one at the new point"
+        ));
+        let mut me = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
         me.if_then(
             |t| (t.load_scalar(step), CondKind::Gt, Sym::ZERO),
             |t| {
                 t.set_scalar(ok, Sym::ZERO);
-                t.repeat(Count::Fixed(m), |t| {
+                t.set_scalar(left, Sym::C(m as f64));
+                t.repeat(Count::Fixed(m + 1), |t| {
                     // r_p along the step is (1 - step) r_p, since C dz = -r_p
                     let s = t.load_scalar(step);
                     let one_minus = t.sub(Sym::ONE, s);
@@ -1843,9 +1960,15 @@ impl Desc<'_> {
                         0..th + 1,
                         Self::stage_sig,
                         false,
-                        &mut |d, st| d.trial_stage(st),
+                        &mut |d, st| d.point_residual(st, true),
                     );
                     std::mem::swap(t, &mut self.t);
+                    // After M shrinks the step is taken untested (capped).
+                    t.if_then(
+                        |t| (t.load_scalar(left), CondKind::Lt, Sym::C(0.5)),
+                        |t| t.break_loop(),
+                        |_| {},
+                    );
                     t.if_then(
                         |t| {
                             let s = t.load_scalar(step);
@@ -1862,6 +1985,9 @@ impl Desc<'_> {
                         },
                         |_| {},
                     );
+                    let l = t.load_scalar(left);
+                    let l1 = t.sub(l, Sym::ONE);
+                    t.set_scalar(left, l1);
                     let s = t.load_scalar(step);
                     let s2 = t.mul(s, Sym::C(beta));
                     t.set_scalar(step, s2);
@@ -1877,48 +2003,6 @@ impl Desc<'_> {
         self.t = me;
     }
 
-    fn trial_stage(&mut self, st: Stage) {
-        let k = st.representative();
-        let n = self.nx + self.nu;
-        let kappa = self.kappa();
-        let step = self.t.load_scalar(self.s.step);
-        let mut rd = vec![Sym::ZERO; n];
-        for c in self.live(k) {
-            let r = self.t.load(self.a.rlin, st.here(), c);
-            let d = self.t.load(self.a.dlin, st.here(), c);
-            rd[c] = self.t.fma(r, step, d);
-        }
-        let mut sq = self.t.load_scalar(self.s.n2);
-        let rows = self.rows[k].clone();
-        for (i, r) in rows.iter().enumerate() {
-            let (terms, _) = self.row_numbers(r, st);
-            let tv = self.t.load(self.a.t_row.expect("rows"), st.here(), i);
-            let dt = self.t.load(self.a.dt_row.expect("rows"), st.here(), i);
-            let tn = self.t.fma(tv, step, dt);
-            let inv = self.t.div(Sym::ONE, tn);
-            let kinv = self.t.mul(kappa, inv);
-            for &(c, a) in &terms {
-                rd[c] = self.t.fma(rd[c], kinv, a);
-            }
-            if let Some((soft, si)) = r.soft {
-                let s = self.t.load(self.a.s.expect("soft"), st.here(), si);
-                let ds = self.t.load(self.a.ds.expect("soft"), st.here(), si);
-                let sn = self.t.fma(s, step, ds);
-                let two_rho2_s = self.t.mul(Sym::C(2.0 * soft.rho2), sn);
-                let a1 = self.t.add(Sym::C(soft.rho1), two_rho2_s);
-                let a2 = self.t.sub(a1, kinv);
-                let inv_s = self.t.div(Sym::ONE, sn);
-                let kinv_s = self.t.mul(kappa, inv_s);
-                let rs = self.t.sub(a2, kinv_s);
-                sq = self.t.fma(sq, rs, rs);
-            }
-        }
-        for c in self.live(k) {
-            sq = self.t.fma(sq, rd[c], rd[c]);
-        }
-        self.t.set_scalar(self.s.n2, sq);
-    }
-
     fn update_stage(&mut self, st: Stage) {
         let k = st.representative();
         let (nx, th) = (self.nx, self.horizon);
@@ -1930,9 +2014,9 @@ impl Desc<'_> {
             nz[c] = self.t.fma(z[c], step, dz[c]);
         }
         self.store_z(st, k, self.a.x, self.a.du, &nz);
+        let soft = self.rows[k].iter().filter(|r| r.soft.is_some()).count();
         if let (Some(s), Some(ds)) = (self.a.s, self.a.ds) {
-            let count = self.rows[k].iter().filter(|r| r.soft.is_some()).count();
-            for i in 0..count {
+            for i in 0..soft {
                 let v = self.t.load(s, st.here(), i);
                 let d = self.t.load(ds, st.here(), i);
                 let nv = self.t.fma(v, step, d);
@@ -1954,27 +2038,60 @@ impl Desc<'_> {
                 self.t.store(nuf, StageIndex::Fixed(0), i, nv);
             }
         }
+        // the trial's residual pieces become the current ones
+        let copy = |d: &mut Self, from: Option<ArrayId>, to: Option<ArrayId>, cols: &[usize]| {
+            if let (Some(f), Some(t)) = (from, to) {
+                for &c in cols {
+                    let v = d.t.load(f, st.here(), c);
+                    d.t.store(t, st.here(), c, v);
+                }
+            }
+        };
+        let rows: Vec<usize> = (0..self.rows[k].len()).collect();
+        let softs: Vec<usize> = (0..soft).collect();
+        let live = self.live(k);
+        let a = &self.a;
+        let pairs = [
+            (a.t_try, a.t_row, rows.clone()),
+            (a.inv_t_try, a.inv_t, rows),
+            (a.inv_s_try, a.inv_s, softs.clone()),
+            (a.rs_try, a.rs, softs),
+            (Some(a.rd_try), Some(a.rd), live.clone()),
+            (Some(a.rlin_try), Some(a.rlin), live),
+        ];
+        for (f, t, cols) in pairs {
+            copy(self, f, t, &cols);
+        }
+        // r_p at the new point: (1 - step) r_p
+        let one_minus = self.t.sub(Sym::ONE, step);
+        if k < th {
+            for i in 0..nx {
+                let r = self.t.load(self.a.rp, st.here(), i);
+                let v = self.t.mul(one_minus, r);
+                self.t.store(self.a.rp, st.here(), i, v);
+            }
+        } else if let Some(rpf) = self.a.rpf {
+            for i in 0..self.nf {
+                let r = self.t.load(rpf, StageIndex::Fixed(0), i);
+                let v = self.t.mul(one_minus, r);
+                self.t.store(rpf, StageIndex::Fixed(0), i, v);
+            }
+        }
     }
 
     fn finish_fn(&mut self) -> Function {
         let th = self.horizon;
-        self.t.set_scalar(self.s.res2, Sym::ZERO);
-        self.t.set_scalar(self.s.rp2, Sym::ZERO);
         self.t.set_scalar(self.s.fin, Sym::ZERO);
         self.per_stage(
-            "residuals at the returned point, and 0 * v summed (NaN iff not finite)",
+            "0 * v summed over the solution: NaN iff some v is not finite",
             0..th + 1,
             Self::stage_sig,
             false,
-            &mut |d, st| {
-                d.residual_stage(st, false);
-                d.finite_stage(st);
-            },
+            &mut |d, st| d.finite_stage(st),
         );
         let s = &self.s;
-        let (res2, rp2, primal, dual, fin, finite) =
-            (s.res2, s.rp2, s.primal, s.dual, s.fin, s.finite);
-        self.t.block("status: residual norms and finiteness", |t| {
+        let (res2, rp2, primal, dual, fin, finite) = (s.res2, s.rp2, s.primal, s.dual, s.fin, s.finite);
+        self.t.block("status: residual norms at the returned point (kept from its line search) and finiteness", |t| {
             let r = t.load_scalar(res2);
             let p = t.load_scalar(rp2);
             let d = t.sub(r, p);
@@ -2047,17 +2164,4 @@ fn rows_of(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
     (0..m.nrows())
         .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
         .collect()
-}
-
-/// Least-squares solution matrix of eq. 10: `xS = pinv([I - A; C]) (w, rS)`.
-fn target_matrix(p: &Problem) -> Vec<Vec<f64>> {
-    let (nx, ny) = (p.nx(), p.ny());
-    let mut m = DMatrix::zeros(nx + ny, nx);
-    m.view_mut((0, 0), (nx, nx))
-        .copy_from(&(DMatrix::identity(nx, nx) - &p.model.a));
-    m.view_mut((nx, 0), (ny, nx)).copy_from(&p.model.c);
-    let pinv = m
-        .pseudo_inverse(1e-12)
-        .unwrap_or_else(|_| DMatrix::zeros(nx, nx + ny));
-    rows_of(&pinv)
 }

@@ -42,6 +42,30 @@ impl Sym {
 /// An element of a workspace array at a concrete stage.
 pub type Element = (ArrayId, usize, usize);
 
+/// What is known of an element over all writes to it: always the same
+/// number, or computed. Elements never written hold 0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Known {
+    Const(u64),
+    Var,
+}
+
+impl Known {
+    fn of(v: Sym) -> Known {
+        match v {
+            Sym::C(c) => Known::Const(c.to_bits()),
+            Sym::T(_) => Known::Var,
+        }
+    }
+
+    fn merge(self, other: Known) -> Known {
+        if self == other { self } else { Known::Var }
+    }
+}
+
+/// What every element is known to hold, from one tracing pass.
+pub type Knowledge = HashMap<Element, Known>;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 enum Key {
     Add(AtomKey, AtomKey),
@@ -85,14 +109,20 @@ pub struct Tracer {
     next_loop: usize,
     loops: HashMap<LoopId, (usize, usize)>,
     frames: Vec<Frame>,
-    /// Elements written with a possibly non-zero value in the previous pass.
-    known: HashSet<Element>,
-    /// Elements written with a possibly non-zero value in this pass.
-    pub written: HashSet<Element>,
+    /// What the previous pass found every element to hold.
+    known: Knowledge,
+    /// What this pass finds.
+    pub written: Knowledge,
+    /// Arrays written before they are read within every call of the
+    /// function that uses them: a load of an element that is always the same
+    /// number may be folded to that number.
+    scratch: HashSet<ArrayId>,
+    /// `t -> s` for temporaries `t = -s`, to fold negations away exactly.
+    negated: HashMap<TempId, Sym>,
 }
 
 impl Tracer {
-    pub fn new(known: HashSet<Element>) -> Tracer {
+    pub fn new(known: Knowledge) -> Tracer {
         Tracer {
             arrays: Vec::new(),
             scalars: Vec::new(),
@@ -102,7 +132,23 @@ impl Tracer {
             loops: HashMap::new(),
             frames: vec![Frame::default()],
             known,
-            written: HashSet::new(),
+            written: HashMap::new(),
+            scratch: HashSet::new(),
+            negated: HashMap::new(),
+        }
+    }
+
+    /// A workspace array that every function writes before it reads (see `scratch`).
+    pub fn scratch_array(&mut self, name: &str, doc: &str, stages: usize, width: usize) -> ArrayId {
+        let id = self.array(name, doc, stages, width);
+        self.scratch.insert(id);
+        id
+    }
+
+    fn negation_of(&self, s: Sym) -> Option<Sym> {
+        match s {
+            Sym::T(t) => self.negated.get(&t).copied(),
+            Sym::C(_) => None,
         }
     }
 
@@ -165,6 +211,13 @@ impl Tracer {
     // ---- arithmetic with folding -------------------------------------------------
 
     pub fn add(&mut self, a: Sym, b: Sym) -> Sym {
+        // a + (-s) = a - s, exactly
+        if let Some(s) = self.negation_of(b) {
+            return self.sub(a, s);
+        }
+        if let Some(s) = self.negation_of(a) {
+            return self.sub(b, s);
+        }
         match (a, b) {
             (Sym::C(x), Sym::C(y)) => Sym::C(x + y),
             (x, y) if y.is_zero() => x,
@@ -174,6 +227,10 @@ impl Tracer {
     }
 
     pub fn sub(&mut self, a: Sym, b: Sym) -> Sym {
+        // a - (-s) = a + s, exactly
+        if let Some(s) = self.negation_of(b) {
+            return self.add(a, s);
+        }
         match (a, b) {
             (Sym::C(x), Sym::C(y)) => Sym::C(x - y),
             (x, y) if y.is_zero() => x,
@@ -183,6 +240,14 @@ impl Tracer {
     }
 
     pub fn mul(&mut self, a: Sym, b: Sym) -> Sym {
+        // c * (-s) = (-c) * s, exactly
+        match (a, b) {
+            (Sym::C(c), x) | (x, Sym::C(c)) if self.negation_of(x).is_some() => {
+                let s = self.negation_of(x).expect("checked");
+                return self.mul(Sym::C(-c), s);
+            }
+            _ => {}
+        }
         match (a, b) {
             (Sym::C(x), Sym::C(y)) => Sym::C(x * y),
             (x, _) | (_, x) if x.is_zero() => Sym::ZERO,
@@ -196,15 +261,24 @@ impl Tracer {
         match (a, b) {
             (Sym::C(x), Sym::C(y)) => Sym::C(x / y),
             (x, _) if x.is_zero() => Sym::ZERO,
-            (x, Sym::C(c)) if c == 1.0 => x,
+            (x, Sym::C(1.0)) => x,
             _ => self.emit(Key::Div(key(a), key(b)), Op::Div(a.atom(), b.atom())),
         }
     }
 
     pub fn neg(&mut self, a: Sym) -> Sym {
+        if let Some(s) = self.negation_of(a) {
+            return s;
+        }
         match a {
             Sym::C(x) => Sym::C(-x),
-            _ => self.emit(Key::Neg(key(a)), Op::Neg(a.atom())),
+            _ => {
+                let r = self.emit(Key::Neg(key(a)), Op::Neg(a.atom()));
+                if let Sym::T(t) = r {
+                    self.negated.insert(t, a);
+                }
+                r
+            }
         }
     }
 
@@ -263,17 +337,32 @@ impl Tracer {
         }
     }
 
-    /// Load `array[stage][col]`: the number 0 when nothing writes a non-zero there.
+    /// Load `array[stage][col]`: the number 0 when nothing writes a non-zero
+    /// there, the number c when a scratch element is always written with c.
     pub fn load(&mut self, array: ArrayId, stage: StageIndex, col: usize) -> Sym {
         let place = Place { array, stage, col };
         if let Some(&s) = self.frame().loads.get(&place) {
             return s;
         }
-        let live = self
-            .stages_of(stage)
-            .any(|k| self.known.contains(&(array, k, col)));
-        if !live {
-            return Sym::ZERO;
+        let mut same: Option<Known> = None;
+        let mut uniform = true;
+        for k in self.stages_of(stage) {
+            // Never written: the workspace starts zeroed.
+            let kn = self.known.get(&(array, k, col)).copied().unwrap_or(Known::Const(0));
+            match same {
+                None => same = Some(kn),
+                Some(s) if s != kn => uniform = false,
+                _ => {}
+            }
+        }
+        if uniform {
+            match same {
+                Some(Known::Const(0)) => return Sym::ZERO,
+                Some(Known::Const(bits)) if self.scratch.contains(&array) => {
+                    return Sym::C(f64::from_bits(bits));
+                }
+                _ => {}
+            }
         }
         let t = self.fresh();
         self.push(Stmt::Let(t, Op::Load(place)));
@@ -287,18 +376,19 @@ impl Tracer {
         debug_assert!(col < self.arrays[array.0].width, "column within the array");
         let place = Place { array, stage, col };
         let stages = self.stages_of(stage);
-        if v.is_zero() {
-            if stages
-                .clone()
-                .any(|k| self.known.contains(&(array, k, col)))
-            {
-                self.push(Stmt::Store(place, Atom::Num(0.0)));
-            }
-        } else {
-            for k in stages {
-                self.written.insert((array, k, col));
-            }
+        let may_be_nonzero = stages
+            .clone()
+            .any(|k| !matches!(self.known.get(&(array, k, col)), None | Some(Known::Const(0))));
+        if !v.is_zero() || may_be_nonzero {
             self.push(Stmt::Store(place, v.atom()));
+        }
+        for k in stages {
+            let e = (array, k, col);
+            let kn = match self.written.get(&e) {
+                Some(&prev) => prev.merge(Known::of(v)),
+                None => Known::of(v),
+            };
+            self.written.insert(e, kn);
         }
         // Another place may alias this one under a different loop offset.
         self.frame().loads.clear();
@@ -321,6 +411,12 @@ impl Tracer {
     }
 
     pub fn set_scalar(&mut self, s: ScalarId, v: Sym) {
+        // Writing back the value just read is no change.
+        if let (Some(&t), Sym::T(vt)) = (self.frame().scalars.get(&s), v)
+            && t == vt
+        {
+            return;
+        }
         self.push(Stmt::SetScalar(s, v.atom()));
         self.frame().scalars.remove(&s);
     }

@@ -2,3 +2,4 @@
 
 pub mod regs;
 pub mod rust;
+pub mod c;

@@ -46,8 +46,9 @@ fn restore_comments(text: &str, comments: &[String]) -> String {
 
 fn num(x: f64) -> TokenStream {
     let lit = Literal::f64_suffixed(x.abs());
+    // Unary minus binds tighter than any binary operator the emitter prints.
     if x.is_sign_negative() {
-        quote!((-#lit))
+        quote!(-#lit)
     } else {
         quote!(#lit)
     }
@@ -202,9 +203,32 @@ impl Ctx<'_> {
         match s {
             Stmt::Comment(c) => self.comment(c),
             Stmt::Let(t, op) => {
+                let dest = self.regs.borrow()[t];
+                let reg = |a: &Atom| match a {
+                    Atom::Temp(x) => Some(self.regs.borrow()[x]),
+                    Atom::Num(_) => None,
+                };
                 let t = self.temp(*t);
-                let e = self.op(op);
-                quote!(#t = #e;)
+                // `r = r + b` as `r += b` (+ and * commute exactly in IEEE arithmetic)
+                let compound = match op {
+                    Op::Add(a, b) if reg(a) == Some(dest) => Some((quote!(+=), *b)),
+                    Op::Add(a, b) if reg(b) == Some(dest) => Some((quote!(+=), *a)),
+                    Op::Mul(a, b) if reg(a) == Some(dest) => Some((quote!(*=), *b)),
+                    Op::Mul(a, b) if reg(b) == Some(dest) => Some((quote!(*=), *a)),
+                    Op::Sub(a, b) if reg(a) == Some(dest) => Some((quote!(-=), *b)),
+                    Op::Div(a, b) if reg(a) == Some(dest) => Some((quote!(/=), *b)),
+                    _ => None,
+                };
+                match compound {
+                    Some((o, rhs)) => {
+                        let rhs = self.atom(rhs);
+                        quote!(#t #o #rhs;)
+                    }
+                    None => {
+                        let e = self.op(op);
+                        quote!(#t = #e;)
+                    }
+                }
             }
             Stmt::Store(pl, a) => {
                 let pl = self.place(pl);
@@ -381,11 +405,12 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
         let id = format_ident!("{}", fun.name);
         let doc = format!(" {}", fun.doc);
         let body = cx.function_body(&fun.body);
+        let p_name = if uses_params(p, &fun.body) { format_ident!("p") } else { format_ident!("_p") };
         quote!(
             #[doc = #doc]
             #[doc = ""]
             #[doc = " Public for step-by-step use and testing; `solve` runs the whole step."]
-            pub fn #id(&mut self, p: &Params) { #body }
+            pub fn #id(&mut self, #p_name: &Params) { #body }
         )
     });
     let solve_body = cx.function_body(&p.function(l.solve).body);
@@ -427,7 +452,7 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
 
     quote! {
         #[doc = #module_doc]
-        #[allow(unused_parens, unused_assignments, unused_mut, clippy::all)]
+        #[allow(unused_assignments)]
         pub mod #name {
             /// States (stacked axes, input-rate form included).
             pub const NX: usize = #nx;
@@ -628,4 +653,15 @@ fn param_zero(shape: &ParamShape) -> TokenStream {
             quote!([#z; #s])
         }
     }
+}
+
+/// Whether a body reads the parameters (directly or through a call).
+fn uses_params(p: &Program, body: &[Stmt]) -> bool {
+    body.iter().any(|s| match s {
+        Stmt::Let(_, Op::LoadParam(_)) => true,
+        Stmt::Call(f) => uses_params(p, &p.function(*f).body),
+        Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => uses_params(p, body),
+        Stmt::If { then, otherwise, .. } => uses_params(p, then) || uses_params(p, otherwise),
+        _ => false,
+    })
 }

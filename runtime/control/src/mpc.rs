@@ -103,108 +103,92 @@ impl<const H: usize, T> PlanarMpc<H> for T where
 {
 }
 
-/// Wraps a generated per-axis module (API of the generator: `Params` with
-/// `x0`, `w`, `target`, `lower_p`, `upper_p`; `Solver`; `Status`;
-/// `target_state`; constants `A`, `B`, `C`, `NX`, `NU`, `NY`, `HORIZON`) in a
-/// new type `$name` implementing [`AxisMpc`].
+/// Wraps a generated per-axis module in a new type `$name` implementing
+/// [`AxisMpc`]. Assumes only the generator's module API: `Params` (with
+/// `zeroed()` and the fields `x0`, `w`, `target`, `lower_p`, `upper_p`),
+/// `Solver` (`new`, `solve`, `inputs`, `states`, `reset`), `Status`
+/// (`is_good()` and its fields), `target_state`, and the constants `A`, `B`,
+/// `C`, `NX`, `NU`, `NY`, `HORIZON`. The plan is copied out after each solve
+/// (so `inputs`/`states` may return arrays or references).
 ///
 /// `fastmpc_control::generated_axis_mpc!(pub AxisSolver, fastmpc_generated::ardrone_axis);`
+///
+/// With a trailing `, with_iterations` the type also gets
+/// `set_iterations(n)`, which makes it call `Solver::solve_with_iterations`
+/// (an addition to that API) instead of `solve`.
 #[macro_export]
 macro_rules! generated_axis_mpc {
     ($vis:vis $name:ident, $($m:ident)::+) => {
-        /// The generated solver behind [`fastmpc_control::mpc::AxisMpc`].
-        $vis struct $name {
-            solver: $($m)::+::Solver,
-        }
-
-        impl $name {
-            pub const MODEL: $crate::mpc::Model<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }> =
-                $crate::mpc::Model { a: $($m)::+::A, b: $($m)::+::B, c: $($m)::+::C };
-
-            pub const fn new() -> Self {
-                $name { solver: $($m)::+::Solver::new() }
-            }
-        }
-
-        impl ::core::default::Default for $name {
-            fn default() -> Self {
-                Self::new()
-            }
-        }
-
-        impl $crate::mpc::Mpc<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }, { $($m)::+::HORIZON }>
-            for $name
-        {
-            type Constraints = $crate::mpc::PositionBounds;
-
-            fn model(&self) -> &$crate::mpc::Model<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }> {
-                &Self::MODEL
-            }
-
-            fn target_state(
-                &self,
-                setpoint: &[f64; $($m)::+::NY],
-                w: &[f64; $($m)::+::NX],
-            ) -> [f64; $($m)::+::NX] {
-                $($m)::+::target_state(setpoint, w)
-            }
-
-            fn solve(
-                &mut self,
-                setup: &$crate::mpc::Setup<{ $($m)::+::NX }>,
-                bounds: &$crate::mpc::PositionBounds,
-            ) -> $crate::mpc::SolveStatus {
-                let mut params = $($m)::+::Params::zeroed();
-                params.x0 = setup.x0;
-                params.w = setup.w;
-                params.target = setup.target;
-                params.lower_p = bounds.lower;
-                params.upper_p = bounds.upper;
-                let status = self.solver.solve(&params);
-                $crate::mpc::SolveStatus {
-                    good: status.is_good(),
-                    finite: status.finite,
-                    iterations: status.iterations,
-                    primal_residual: status.primal_residual,
-                    dual_residual: status.dual_residual,
-                    start_residual: status.start_residual,
-                }
-            }
-
-            fn inputs(&self) -> &[[f64; $($m)::+::NU]; $($m)::+::HORIZON] {
-                self.solver.inputs()
-            }
-
-            fn states(&self) -> &[[f64; $($m)::+::NX]; $($m)::+::HORIZON] {
-                self.solver.states()
-            }
-
-            fn reset(&mut self) {
-                self.solver.reset()
-            }
-        }
+        $crate::generated_mpc!(@wrap $vis $name, [$($m)::+], $crate::mpc::PositionBounds,
+            |solver, params, _iterations| solver.solve(&params),
+            |params, c| { params.lower_p = c.lower; params.upper_p = c.upper; });
+    };
+    ($vis:vis $name:ident, $($m:ident)::+, with_iterations) => {
+        $crate::generated_mpc!(@wrap $vis $name, [$($m)::+], $crate::mpc::PositionBounds,
+            |solver, params, iterations| match iterations {
+                Some(n) => solver.solve_with_iterations(&params, n),
+                None => solver.solve(&params),
+            },
+            |params, c| { params.lower_p = c.lower; params.upper_p = c.upper; });
     };
 }
 
-/// Wraps a generated planar module (as [`generated_axis_mpc!`], with
-/// `polytope0_a` and `polytope0_b` instead of the position bounds) in a new
-/// type `$name` implementing [`PlanarMpc`].
+/// Wraps a generated planar module (as [`generated_axis_mpc!`], with the
+/// fields `polytope0_a` and `polytope0_b` instead of the position bounds)
+/// in a new type `$name` implementing [`PlanarMpc`].
 ///
 /// `fastmpc_control::generated_planar_mpc!(pub PlanarSolver, fastmpc_generated::ardrone_planar);`
 #[macro_export]
 macro_rules! generated_planar_mpc {
     ($vis:vis $name:ident, $($m:ident)::+) => {
-        /// The generated solver behind [`fastmpc_control::mpc::PlanarMpc`].
+        $crate::generated_mpc!(@wrap $vis $name, [$($m)::+],
+            $crate::mpc::Polytopes<{ $crate::polygon::FACES }, { $($m)::+::HORIZON }>,
+            |solver, params, _iterations| solver.solve(&params),
+            |params, c| { params.polytope0_a = c.a; params.polytope0_b = c.b; });
+    };
+    ($vis:vis $name:ident, $($m:ident)::+, with_iterations) => {
+        $crate::generated_mpc!(@wrap $vis $name, [$($m)::+],
+            $crate::mpc::Polytopes<{ $crate::polygon::FACES }, { $($m)::+::HORIZON }>,
+            |solver, params, iterations| match iterations {
+                Some(n) => solver.solve_with_iterations(&params, n),
+                None => solver.solve(&params),
+            },
+            |params, c| { params.polytope0_a = c.a; params.polytope0_b = c.b; });
+    };
+}
+
+/// The shared body of [`generated_axis_mpc!`] and [`generated_planar_mpc!`].
+#[doc(hidden)]
+#[macro_export]
+macro_rules! generated_mpc {
+    (@wrap $vis:vis $name:ident, [$($m:ident)::+], $constraints:ty,
+        |$solver:ident, $params:ident, $iterations:ident| $solve:expr,
+        |$p:ident, $c:ident| $fill:block) => {
+        /// A generated solver behind [`fastmpc_control::mpc::Mpc`].
         $vis struct $name {
             solver: $($m)::+::Solver,
+            inputs: [[f64; $($m)::+::NU]; $($m)::+::HORIZON],
+            states: [[f64; $($m)::+::NX]; $($m)::+::HORIZON],
+            iterations: ::core::option::Option<usize>,
         }
 
+        #[allow(dead_code)]
         impl $name {
             pub const MODEL: $crate::mpc::Model<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }> =
                 $crate::mpc::Model { a: $($m)::+::A, b: $($m)::+::B, c: $($m)::+::C };
 
             pub const fn new() -> Self {
-                $name { solver: $($m)::+::Solver::new() }
+                $name {
+                    solver: $($m)::+::Solver::new(),
+                    inputs: [[0.0; $($m)::+::NU]; $($m)::+::HORIZON],
+                    states: [[0.0; $($m)::+::NX]; $($m)::+::HORIZON],
+                    iterations: ::core::option::Option::None,
+                }
+            }
+
+            /// Newton iterations per solve (only with `with_iterations`).
+            pub fn set_iterations(&mut self, iterations: usize) {
+                self.iterations = ::core::option::Option::Some(iterations);
             }
         }
 
@@ -217,7 +201,7 @@ macro_rules! generated_planar_mpc {
         impl $crate::mpc::Mpc<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }, { $($m)::+::HORIZON }>
             for $name
         {
-            type Constraints = $crate::mpc::Polytopes<{ $crate::polygon::FACES }, { $($m)::+::HORIZON }>;
+            type Constraints = $constraints;
 
             fn model(&self) -> &$crate::mpc::Model<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }> {
                 &Self::MODEL
@@ -234,15 +218,25 @@ macro_rules! generated_planar_mpc {
             fn solve(
                 &mut self,
                 setup: &$crate::mpc::Setup<{ $($m)::+::NX }>,
-                polytopes: &Self::Constraints,
+                constraints: &Self::Constraints,
             ) -> $crate::mpc::SolveStatus {
-                let mut params = $($m)::+::Params::zeroed();
-                params.x0 = setup.x0;
-                params.w = setup.w;
-                params.target = setup.target;
-                params.polytope0_a = polytopes.a;
-                params.polytope0_b = polytopes.b;
-                let status = self.solver.solve(&params);
+                let mut $params = $($m)::+::Params::zeroed();
+                $params.x0 = setup.x0;
+                $params.w = setup.w;
+                $params.target = setup.target;
+                {
+                    let $p = &mut $params;
+                    let $c = constraints;
+                    $fill
+                }
+                let $iterations = self.iterations;
+                let $solver = &mut self.solver;
+                let status = $solve;
+                #[allow(clippy::clone_on_copy)]
+                {
+                    self.inputs = self.solver.inputs().clone();
+                    self.states = self.solver.states().clone();
+                }
                 $crate::mpc::SolveStatus {
                     good: status.is_good(),
                     finite: status.finite,
@@ -254,11 +248,11 @@ macro_rules! generated_planar_mpc {
             }
 
             fn inputs(&self) -> &[[f64; $($m)::+::NU]; $($m)::+::HORIZON] {
-                self.solver.inputs()
+                &self.inputs
             }
 
             fn states(&self) -> &[[f64; $($m)::+::NX]; $($m)::+::HORIZON] {
-                self.solver.states()
+                &self.states
             }
 
             fn reset(&mut self) {

@@ -80,7 +80,7 @@ impl Default for PolygonConfig {
         PolygonConfig {
             sensing_radius: 2.0,
             half_angle: 30f64.to_radians(),
-            rear_extension: 0.3,
+            rear_extension: 1.0,
             heading_step: 15f64.to_radians(),
             hysteresis: 0.05,
         }

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 use fastmpc::flight::{self, Convexifier, FlightLog, FlightOptions};
 use fastmpc::scenario::Scenario;
+use fastmpc::solvers::SolverKind;
 use fastmpc::{plots, reference_adapter, report, solvers};
 use fastmpc_control::Formulation;
 
@@ -13,6 +14,12 @@ pub enum Which {
     Orthogonal,
     Polygon,
     Both,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SolverChoice {
+    Generated,
+    Reference,
 }
 
 #[derive(Debug, Args)]
@@ -29,6 +36,9 @@ pub struct FlyArgs {
     /// Print `{"flights": [...]}` instead of the table.
     #[arg(long)]
     json: bool,
+    /// Solver implementation: the generated modules, or the reference solver for a cross-check.
+    #[arg(long, value_enum, default_value = "generated")]
+    solver: SolverChoice,
     /// Skip the plots (and the extra flights for Fig. 6 and 7).
     #[arg(long)]
     no_plots: bool,
@@ -61,7 +71,7 @@ pub fn run(args: &FlyArgs) -> Result<(), String> {
     };
     let flights: Vec<FlightLog> = kinds
         .iter()
-        .map(|&k| flight::fly(&scenario, &FlightOptions::new(k)))
+        .map(|&k| flight::fly(&scenario, &options(args, k)))
         .collect();
     let summaries: Vec<_> = flights.iter().map(|f| f.summary.clone()).collect();
     if args.json {
@@ -70,7 +80,7 @@ pub fn run(args: &FlyArgs) -> Result<(), String> {
         println!(
             "scenario {:?}, solvers: {}",
             scenario.name,
-            solvers::SOLVER_NAME
+            solver_kind(args).name()
         );
         print!("{}", report::table(&summaries));
     }
@@ -78,6 +88,20 @@ pub fn run(args: &FlyArgs) -> Result<(), String> {
         write_plots(args, &scenario, &flights)?;
     }
     Ok(())
+}
+
+fn solver_kind(args: &FlyArgs) -> SolverKind {
+    match args.solver {
+        SolverChoice::Generated => SolverKind::Generated,
+        SolverChoice::Reference => SolverKind::Reference,
+    }
+}
+
+fn options(args: &FlyArgs, convexifier: Convexifier) -> FlightOptions {
+    FlightOptions {
+        solver: solver_kind(args),
+        ..FlightOptions::new(convexifier)
+    }
 }
 
 fn write_plots(args: &FlyArgs, scenario: &Scenario, flights: &[FlightLog]) -> Result<(), String> {
@@ -92,14 +116,13 @@ fn write_plots(args: &FlyArgs, scenario: &Scenario, flights: &[FlightLog]) -> Re
         .iter()
         .find(|f| f.convexifier == Convexifier::Orthogonal)
         .cloned()
-        .unwrap_or_else(|| flight::fly(scenario, &FlightOptions::new(Convexifier::Orthogonal)));
-    let mut regulation_options = FlightOptions::new(Convexifier::Orthogonal);
+        .unwrap_or_else(|| flight::fly(scenario, &options(args, Convexifier::Orthogonal)));
+    let mut regulation_options = options(args, Convexifier::Orthogonal);
     regulation_options.controller.formulation = Formulation::Regulation;
     let regulation = flight::fly(scenario, &regulation_options);
     plots::prediction_error(out, &tracking, &regulation)?;
 
-    // Fig. 7: Newton iterations 4..=20 (the reference solver: the only one
-    // whose iteration count is set at run time).
+    // Fig. 7: Newton iterations 4..=20.
     let mut times = Vec::new();
     let mut profiles = Vec::new();
     for n in 4..=20 {
@@ -116,7 +139,7 @@ fn write_plots(args: &FlyArgs, scenario: &Scenario, flights: &[FlightLog]) -> Re
             profiles.push((n, log));
         }
     }
-    plots::newton_time(out, &times, "reference solver")?;
+    plots::newton_time(out, &times, "generated solver")?;
     plots::newton_velocity(out, &profiles, scenario.velocity_limit_mps)?;
     if !args.json {
         println!(

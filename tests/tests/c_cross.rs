@@ -1,0 +1,160 @@
+//! The emitted C on other machines: cross-compiled (static) for 32-bit ARM,
+//! AArch64 and 32-bit PowerPC (big-endian: catches layout assumptions) and
+//! run under qemu-user on a fixed seeded set of instances of every shipped
+//! model; equal to the host's build to 1e-12 relative. And compiled for a
+//! Cortex-M4F without a warning, with each solver's .text and workspace size
+//! printed (the README's table).
+//!
+//! A missing cross compiler or emulator is reported in one line and skips
+//! the test, except under CI=true, where it fails (`.ci/run` installs them).
+
+#[path = "../c/common.rs"]
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use common::*;
+use fastmpc_tests::{MODELS, load_model};
+
+/// Instances per model under emulation (a few seconds each).
+const INSTANCES: usize = 60;
+/// The tolerance; with -ffp-contract=off and correctly rounded sqrt
+/// the targets agree with the host bit for bit, which is printed.
+const TOL: f64 = 1e-12;
+
+fn cross(compiler: &str, emulator: &str) {
+    let what = format!("the {compiler} build under {emulator}");
+    if !require(compiler, &what) || !require(emulator, &what) {
+        return;
+    }
+    let dir = scratch(compiler);
+    for name in MODELS {
+        let problem = load_model(name);
+        let folder = emit_model(name, &dir);
+        let host = dir.join(format!("{name}-host"));
+        let target = dir.join(format!("{name}-{compiler}"));
+        compile_harness("gcc", &folder, name, &["-O2"], &host).unwrap_or_else(|e| panic!("{e}"));
+        compile_harness(compiler, &folder, name, &["-O2", "-static"], &target)
+            .unwrap_or_else(|e| panic!("{e}"));
+
+        let steps = session(&problem, 0xa11 ^ name.len() as u64, INSTANCES, false);
+        let input = stdin_text(&problem, &steps);
+        let expected = parse_answers(&run(&host, None, &input).unwrap_or_else(|e| panic!("{e}")));
+        let got = parse_answers(
+            &run(&target, Some(emulator), &input).unwrap_or_else(|e| panic!("{e}")),
+        );
+        assert_eq!(
+            query(&target, Some(emulator), "N"),
+            query(&host, None, "N"),
+            "{name} on {compiler}: params and workspace sizes"
+        );
+        let worst = assert_close(&format!("{name} on {compiler}"), &got, &expected, TOL);
+        println!(
+            "{name} on {compiler} under {emulator}: {} answers, largest relative difference to the host {worst:.1e}",
+            got.len()
+        );
+    }
+}
+
+#[test]
+fn arm_linux_gnueabihf_under_qemu_arm_matches_the_host() {
+    cross("arm-linux-gnueabihf-gcc", "qemu-arm");
+}
+
+#[test]
+fn aarch64_linux_gnu_under_qemu_aarch64_matches_the_host() {
+    cross("aarch64-linux-gnu-gcc", "qemu-aarch64");
+}
+
+#[test]
+fn powerpc_linux_gnu_under_qemu_ppc_matches_the_host() {
+    cross("powerpc-linux-gnu-gcc", "qemu-ppc");
+}
+
+const CORTEX_M4F: [&str; 5] = [
+    "-mcpu=cortex-m4",
+    "-mthumb",
+    "-mfpu=fpv4-sp-d16",
+    "-mfloat-abi=hard",
+    "-Os",
+];
+
+/// Section sizes of an object file from `arm-none-eabi-size -A`.
+fn section_size(object: &Path, section: &str) -> usize {
+    let out = Command::new("arm-none-eabi-size")
+        .arg("-A")
+        .arg(object)
+        .output()
+        .expect("run arm-none-eabi-size");
+    assert!(out.status.success(), "arm-none-eabi-size {}", object.display());
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| {
+            let mut words = l.split_whitespace();
+            if words.next() != Some(section) {
+                return None;
+            }
+            words.next()?.parse::<usize>().ok()
+        })
+        .sum()
+}
+
+fn arm_none_eabi(args: &[&str], source: &Path, object: &Path) {
+    let out = Command::new("arm-none-eabi-gcc")
+        .args(STRICT)
+        .args(CORTEX_M4F)
+        .args(args)
+        .arg("-c")
+        .arg(source)
+        .arg("-o")
+        .arg(object)
+        .output()
+        .expect("run arm-none-eabi-gcc");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && stderr.trim().is_empty(),
+        "arm-none-eabi-gcc on {}: {}\n{stderr}",
+        source.display(),
+        out.status
+    );
+}
+
+/// Compiles for a Cortex-M4F (-Os, -Werror) and prints each solver's .text
+/// and the workspace's size there (a static workspace in .bss), which must
+/// be the generated Rust's WORKSPACE_BYTES.
+#[test]
+fn cortex_m4f_build_is_warning_free_and_sized() {
+    let what = "the Cortex-M4F build";
+    if !require("arm-none-eabi-gcc", what) || !require("arm-none-eabi-size", what) {
+        return;
+    }
+    let dir = scratch("cortex-m4f");
+    println!("| solver | .text (bytes) | .rodata (bytes) | workspace (bytes) |");
+    println!("|---|---:|---:|---:|");
+    for name in MODELS {
+        let folder = emit_model(name, &dir);
+        let object = dir.join(format!("{name}.o"));
+        arm_none_eabi(&[], &folder.join(format!("{name}.c")), &object);
+        let text = section_size(&object, ".text");
+        let rodata = section_size(&object, ".rodata");
+        assert!(text > 0, "{name}: no .text");
+
+        let probe = dir.join(format!("{name}_probe.c"));
+        std::fs::write(
+            &probe,
+            format!("#include \"{name}.h\"\n{name}_workspace {name}_probe_workspace;\n"),
+        )
+        .expect("write the probe");
+        let probe_object = dir.join(format!("{name}_probe.o"));
+        let include = format!("-I{}", folder.display());
+        arm_none_eabi(&[&include], &probe, &probe_object);
+        let workspace = section_size(&probe_object, ".bss");
+        assert_eq!(
+            workspace,
+            rust_model(name).workspace_bytes(),
+            "{name}: the workspace on the Cortex-M4F vs the Rust WORKSPACE_BYTES"
+        );
+        println!("| `{name}` | {text} | {rodata} | {workspace} |");
+    }
+}

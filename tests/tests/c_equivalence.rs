@@ -1,0 +1,223 @@
+//! The emitted C against the generated Rust, on the host: compiled with gcc
+//! (the warning flags and -Werror), driven through
+//! `tests/c/harness.c` on 500 seeded random instances per shipped model
+//! (warm starts, resets, step-by-step solves, iteration counts over the cap,
+//! target states), and equal bit for bit. Both print the same description
+//! operation by operation, neither contracts multiply-adds, and sqrt is
+//! correctly rounded in both, so no tolerance is needed on x86-64.
+//! The same run under AddressSanitizer and UndefinedBehaviorSanitizer must
+//! be clean (any report ends the harness with an error), and the emitted
+//! Makefile, CMakeLists.txt and example must build and print the first input.
+
+#[path = "../c/common.rs"]
+mod common;
+
+use std::process::Command;
+
+use common::*;
+use fastmpc_codegen::describe::interp::param_values;
+use fastmpc_codegen::params_file::default_params;
+use fastmpc_tests::load_model;
+
+const INSTANCES: usize = 500;
+
+/// Compile the harness for `name` with `flags`, run the seeded session, and
+/// compare every answer with the generated Rust bit for bit.
+fn c_equals_rust(name: &str, tag: &str, flags: &[&str]) {
+    let problem = load_model(name);
+    let dir = scratch(&format!("{tag}-{name}"));
+    let folder = emit_model(name, &dir);
+    let binary = dir.join("harness");
+    compile_harness("gcc", &folder, name, flags, &binary).unwrap_or_else(|e| panic!("{e}"));
+
+    let rust = rust_model(name);
+    let sizes = query(&binary, None, "N");
+    let n_params: usize = param_values(&problem, &default_params(&problem))
+        .iter()
+        .map(Vec::len)
+        .sum();
+    assert_eq!(
+        sizes,
+        [n_params.to_string(), rust.workspace_bytes().to_string()],
+        "{name}: doubles in the params, bytes of the workspace"
+    );
+    assert_eq!(
+        query(&binary, None, "B"),
+        rust.bound_names(),
+        "{name}: bound names"
+    );
+    let defaults: Vec<f64> = param_values(&problem, &default_params(&problem))
+        .into_iter()
+        .flatten()
+        .collect();
+    let c_defaults = query_doubles(&binary, None, "D");
+    assert_eq!(
+        c_defaults.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        defaults.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        "{name}: default params"
+    );
+
+    let steps = session(&problem, 0xc0de ^ name.len() as u64, INSTANCES, true);
+    let out = run(&binary, None, &stdin_text(&problem, &steps))
+        .unwrap_or_else(|e| panic!("{name} {tag}: {e}"));
+    let c = parse_answers(&out);
+    let expected = rust_answers(&problem, &steps);
+    let solves = c.iter().filter(|a| matches!(a, Answer::Solve(_))).count();
+    assert!(solves >= INSTANCES, "{name}: {solves} solves answered");
+    assert_same_bits(&format!("{name} ({tag})"), &c, &expected);
+}
+
+#[test]
+fn axis_c_equals_rust_bit_for_bit() {
+    c_equals_rust("ardrone_axis", "o2", &["-O2"]);
+}
+
+#[test]
+fn planar_c_equals_rust_bit_for_bit() {
+    c_equals_rust("ardrone_planar", "o2", &["-O2"]);
+}
+
+#[test]
+fn masses_c_equals_rust_bit_for_bit() {
+    c_equals_rust("masses", "o2", &["-O2"]);
+}
+
+/// What the benchmark links: -O3 must not change a bit either.
+#[test]
+fn axis_c_at_o3_equals_rust_bit_for_bit() {
+    c_equals_rust("ardrone_axis", "o3", &["-O3"]);
+}
+
+const SANITIZE: [&str; 5] = [
+    "-O1",
+    "-g1",
+    "-fno-omit-frame-pointer",
+    "-fsanitize=address,undefined",
+    "-fno-sanitize-recover=all",
+];
+
+#[test]
+fn axis_c_is_clean_under_asan_and_ubsan() {
+    c_equals_rust("ardrone_axis", "asan", &SANITIZE);
+}
+
+#[test]
+fn planar_c_is_clean_under_asan_and_ubsan() {
+    c_equals_rust("ardrone_planar", "asan", &SANITIZE);
+}
+
+#[test]
+fn masses_c_is_clean_under_asan_and_ubsan() {
+    c_equals_rust("masses", "asan", &SANITIZE);
+}
+
+/// The sanitizer run can fail: an out-of-bounds read is reported and ends
+/// the harness with an error, which `run` turns into `Err`.
+#[test]
+fn sanitizer_reports_fail_the_run() {
+    let dir = scratch("asan-probe");
+    let source = dir.join("probe.c");
+    std::fs::write(
+        &source,
+        "int main(void)\n{\n    static double v[4];\n    volatile int i = 4;\n    return (int)v[i];\n}\n",
+    )
+    .expect("write the probe");
+    let binary = dir.join("probe");
+    let status = Command::new("gcc")
+        .args(SANITIZE)
+        .arg(&source)
+        .arg("-o")
+        .arg(&binary)
+        .status()
+        .expect("run gcc");
+    assert!(status.success(), "the probe compiles");
+    let result = run(&binary, None, "");
+    assert!(
+        result.is_err(),
+        "an out-of-bounds read passed the sanitizer: {result:?}"
+    );
+}
+
+/// The emitted Makefile builds the library and the example, at -O0, -O2 and
+/// -O3 without a warning; the example prints the first input the generated
+/// Rust computes on the spec's default parameters.
+#[test]
+fn make_builds_the_example_and_it_prints_the_rust_first_input() {
+    let name = "ardrone_axis";
+    let problem = load_model(name);
+    let dir = scratch("make");
+    let folder = emit_model(name, &dir);
+    let mut rust = fastmpc_generated::ardrone_axis::Solver::new();
+    let mut p = fastmpc_generated::ardrone_axis::Params::zeroed();
+    let defaults = default_params(&problem);
+    p.x0.copy_from_slice(defaults.x0.as_slice());
+    p.w.copy_from_slice(defaults.w.as_slice());
+    p.target.copy_from_slice(defaults.target.as_slice());
+    for (slot, field) in p.bounds_mut().into_iter().enumerate() {
+        *field = defaults.bounds[slot];
+    }
+    let _ = rust.solve(&p);
+    let expected = rust.first_input();
+
+    for opt in ["-O0", "-O2", "-O3"] {
+        let build = dir.join(format!("build{opt}"));
+        let output = Command::new("make")
+            .arg("-C")
+            .arg(&folder)
+            .arg(format!("OPT={opt}"))
+            .arg("CFLAGS=-Werror")
+            .arg(format!("BUILD={}", build.display()))
+            .output()
+            .expect("run make");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            output.status.success() && !stderr.contains("warning"),
+            "make {opt}: {}\n{stderr}",
+            output.status
+        );
+        let out = run(&build.join("example"), None, "").unwrap_or_else(|e| panic!("{e}"));
+        let printed: Vec<f64> = out
+            .lines()
+            .filter_map(|l| l.strip_prefix("du0["))
+            .map(|l| l.split(" = ").nth(1).expect("du0[i] = v").parse().unwrap())
+            .collect();
+        assert_eq!(printed, expected, "{opt}: the example's first input\n{out}");
+        assert!(out.contains("code 0"), "{opt}: status\n{out}");
+    }
+}
+
+/// The emitted CMakeLists.txt configures and builds the example.
+#[test]
+fn cmake_builds_the_library_and_the_example() {
+    if !require("cmake", "the CMake build of the emitted C") {
+        return;
+    }
+    let name = "ardrone_axis";
+    let dir = scratch("cmake");
+    let folder = emit_model(name, &dir);
+    let build = dir.join("build");
+    for args in [
+        vec![
+            "-S".to_string(),
+            folder.display().to_string(),
+            "-B".into(),
+            build.display().to_string(),
+            "-DCMAKE_BUILD_TYPE=Release".into(),
+            "-DCMAKE_C_FLAGS=-Werror".into(),
+        ],
+        vec!["--build".into(), build.display().to_string()],
+    ] {
+        let output = Command::new("cmake").args(&args).output().expect("cmake");
+        assert!(
+            output.status.success(),
+            "cmake {args:?}: {}\n{}\n{}",
+            output.status,
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    assert!(build.join(format!("lib{name}.a")).exists(), "the library");
+    let out = run(&build.join(format!("{name}_example")), None, "")
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(out.contains("du0[0] = "), "{out}");
+}
