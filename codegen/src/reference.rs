@@ -485,7 +485,8 @@ impl ReferenceSolver {
 
     /// One Newton iteration with the bounded two-phase line search.
     pub fn iterate(&mut self, qp: &StructuredQp) -> IterationInfo {
-        let residual_before = self.residuals(qp).norm();
+        let residuals = self.residuals(qp);
+        let residual_before = residuals.norm();
         let (alpha, beta, m) = (
             self.settings.alpha,
             self.settings.beta,
@@ -499,7 +500,7 @@ impl ReferenceSolver {
             residual_after: residual_before,
         };
         self.iterations += 1;
-        let Some((dz, ds, dnu)) = self.direction(qp) else {
+        let Some((dz, ds, dnu)) = self.direction(qp, &residuals) else {
             self.capped = true;
             return info;
         };
@@ -515,22 +516,25 @@ impl ReferenceSolver {
             step *= beta;
         }
         let mut capped = !feasible;
+        // The residual norm at the accepted point, when phase 2 computed it.
+        let mut accepted = None;
         if feasible {
-            let mut decreased = false;
             for _ in 0..m {
-                let trial = self.residuals_at(
-                    qp,
-                    &(&self.z + &dz * step),
-                    &(&self.s + &ds * step),
-                    &(&self.nu + &dnu * step),
-                );
-                if trial.norm() <= (1.0 - alpha * step) * residual_before {
-                    decreased = true;
+                let trial = self
+                    .residuals_at(
+                        qp,
+                        &(&self.z + &dz * step),
+                        &(&self.s + &ds * step),
+                        &(&self.nu + &dnu * step),
+                    )
+                    .norm();
+                if trial <= (1.0 - alpha * step) * residual_before {
+                    accepted = Some(trial);
                     break;
                 }
                 step *= beta;
             }
-            capped = !decreased;
+            capped = accepted.is_none();
         } else {
             step = 0.0;
         }
@@ -541,14 +545,17 @@ impl ReferenceSolver {
         self.capped |= capped;
         info.step = step;
         info.capped = capped;
-        info.residual_after = self.residuals(qp).norm();
+        info.residual_after = match accepted {
+            Some(norm) => norm,
+            None => self.residuals(qp).norm(),
+        };
         info
     }
 
     /// The Newton direction `(dz, ds, dnu)` at the current point; NaN
     /// everywhere when a block cannot be factored.
     pub fn newton_step(&self, qp: &StructuredQp) -> Direction {
-        self.direction(qp).unwrap_or_else(|| {
+        self.direction(qp, &self.residuals(qp)).unwrap_or_else(|| {
             (
                 DVector::from_element(self.z.len(), f64::NAN),
                 DVector::from_element(self.s.len(), f64::NAN),
@@ -557,11 +564,10 @@ impl ReferenceSolver {
         })
     }
 
-    fn direction(&self, qp: &StructuredQp) -> Option<Direction> {
+    fn direction(&self, qp: &StructuredQp, r: &Residuals) -> Option<Direction> {
         let (nx, t) = (self.problem.nx(), self.problem.horizon);
         let nf = self.f_block.nrows();
         let kappa = self.kappa;
-        let r = self.residuals(qp);
 
         // Phi blocks and the reduced dual residual, soft slacks eliminated.
         let mut phi_factors: Vec<Cholesky<f64, Dyn>> = Vec::with_capacity(t + 1);
@@ -775,9 +781,9 @@ impl ReferenceSolver {
     }
 
     /// Run Newton at the current kappa from the current point until the
-    /// residual norm is at most `tolerance`, an iteration cannot reduce it any
-    /// more (its line search capped: the round-off floor, which grows like
-    /// multiplier^2 * eps / kappa), or `max_iterations` are done.
+    /// residual norm is at most `tolerance` or at the round-off floor
+    /// ([`ReferenceSolver::residual_floor`], times 10), an iteration cannot
+    /// reduce it any more (line search capped), or `max_iterations` are done.
     pub fn converge_at(
         &mut self,
         qp: &StructuredQp,
@@ -790,8 +796,9 @@ impl ReferenceSolver {
             reached: false,
             stalled: false,
         };
+        let goal = |solver: &Self| tolerance.max(10.0 * solver.residual_floor(qp));
         while done.iterations < max_iterations {
-            if done.residual <= tolerance {
+            if done.residual <= goal(self) {
                 break;
             }
             let info = self.iterate(qp);
@@ -802,8 +809,29 @@ impl ReferenceSolver {
                 break;
             }
         }
-        done.reached = done.residual <= tolerance;
+        done.reached = done.residual <= goal(self);
         done
+    }
+
+    /// How accurately the residual norm can be computed at the current point:
+    /// each `kappa / t` carries the rounding of `t = f + s - a'z`,
+    /// `eps (|f| + s + sum |a_j z_j|)`, amplified by `kappa / t^2`. Near the
+    /// solution with small kappa this floor (about multiplier^2 eps / kappa)
+    /// is far above any fixed tolerance.
+    pub fn residual_floor(&self, qp: &StructuredQp) -> f64 {
+        let mut sum = 0.0;
+        for (k, stage) in qp.stages.iter().enumerate() {
+            let zk = self.z.rows(self.offsets[k], self.sizes[k]);
+            for (i, row) in stage.rows.iter().enumerate() {
+                let s = self.slack_of[k][i].map_or(0.0, |j| self.s[j]);
+                let t = row_margin(row, &zk, Some(s));
+                let magnitude = row.rhs.abs() + s + row.a.iter().zip(zk.iter()).map(|(a, z)| (a * z).abs()).sum::<f64>();
+                let error = self.kappa / (t * t) * f64::EPSILON * magnitude;
+                // once in r_d (times |a|) and, for soft rows, once in r_s
+                sum += error * error * (row.a.norm_squared() + if self.slack_of[k][i].is_some() { 1.0 } else { 0.0 });
+            }
+        }
+        sum.sqrt()
     }
 
     /// Continuation: converge at `from`, then at kappa lowered tenfold per

@@ -61,7 +61,7 @@ impl FlightOptions {
             controller: ControllerConfig::default(),
             shape: PolygonConfig::default(),
             stop_after_reached_s: Some(3.0),
-            solver: SolverKind::Reference, // TEMP
+            solver: SolverKind::Generated,
         }
     }
 }

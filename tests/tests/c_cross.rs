@@ -11,8 +11,10 @@
 #[path = "../c/common.rs"]
 mod common;
 
-use std::path::Path;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::{Mutex, OnceLock};
 
 use common::*;
 use fastmpc_tests::{MODELS, load_model};
@@ -23,6 +25,40 @@ const INSTANCES: usize = 60;
 /// the targets agree with the host bit for bit, which is printed.
 const TOL: f64 = 1e-12;
 
+/// The host's build of a model's harness, its stdin and its answers, made
+/// once for the three targets.
+struct Host {
+    folder: PathBuf,
+    binary: PathBuf,
+    input: String,
+    answers: Vec<Answer>,
+}
+
+fn host(name: &'static str) -> &'static Host {
+    static HOSTS: OnceLock<Mutex<HashMap<&'static str, &'static Host>>> = OnceLock::new();
+    let mut hosts = HOSTS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    hosts.entry(name).or_insert_with(|| {
+        let problem = load_model(name);
+        let dir = scratch(&format!("cross-host-{name}"));
+        let folder = emit_model(name, &dir);
+        let binary = dir.join("harness");
+        compile_harness("gcc", &folder, name, &["-O2"], &binary)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let steps = session(&problem, 0xa11 ^ name.len() as u64, INSTANCES, false);
+        let input = stdin_text(&problem, &steps);
+        let answers = parse_answers(&run(&binary, None, &input).unwrap_or_else(|e| panic!("{e}")));
+        Box::leak(Box::new(Host {
+            folder,
+            binary,
+            input,
+            answers,
+        }))
+    })
+}
+
 fn cross(compiler: &str, emulator: &str) {
     let what = format!("the {compiler} build under {emulator}");
     if !require(compiler, &what) || !require(emulator, &what) {
@@ -30,26 +66,20 @@ fn cross(compiler: &str, emulator: &str) {
     }
     let dir = scratch(compiler);
     for name in MODELS {
-        let problem = load_model(name);
-        let folder = emit_model(name, &dir);
-        let host = dir.join(format!("{name}-host"));
+        let host = host(name);
         let target = dir.join(format!("{name}-{compiler}"));
-        compile_harness("gcc", &folder, name, &["-O2"], &host).unwrap_or_else(|e| panic!("{e}"));
-        compile_harness(compiler, &folder, name, &["-O2", "-static"], &target)
+        compile_harness(compiler, &host.folder, name, &["-O2", "-static"], &target)
             .unwrap_or_else(|e| panic!("{e}"));
-
-        let steps = session(&problem, 0xa11 ^ name.len() as u64, INSTANCES, false);
-        let input = stdin_text(&problem, &steps);
-        let expected = parse_answers(&run(&host, None, &input).unwrap_or_else(|e| panic!("{e}")));
+        let expected = &host.answers;
         let got = parse_answers(
-            &run(&target, Some(emulator), &input).unwrap_or_else(|e| panic!("{e}")),
+            &run(&target, Some(emulator), &host.input).unwrap_or_else(|e| panic!("{e}")),
         );
         assert_eq!(
             query(&target, Some(emulator), "N"),
-            query(&host, None, "N"),
+            query(&host.binary, None, "N"),
             "{name} on {compiler}: params and workspace sizes"
         );
-        let worst = assert_close(&format!("{name} on {compiler}"), &got, &expected, TOL);
+        let worst = assert_close(&format!("{name} on {compiler}"), &got, expected, TOL);
         println!(
             "{name} on {compiler} under {emulator}: {} answers, largest relative difference to the host {worst:.1e}",
             got.len()

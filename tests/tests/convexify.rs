@@ -102,7 +102,10 @@ fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
             assert!(r.min.y <= position.y && position.y <= r.max.y);
             let s = region.setpoint;
             assert!(r.min.x <= s.x && s.x <= r.max.x && r.min.y <= s.y && s.y <= r.max.y);
-            let expected = Vec2::new(target.x.clamp(r.min.x, r.max.x), target.y.clamp(r.min.y, r.max.y));
+            let expected = Vec2::new(
+                target.x.clamp(r.min.x, r.max.x),
+                target.y.clamp(r.min.y, r.max.y),
+            );
             assert_eq!(s, expected);
             // Eq. 2-5, written out: the initial rectangle.
             let mut e = arena;
@@ -147,7 +150,10 @@ fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
         }
     }
     assert_eq!(checked, 3000);
-    assert!(expanded > 1000, "only {expanded} of {checked} regions were expanded");
+    assert!(
+        expanded > 1000,
+        "only {expanded} of {checked} regions were expanded"
+    );
 }
 
 /// Random convex obstacles: rotated rectangles and triangles, as faces.
@@ -159,7 +165,12 @@ fn random_faces(rng: &mut ChaCha8Rng, n: usize) -> (Vec<Vec<Vec2>>, Vec<Segment>
         let (cs, sn) = (angle.cos(), angle.sin());
         let local: Vec<Vec2> = if rng.random_bool(0.5) {
             let (w, h) = (rng.random_range(0.1..0.7), rng.random_range(0.1..0.7));
-            vec![Vec2::new(-w, -h), Vec2::new(w, -h), Vec2::new(w, h), Vec2::new(-w, h)]
+            vec![
+                Vec2::new(-w, -h),
+                Vec2::new(w, -h),
+                Vec2::new(w, h),
+                Vec2::new(-w, h),
+            ]
         } else {
             let r = rng.random_range(0.15..0.6);
             (0..3)
@@ -169,7 +180,12 @@ fn random_faces(rng: &mut ChaCha8Rng, n: usize) -> (Vec<Vec<Vec2>>, Vec<Segment>
                 })
                 .collect()
         };
-        polygons.push(local.iter().map(|v| c + v.rotated(cs, sn)).collect::<Vec<_>>());
+        polygons.push(
+            local
+                .iter()
+                .map(|v| c + v.rotated(cs, sn))
+                .collect::<Vec<_>>(),
+        );
     }
     let mut faces = Vec::new();
     for p in &polygons {
@@ -226,18 +242,31 @@ fn length_inside(vertices: &[Vec2; 4], s: &Segment, tol: f64) -> f64 {
 fn check_quad(q: &Quad, sensor: Vec2, faces: &[Segment], radius: f64, what: &str) {
     // Convex and anticlockwise (or collapsed to its centre).
     for i in 0..4 {
-        let (a, b, c) = (q.vertices[i], q.vertices[(i + 1) % 4], q.vertices[(i + 2) % 4]);
-        assert!((b - a).cross(c - b) >= -1e-12, "{what}: not convex at vertex {i}: {q:?}");
+        let (a, b, c) = (
+            q.vertices[i],
+            q.vertices[(i + 1) % 4],
+            q.vertices[(i + 2) % 4],
+        );
+        assert!(
+            (b - a).cross(c - b) >= -1e-12,
+            "{what}: not convex at vertex {i}: {q:?}"
+        );
     }
     // Inside the sensing disc.
     for v in q.vertices {
-        assert!((v - sensor).norm() <= radius + 1e-9, "{what}: vertex {v:?} outside the sensing disc");
+        assert!(
+            (v - sensor).norm() <= radius + 1e-9,
+            "{what}: vertex {v:?} outside the sensing disc"
+        );
     }
     // No visible face enters it.
     for f in faces {
         if f.distance_to(sensor) <= radius {
             let inside = length_inside(&q.vertices, f, 1e-9);
-            assert!(inside == 0.0, "{what}: visible face {f:?} enters the region by {inside} m: {q:?}");
+            assert!(
+                inside == 0.0,
+                "{what}: visible face {f:?} enters the region by {inside} m: {q:?}"
+            );
         }
     }
 }
@@ -263,7 +292,9 @@ fn polygon_regions_never_contain_a_visible_face() {
             let mut p = position;
             let step = Vec2::new(rng.random_range(-0.04..0.04), rng.random_range(-0.04..0.04));
             for slot in plan.iter_mut() {
-                p = p + step + Vec2::new(rng.random_range(-0.01..0.01), rng.random_range(-0.01..0.01));
+                p = p
+                    + step
+                    + Vec2::new(rng.random_range(-0.01..0.01), rng.random_range(-0.01..0.01));
                 *slot = p;
             }
             let previous = if trial % 2 == 0 { Some(&plan) } else { None };
@@ -297,7 +328,10 @@ fn polygon_regions_never_contain_a_visible_face() {
         }
     }
     assert_eq!(stages, 150 * 6 * 20);
-    assert!(tight > 1000, "only {tight} shrunk regions were checked for tightness");
+    assert!(
+        tight > 1000,
+        "only {tight} shrunk regions were checked for tightness"
+    );
 }
 
 #[test]
@@ -310,7 +344,12 @@ fn convexifiers_do_not_allocate() {
     let plan = [Vec2::new(2.0, 2.0); 20];
     let before = allocations();
     let r = orthogonal.region(Vec2::new(0.3, 0.3), Vec2::new(4.5, 4.5), &rects);
-    let q = polygon.regions::<20>(Vec2::new(2.0, 2.0), Vec2::new(4.5, 4.5), Some(&plan), &faces);
+    let q = polygon.regions::<20>(
+        Vec2::new(2.0, 2.0),
+        Vec2::new(4.5, 4.5),
+        Some(&plan),
+        &faces,
+    );
     let after = allocations();
     assert_eq!(after - before, 0);
     // The work was done (keeps the calls from being optimised away).

@@ -6,25 +6,39 @@
 use fastmpc::flight::{Convexifier, FlightLog, FlightOptions, fly};
 use fastmpc::scenario::Scenario;
 use fastmpc::solvers;
-use fastmpc_control::mpc::{Model, Mpc};
 use fastmpc_control::Vec2;
+use fastmpc_control::mpc::{Model, Mpc};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// `max |(I - A) xS - w|` and `max |C xS - r|` over random setpoints and
 /// disturbances (zero on the rows of the known input states).
-fn eq10_residuals<const NX: usize, const NU: usize, const NY: usize, const H: usize, S>(solver: &S, seed: u64) -> (f64, f64)
+fn eq10_residuals<const NX: usize, const NU: usize, const NY: usize, const H: usize, S>(
+    solver: &S,
+    seed: u64,
+) -> (f64, f64)
 where
     S: Mpc<NX, NU, NY, H>,
 {
     let Model { a, c, .. } = *solver.model();
-    let exact: Vec<bool> = (0..NX).map(|i| (0..NX).all(|j| a[i][j] == if i == j { 1.0 } else { 0.0 })).collect();
-    assert!(exact.iter().any(|&e| e), "the input-rate model holds the input in its state");
+    let exact: Vec<bool> = (0..NX)
+        .map(|i| (0..NX).all(|j| a[i][j] == if i == j { 1.0 } else { 0.0 }))
+        .collect();
+    assert!(
+        exact.iter().any(|&e| e),
+        "the input-rate model holds the input in its state"
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut dynamics, mut output) = (0.0f64, 0.0f64);
     for _ in 0..200 {
         let r: [f64; NY] = std::array::from_fn(|_| rng.random_range(-5.0..5.0));
-        let w: [f64; NX] = std::array::from_fn(|i| if exact[i] { 0.0 } else { rng.random_range(-0.05..0.05) });
+        let w: [f64; NX] = std::array::from_fn(|i| {
+            if exact[i] {
+                0.0
+            } else {
+                rng.random_range(-0.05..0.05)
+            }
+        });
         let xs = solver.target_state(&r, &w);
         for i in 0..NX {
             let lhs: f64 = xs[i] - (0..NX).map(|j| a[i][j] * xs[j]).sum::<f64>();
@@ -41,9 +55,15 @@ where
 #[test]
 fn target_state_satisfies_eq_10() {
     let (d, o) = eq10_residuals(&solvers::axis_solver(), 1);
-    assert!(d <= 1e-12 && o <= 1e-12, "axis: dynamics {d:e}, output {o:e}");
+    assert!(
+        d <= 1e-12 && o <= 1e-12,
+        "axis: dynamics {d:e}, output {o:e}"
+    );
     let (d, o) = eq10_residuals(&solvers::planar_solver(), 2);
-    assert!(d <= 1e-12 && o <= 1e-12, "planar: dynamics {d:e}, output {o:e}");
+    assert!(
+        d <= 1e-12 && o <= 1e-12,
+        "planar: dynamics {d:e}, output {o:e}"
+    );
 }
 
 fn hover_scenario(disturbance: &str) -> Scenario {
@@ -72,7 +92,12 @@ seed = 7
 /// Distance from the target of the mean true position over the last 5 s.
 fn steady_state_error(log: &FlightLog, target: Vec2) -> f64 {
     let end = log.samples.last().expect("samples").t;
-    let tail: Vec<Vec2> = log.samples.iter().filter(|s| s.t >= end - 5.0).map(|s| s.position).collect();
+    let tail: Vec<Vec2> = log
+        .samples
+        .iter()
+        .filter(|s| s.t >= end - 5.0)
+        .map(|s| s.position)
+        .collect();
     let n = tail.len() as f64;
     let mean = tail.iter().fold(Vec2::ZERO, |m, p| m + *p) * (1.0 / n);
     (mean - target).norm()
@@ -95,7 +120,10 @@ fn wind_is_rejected_with_the_disturbance_estimate_only() {
     let with = hover(&scenario, Convexifier::Orthogonal, true);
     let without = hover(&scenario, Convexifier::Orthogonal, false);
     assert!(with <= 0.01, "with the estimate: {with} m");
-    assert!(without >= 0.015 && without >= 10.0 * with, "without the estimate: {without} m (with: {with} m)");
+    assert!(
+        without >= 0.015 && without >= 10.0 * with,
+        "without the estimate: {without} m (with: {with} m)"
+    );
     let polygon = hover(&scenario, Convexifier::Polygon, true);
     assert!(polygon <= 0.01, "polygon, with the estimate: {polygon} m");
 }
@@ -106,5 +134,8 @@ fn push_and_gain_error_are_rejected_with_the_disturbance_estimate() {
     let with = hover(&scenario, Convexifier::Orthogonal, true);
     let without = hover(&scenario, Convexifier::Orthogonal, false);
     assert!(with <= 0.01, "with the estimate: {with} m");
-    assert!(without >= 0.015 && without >= 10.0 * with, "without the estimate: {without} m (with: {with} m)");
+    assert!(
+        without >= 0.015 && without >= 10.0 * with,
+        "without the estimate: {without} m (with: {with} m)"
+    );
 }

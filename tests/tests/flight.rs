@@ -16,12 +16,22 @@ fn check_default_flight(convexifier: Convexifier) -> FlightLog {
 
     // Independently of the flight's measures: the true track (100 Hz)
     // against the true rectangles of the default scenario and the arena.
-    let rects: Vec<_> = scenario.obstacles.iter().map(|o| o.bounding_box()).collect();
-    assert!(scenario.obstacles.iter().all(|o| o.rectangle), "the default scenario is rectangles only");
+    let rects: Vec<_> = scenario
+        .obstacles
+        .iter()
+        .map(|o| o.bounding_box())
+        .collect();
+    assert!(
+        scenario.obstacles.iter().all(|o| o.rectangle),
+        "the default scenario is rectangles only"
+    );
     let mut min_clearance = f64::INFINITY;
     for p in &log.track {
         assert!(
-            p.x > scenario.arena.min.x && p.x < scenario.arena.max.x && p.y > scenario.arena.min.y && p.y < scenario.arena.max.y,
+            p.x > scenario.arena.min.x
+                && p.x < scenario.arena.max.x
+                && p.y > scenario.arena.min.y
+                && p.y < scenario.arena.max.y,
             "{name}: left the arena at {p:?}"
         );
         for r in &rects {
@@ -33,10 +43,17 @@ fn check_default_flight(convexifier: Convexifier) -> FlightLog {
         }
     }
     assert_eq!(s.collisions, 0, "{name}");
-    assert!((s.min_clearance_m - min_clearance).abs() < 0.01, "{name}: {} vs {min_clearance}", s.min_clearance_m);
+    assert!(
+        (s.min_clearance_m - min_clearance).abs() < 0.01,
+        "{name}: {} vs {min_clearance}",
+        s.min_clearance_m
+    );
     // Ends at the target.
     let last = *log.track.last().expect("a flight has a track");
-    assert!((last - scenario.target).norm() <= 0.05, "{name}: ended at {last:?}");
+    assert!(
+        (last - scenario.target).norm() <= 0.05,
+        "{name}: ended at {last:?}"
+    );
     // Speed along either axis within 0.55 m/s (the soft limit is 0.5).
     let max_speed = log
         .samples
@@ -45,7 +62,10 @@ fn check_default_flight(convexifier: Convexifier) -> FlightLog {
         .fold(0.0, f64::max);
     assert!(max_speed <= 0.55, "{name}: {max_speed} m/s");
     assert!(s.max_speed_mps <= 0.55, "{name}: {} m/s", s.max_speed_mps);
-    assert!(s.max_speed_mps >= max_speed, "{name}: the 1 ms maximum is below the 20 Hz one");
+    assert!(
+        s.max_speed_mps >= max_speed,
+        "{name}: the 1 ms maximum is below the 20 Hz one"
+    );
     // It did fly: it went fast somewhere.
     assert!(max_speed > 0.3, "{name}: only {max_speed} m/s");
     log
@@ -67,15 +87,46 @@ fn default_scenario_polygon_reaches_the_target_safely() {
 fn control_crate_depends_on_no_generator_solver_or_plotting_crate() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = std::process::Command::new(cargo)
-        .args(["tree", "-p", "fastmpc-control", "-e", "normal", "--prefix", "none", "--offline"])
+        .args([
+            "tree",
+            "-p",
+            "fastmpc-control",
+            "-e",
+            "normal",
+            "--prefix",
+            "none",
+            "--offline",
+        ])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("cargo runs");
-    assert!(out.status.success(), "cargo tree failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "cargo tree failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let tree = String::from_utf8(out.stdout).expect("utf-8");
-    let names: Vec<&str> = tree.lines().filter_map(|l| l.split_whitespace().next()).collect();
-    assert!(names.contains(&"fastmpc-control"), "unexpected output: {tree}");
-    for banned in ["syn", "quote", "proc-macro2", "clarabel", "osqp", "plotters", "fastmpc-codegen", "nalgebra"] {
-        assert!(!names.contains(&banned), "fastmpc-control depends on {banned}:\n{tree}");
+    let names: Vec<&str> = tree
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
+    assert!(
+        names.contains(&"fastmpc-control"),
+        "unexpected output: {tree}"
+    );
+    for banned in [
+        "syn",
+        "quote",
+        "proc-macro2",
+        "clarabel",
+        "osqp",
+        "plotters",
+        "fastmpc-codegen",
+        "nalgebra",
+    ] {
+        assert!(
+            !names.contains(&banned),
+            "fastmpc-control depends on {banned}:\n{tree}"
+        );
     }
 }

@@ -99,10 +99,6 @@ struct Arrays {
     rlin: ArrayId,
     rd: ArrayId,
     t_try: Option<ArrayId>,
-    inv_t_try: Option<ArrayId>,
-    inv_s_try: Option<ArrayId>,
-    rs_try: Option<ArrayId>,
-    rd_try: ArrayId,
     rlin_try: ArrayId,
     dlin: ArrayId,
     rtd: ArrayId,
@@ -336,10 +332,6 @@ fn trace_once(
         ),
         rd: t.scratch_array("dual_residual", "r_d = 2Hz + g + kappa sum a_i / t_i + C'nu at the current point", stages, n),
         t_try: opt_scratch(&mut t, max_rows > 0, "row_slack_trial", "t_i at the line search's trial point", stages, max_rows),
-        inv_t_try: opt_scratch(&mut t, max_rows > 0, "row_inv_slack_trial", "1 / t_i at the trial point", stages, max_rows),
-        inv_s_try: opt_scratch(&mut t, max_soft > 0, "inv_slack_trial", "1 / s_i at the trial point", stages, max_soft),
-        rs_try: opt_scratch(&mut t, max_soft > 0, "slack_residual_trial", "r_s,i at the trial point", stages, max_soft),
-        rd_try: t.scratch_array("dual_residual_trial", "r_d at the trial point", stages, n),
         rlin_try: t.scratch_array("dual_linear_trial", "2Hz + g + C'nu at the trial point", stages, n),
         rlin: t.scratch_array(
             "dual_linear",
@@ -1197,11 +1189,11 @@ impl Desc<'_> {
         let rows = self.rows[k].clone();
         let live = self.live(k);
         let a = &self.a;
-        let (t_out, inv_t_out, inv_s_out, rs_out, rd_out, rlin_out) = if trial {
-            (a.t_try, a.inv_t_try, a.inv_s_try, a.rs_try, a.rd_try, a.rlin_try)
-        } else {
-            (a.t_row, a.inv_t, a.inv_s, a.rs, a.rd, a.rlin)
-        };
+        // What the trial reads (t, r_lin) must survive a rejected trial;
+        // the rest is read only by the next Newton step, so it goes straight
+        // to the current arrays (the accepted trial is the last one run).
+        let (inv_t_out, inv_s_out, rs_out, rd_out) = (a.inv_t, a.inv_s, a.rs, a.rd);
+        let (t_out, rlin_out) = if trial { (a.t_try, a.rlin_try) } else { (a.t_row, a.rlin) };
         let step = if trial { self.t.load_scalar(self.s.step) } else { Sym::ZERO };
         let z = if trial { vec![Sym::ZERO; n] } else { self.load_z(st, k, self.a.x, self.a.du) };
         // linear part of the dual residual: 2Hz + g + C'nu
@@ -1508,19 +1500,24 @@ impl Desc<'_> {
     fn iterate_fn(&mut self) -> Function {
         let th = self.horizon;
         let nf = self.nf;
+        // The forward sweep is one loop: stage k+1's pieces of Y are formed
+        // next to the step k of the block factorisation that needs them.
         self.per_stage(
             "soft rows eliminated, Phi_k = L D L', the stage's pieces of Y and beta",
-            0..th + 1,
+            0..1,
             Self::stage_sig,
             false,
             &mut |d, st| d.prepare_stage(st),
         );
         self.per_stage(
-            "block L D L' of Y, forward solve",
+            "stage k+1: soft rows eliminated, Phi = L D L', its pieces of Y and beta; then block k of Y's L D L' and the forward solve",
             0..th,
             Self::pair_sig,
             false,
-            &mut |d, st| d.factor_y(st),
+            &mut |d, st| {
+                d.prepare_stage(st.shifted(1));
+                d.factor_y(st);
+            },
         );
         if nf > 0 {
             self.factor_y_terminal();
@@ -2048,17 +2045,9 @@ impl Desc<'_> {
             }
         };
         let rows: Vec<usize> = (0..self.rows[k].len()).collect();
-        let softs: Vec<usize> = (0..soft).collect();
         let live = self.live(k);
         let a = &self.a;
-        let pairs = [
-            (a.t_try, a.t_row, rows.clone()),
-            (a.inv_t_try, a.inv_t, rows),
-            (a.inv_s_try, a.inv_s, softs.clone()),
-            (a.rs_try, a.rs, softs),
-            (Some(a.rd_try), Some(a.rd), live.clone()),
-            (Some(a.rlin_try), Some(a.rlin), live),
-        ];
+        let pairs = [(a.t_try, a.t_row, rows), (Some(a.rlin_try), Some(a.rlin), live)];
         for (f, t, cols) in pairs {
             copy(self, f, t, &cols);
         }

@@ -390,8 +390,16 @@ impl Tracer {
             };
             self.written.insert(e, kn);
         }
-        // Another place may alias this one under a different loop offset.
-        self.frame().loads.clear();
+        // A fixed stage and a loop stage of the same element may be one place.
+        let may_alias = |q: &Place| {
+            q.array == array
+                && q.col == col
+                && matches!(
+                    (q.stage, stage),
+                    (StageIndex::Fixed(_), StageIndex::Loop { .. }) | (StageIndex::Loop { .. }, StageIndex::Fixed(_))
+                )
+        };
+        self.frame().loads.retain(|q, _| !may_alias(q));
         self.frame().loads.insert(place, v);
     }
 
@@ -473,7 +481,7 @@ impl Tracer {
         self.next_loop += 1;
         self.loops.insert(var, (start, end));
         self.open();
-        f(self, Stage::Loop { var, start, end });
+        f(self, Stage::Loop { var, start, end, shift: 0 });
         let body = self.close();
         self.push(Stmt::Comment(comment));
         self.push(Stmt::For {
@@ -548,10 +556,12 @@ pub enum CondKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stage {
     Fixed(usize),
+    /// `var + shift` for `var` in `start..end`.
     Loop {
         var: LoopId,
         start: usize,
         end: usize,
+        shift: isize,
     },
 }
 
@@ -560,7 +570,7 @@ impl Stage {
     pub fn at(self, offset: isize) -> StageIndex {
         match self {
             Stage::Fixed(k) => StageIndex::Fixed((k as isize + offset) as usize),
-            Stage::Loop { var, .. } => StageIndex::Loop { var, offset },
+            Stage::Loop { var, shift, .. } => StageIndex::Loop { var, offset: shift + offset },
         }
     }
 
@@ -568,11 +578,19 @@ impl Stage {
         self.at(0)
     }
 
+    /// The kernel of the stage `by` further on (for fused loops).
+    pub fn shifted(self, by: isize) -> Stage {
+        match self {
+            Stage::Fixed(k) => Stage::Fixed((k as isize + by) as usize),
+            Stage::Loop { var, start, end, shift } => Stage::Loop { var, start, end, shift: shift + by },
+        }
+    }
+
     /// Some concrete stage this kernel stands for (all share one pattern).
     pub fn representative(self) -> usize {
         match self {
             Stage::Fixed(k) => k,
-            Stage::Loop { start, .. } => start,
+            Stage::Loop { start, shift, .. } => (start as isize + shift) as usize,
         }
     }
 }

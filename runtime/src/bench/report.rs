@@ -1,0 +1,253 @@
+//! The bench's output: the table of medians and ratios (or its JSON), and
+//! the derived figures: planar / (2 x axis), us per horizon step on the axis
+//! model, instructions per counted flop, the 900 MHz estimate.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use super::problems::ProblemId;
+use super::solvers::SolverId;
+
+/// One row of the table (and of the JSON).
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub problem: String,
+    pub horizon: usize,
+    pub solver: String,
+    /// Median time of one MPC step.
+    pub median_us: f64,
+    /// Clarabel's solve-only median on the same problem over this row's.
+    pub speedup_vs_clarabel: f64,
+    /// Largest violation of any inequality row (soft ones without their
+    /// slack) or terminal equality, over the steps of the first round.
+    pub max_violation: f64,
+    /// The same over the hard rows and the terminal equalities.
+    pub hard_violation: f64,
+    /// Instructions per step under callgrind (null when not counted).
+    pub instructions_per_solve: Option<f64>,
+    #[serde(skip)]
+    pub id: ProblemId,
+    #[serde(skip)]
+    pub solver_id: SolverId,
+    /// Counted steps behind the median.
+    #[serde(skip)]
+    pub samples: usize,
+    /// The generated solver's counted flops per solve (generated rows only).
+    #[serde(skip)]
+    pub flops_per_solve: Option<usize>,
+}
+
+/// `{"rows": [...]}`.
+#[derive(Serialize)]
+struct Json<'a> {
+    rows: &'a [Row],
+}
+
+pub fn json(rows: &[Row]) -> String {
+    serde_json::to_string_pretty(&Json { rows }).expect("rows serialise")
+}
+
+/// Fill in `speedup_vs_clarabel` from each problem's Clarabel solve-only row.
+pub fn set_speedups(rows: &mut [Row]) {
+    let clarabel: Vec<(ProblemId, f64)> = rows
+        .iter()
+        .filter(|r| r.solver_id == SolverId::Clarabel)
+        .map(|r| (r.id, r.median_us))
+        .collect();
+    for row in rows.iter_mut() {
+        row.speedup_vs_clarabel = clarabel
+            .iter()
+            .find(|(id, _)| *id == row.id)
+            .map_or(f64::NAN, |(_, c)| c / row.median_us);
+    }
+}
+
+fn find(rows: &[Row], id: ProblemId, solver: SolverId) -> Option<&Row> {
+    rows.iter().find(|r| r.id == id && r.solver_id == solver)
+}
+
+fn number(x: f64, decimals: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.decimals$}")
+    } else {
+        "-".into()
+    }
+}
+
+fn violation(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if x.is_finite() {
+        format!("{x:.1e}")
+    } else {
+        "inf".into()
+    }
+}
+
+/// The table and the derived figures, as text.
+pub fn text(rows: &[Row], notes: &[String]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:<15} {:>3}  {:<16} {:>10} {:>11} {:>9} {:>9} {:>12} {:>10}",
+        "problem",
+        "T",
+        "solver",
+        "median us",
+        "x Clarabel",
+        "max viol",
+        "hard viol",
+        "instr/step",
+        "instr/flop"
+    );
+    let mut last = None;
+    for r in rows {
+        if last.is_some() && last != Some(r.id) {
+            out.push('\n');
+        }
+        last = Some(r.id);
+        let per_flop = match (r.instructions_per_solve, r.flops_per_solve) {
+            (Some(i), Some(f)) => number(i / f as f64, 2),
+            _ => "".into(),
+        };
+        let _ = writeln!(
+            out,
+            "{:<15} {:>3}  {:<16} {:>10} {:>11} {:>9} {:>9} {:>12} {:>10}",
+            r.problem,
+            r.horizon,
+            r.solver,
+            number(r.median_us, if r.median_us < 100.0 { 2 } else { 0 }),
+            format!("{}x", number(r.speedup_vs_clarabel, 1)),
+            violation(r.max_violation),
+            violation(r.hard_violation),
+            r.instructions_per_solve
+                .map_or(String::new(), |i| format!("{i:.0}")),
+            per_flop,
+        );
+    }
+
+    let generated = [
+        SolverId::GeneratedRust,
+        SolverId::GeneratedC(2),
+        SolverId::GeneratedC(3),
+    ];
+    let _ = writeln!(
+        out,
+        "\nplanar / (2 x axis) at T = 20 (the paper's dense code: 26 ms / 12 ms = 2.2):"
+    );
+    for solver in generated
+        .into_iter()
+        .chain([SolverId::Reference, SolverId::Clarabel])
+    {
+        if let (Some(p), Some(a)) = (
+            find(rows, ProblemId::Planar, solver),
+            find(rows, ProblemId::AxisT20, solver),
+        ) {
+            let mut line = format!(
+                "  {:<16} time {:.2}",
+                solver.name(),
+                p.median_us / (2.0 * a.median_us)
+            );
+            if let (Some(pi), Some(ai)) = (p.instructions_per_solve, a.instructions_per_solve) {
+                let _ = write!(line, ", instructions {:.2}", pi / (2.0 * ai));
+            }
+            let _ = writeln!(out, "{line}");
+        }
+    }
+
+    let axis = [
+        ProblemId::AxisT10,
+        ProblemId::AxisT20,
+        ProblemId::AxisT30,
+        ProblemId::AxisT60,
+    ];
+    let _ = writeln!(
+        out,
+        "\ncost per horizon step on the axis model, us / T (linear in T: flat along the row):"
+    );
+    let _ = writeln!(
+        out,
+        "  {:<16} {:>8} {:>8} {:>8} {:>8}   (T=60)/(T=10)",
+        "solver", "T=10", "T=20", "T=30", "T=60"
+    );
+    for solver in SolverId::ALL {
+        let per_t: Vec<Option<f64>> = axis
+            .iter()
+            .map(|&id| find(rows, id, solver).map(|r| r.median_us / id.horizon() as f64))
+            .collect();
+        if per_t.iter().all(Option::is_none) {
+            continue;
+        }
+        let cells: Vec<String> = per_t
+            .iter()
+            .map(|v| format!("{:>8}", v.map_or("-".into(), |v| number(v, 3))))
+            .collect();
+        let ratio = match (per_t[0], per_t[3]) {
+            (Some(a), Some(b)) => number(b / a, 2),
+            _ => "-".into(),
+        };
+        let _ = writeln!(out, "  {:<16} {}   {ratio}", solver.name(), cells.join(" "));
+    }
+
+    if let Some(r) = find(rows, ProblemId::AxisT20, SolverId::GeneratedRust) {
+        let _ = writeln!(
+            out,
+            "\naxis model, T = 20, generated Rust: {:.2} us per step, {:.0}x Clarabel solve-only \
+             (target >= 30x, goal 100x){}",
+            r.median_us,
+            r.speedup_vs_clarabel,
+            match (r.instructions_per_solve, r.flops_per_solve) {
+                (Some(i), Some(f)) => format!(
+                    ", {:.2} instructions per counted flop (target <= 2)",
+                    i / f as f64
+                ),
+                _ => String::new(),
+            }
+        );
+        if let Some(t) = find(rows, ProblemId::AxisT20, SolverId::TinympcDefault) {
+            let _ = writeln!(
+                out,
+                "  tinympc-rs at its defaults: {:.2} us, largest violation {} (hard rows {}); \
+                 generated Rust: hard rows {}",
+                t.median_us,
+                violation(t.max_violation),
+                violation(t.hard_violation),
+                violation(r.hard_violation)
+            );
+        }
+    }
+
+    let estimate: Vec<String> = [SolverId::GeneratedC(2), SolverId::GeneratedC(3)]
+        .into_iter()
+        .filter_map(|solver| {
+            let axis = find(rows, ProblemId::AxisT20, solver)?.instructions_per_solve?;
+            let planar = find(rows, ProblemId::Planar, solver)?.instructions_per_solve?;
+            Some(format!(
+                "  {:<16} decoupled (2 x axis): {:.2} ms (paper: 12 ms mean); combined (planar): \
+                 {:.2} ms (paper: 26 ms mean)",
+                solver.name(),
+                2.0 * axis / 900e6 * 1e3,
+                planar / 900e6 * 1e3
+            ))
+        })
+        .collect();
+    if !estimate.is_empty() {
+        let _ = writeln!(
+            out,
+            "\none step at 900 MHz, an ESTIMATE (not a measurement): x86-64 instructions per step \
+             at one instruction per cycle, as if the paper's PowerPC ran as many instructions:"
+        );
+        for line in estimate {
+            let _ = writeln!(out, "{line}");
+        }
+    }
+
+    if !notes.is_empty() {
+        let _ = writeln!(out);
+        for note in notes {
+            let _ = writeln!(out, "{note}");
+        }
+    }
+    out
+}

@@ -1,0 +1,125 @@
+//! The rows of the table: one [`StepSolver`] per solver and problem.
+//!
+//! A solver first converts the whole instance sequence into its own input
+//! form ([`StepSolver::prepare`], not timed); a timed MPC step is then
+//! [`StepSolver::step`] on one prepared instance, warm-started from the
+//! solver's previous step wherever the solver can be.
+
+use fastmpc_codegen::Problem;
+
+use super::instances::Instance;
+use super::problems::ProblemId;
+
+pub mod c;
+pub mod clarabel;
+#[cfg(feature = "osqp")]
+pub mod osqp;
+pub mod reference;
+pub mod rust;
+pub mod tinympc;
+
+/// One solver as the benchmark drives it.
+pub trait StepSolver {
+    /// Convert every instance into the solver's own form (not timed).
+    fn prepare(&mut self, problem: &Problem, instances: &[Instance]) -> Result<(), String>;
+    /// Forget the warm start: the next step starts cold.
+    fn reset(&mut self);
+    /// One MPC step on prepared instance `index` (what is timed).
+    fn step(&mut self, index: usize);
+    /// The decision vector `z = (du(0), x(1), du(1), ..., x(T))` of the last step.
+    fn z(&self) -> Vec<f64>;
+}
+
+/// The rows of the table, per problem.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolverId {
+    /// The generated Rust module.
+    GeneratedRust,
+    /// The generated C at `gcc -O<level>`.
+    GeneratedC(u32),
+    /// `fastmpc_codegen::reference::ReferenceSolver` (run-time sizes).
+    Reference,
+    /// Clarabel: a new solver (setup) and its solve, every step.
+    ClarabelSetup,
+    /// Clarabel: one solver set up once, its data updated, then solved.
+    Clarabel,
+    /// OSQP 0.6 at eps 1e-3, warm-started (the `osqp` feature).
+    Osqp,
+    /// tinympc-rs 0.2 at its defaults (axis model only).
+    TinympcDefault,
+    /// tinympc-rs 0.2 at exactly 500 ADMM iterations (axis model only).
+    Tinympc500,
+}
+
+impl SolverId {
+    /// Every row, in table order.
+    pub const ALL: [SolverId; 9] = [
+        SolverId::GeneratedRust,
+        SolverId::GeneratedC(2),
+        SolverId::GeneratedC(3),
+        SolverId::Reference,
+        SolverId::ClarabelSetup,
+        SolverId::Clarabel,
+        SolverId::Osqp,
+        SolverId::TinympcDefault,
+        SolverId::Tinympc500,
+    ];
+
+    /// The row's name in the table and the JSON.
+    pub fn name(self) -> String {
+        match self {
+            SolverId::GeneratedRust => "generated-rust".into(),
+            SolverId::GeneratedC(level) => format!("generated-c-O{level}"),
+            SolverId::Reference => "reference".into(),
+            SolverId::ClarabelSetup => "clarabel+setup".into(),
+            SolverId::Clarabel => "clarabel".into(),
+            SolverId::Osqp => "osqp".into(),
+            SolverId::TinympcDefault => "tinympc-default".into(),
+            SolverId::Tinympc500 => "tinympc-500".into(),
+        }
+    }
+
+    /// The solver named `name` (see [`SolverId::name`]).
+    pub fn from_name(name: &str) -> Result<SolverId, String> {
+        SolverId::ALL
+            .into_iter()
+            .find(|s| s.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<String> = SolverId::ALL.iter().map(|s| s.name()).collect();
+                format!(
+                    "unknown bench solver `{name}`; expected one of {}",
+                    names.join(", ")
+                )
+            })
+    }
+
+    /// Whether this row runs the generated code (the one with a flop count).
+    pub fn is_generated(self) -> bool {
+        matches!(self, SolverId::GeneratedRust | SolverId::GeneratedC(_))
+    }
+}
+
+/// The solver of row `id` for problem `problem`, or why it has none
+/// (tinympc on a model other than the axis, OSQP without its feature).
+pub fn make(id: SolverId, problem: ProblemId) -> Result<Box<dyn StepSolver>, String> {
+    Ok(match id {
+        SolverId::GeneratedRust => rust::solver(problem),
+        SolverId::GeneratedC(level) => c::solver(problem, level)?,
+        SolverId::Reference => Box::new(reference::Reference::default()),
+        SolverId::ClarabelSetup => Box::new(clarabel::ClarabelBench::with_setup()),
+        SolverId::Clarabel => Box::new(clarabel::ClarabelBench::solve_only()),
+        SolverId::Osqp => osqp_solver()?,
+        SolverId::TinympcDefault => tinympc::solver(problem, tinympc::Iterations::Default)?,
+        SolverId::Tinympc500 => tinympc::solver(problem, tinympc::Iterations::Fixed(500))?,
+    })
+}
+
+#[cfg(feature = "osqp")]
+fn osqp_solver() -> Result<Box<dyn StepSolver>, String> {
+    Ok(Box::new(osqp::OsqpBench::default()))
+}
+
+#[cfg(not(feature = "osqp"))]
+fn osqp_solver() -> Result<Box<dyn StepSolver>, String> {
+    Err("built without the `osqp` feature (cargo run --release --features osqp -- bench)".into())
+}

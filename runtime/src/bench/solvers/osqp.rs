@@ -1,0 +1,162 @@
+//! OSQP 0.6 on the exported flat QP (`l <= Ax <= u`, P upper triangle):
+//! eps_abs = eps_rel = 1e-3, no polishing, warm-started. One OSQP problem is
+//! set up on the first instance; every step updates q and the bounds, and P
+//! and A only when their values changed since the previous instance (which
+//! makes OSQP refactor its KKT matrix: the planar model's polytope rows),
+//! then solves from the previous step's primal and dual solution (OSQP's own
+//! warm start, kept across updates). Forming the flat QP is not timed.
+
+use std::borrow::Cow;
+
+use fastmpc_codegen::Problem;
+use fastmpc_codegen::export::{Csc, FlatQp, INFINITE_BOUND};
+
+use super::StepSolver;
+use crate::commands::bench::suite::instances::Instance;
+
+/// OSQP's infinity (`OSQP_INFTY`): a side beyond it is no constraint.
+const OSQP_INFINITY: f64 = 1e30;
+
+/// One step's data in OSQP's form.
+struct OsqpData {
+    p: Vec<f64>,
+    q: Vec<f64>,
+    a: Vec<f64>,
+    l: Vec<f64>,
+    u: Vec<f64>,
+    /// Whether P or A differ from the previous instance's.
+    matrices_changed: bool,
+}
+
+/// `c`'s pattern with other values, borrowed (no copy).
+fn osqp_csc<'a>(c: &'a Csc, values: &'a [f64]) -> osqp::CscMatrix<'a> {
+    osqp::CscMatrix {
+        nrows: c.nrows,
+        ncols: c.ncols,
+        indptr: Cow::Borrowed(&c.colptr),
+        indices: Cow::Borrowed(&c.rowval),
+        data: Cow::Borrowed(values),
+    }
+}
+
+fn settings() -> osqp::Settings {
+    osqp::Settings::default()
+        .verbose(false)
+        .eps_abs(1e-3)
+        .eps_rel(1e-3)
+        .polish(false)
+        .warm_start(true)
+}
+
+#[derive(Default)]
+pub struct OsqpBench {
+    /// The first instance's flat QP: the structure every update keeps.
+    structure: Option<FlatQp>,
+    data: Vec<OsqpData>,
+    problem: Option<osqp::Problem>,
+    x: Vec<f64>,
+}
+
+impl OsqpBench {
+    fn setup(&mut self) -> Result<(), String> {
+        let (Some(qp), Some(first)) = (&self.structure, self.data.first()) else {
+            return Ok(());
+        };
+        let problem = osqp::Problem::new(
+            osqp_csc(&qp.p, &first.p),
+            &first.q,
+            osqp_csc(&qp.a, &first.a),
+            &first.l,
+            &first.u,
+            &settings(),
+        )
+        .map_err(|e| format!("OSQP setup: {e:?}"))?;
+        self.problem = Some(problem);
+        Ok(())
+    }
+}
+
+impl StepSolver for OsqpBench {
+    fn prepare(&mut self, problem: &Problem, instances: &[Instance]) -> Result<(), String> {
+        let Some(first) = instances.first() else {
+            return Ok(());
+        };
+        let same = |x: &Csc, y: &Csc| (&x.colptr, &x.rowval) == (&y.colptr, &y.rowval);
+        if let Some(k) = instances
+            .iter()
+            .position(|i| !same(&i.flat.p, &first.flat.p) || !same(&i.flat.a, &first.flat.a))
+        {
+            return Err(format!(
+                "{}: the flat QP of step {k} has another pattern than step 0's",
+                problem.name
+            ));
+        }
+        // Missing sides (1e20 in the flat QP) become OSQP's infinity.
+        let side = |v: f64| {
+            if v.abs() >= INFINITE_BOUND {
+                v.signum() * OSQP_INFINITY
+            } else {
+                v
+            }
+        };
+        self.data = instances
+            .iter()
+            .enumerate()
+            .map(|(k, i)| {
+                let changed = k > 0 && {
+                    let previous = &instances[k - 1].flat;
+                    previous.p.nzval != i.flat.p.nzval || previous.a.nzval != i.flat.a.nzval
+                };
+                OsqpData {
+                    p: i.flat.p.nzval.clone(),
+                    q: i.flat.q.clone(),
+                    a: i.flat.a.nzval.clone(),
+                    l: i.flat.l.iter().map(|&l| side(l)).collect(),
+                    u: i.flat.u.iter().map(|&u| side(u)).collect(),
+                    matrices_changed: changed,
+                }
+            })
+            .collect();
+        self.structure = Some(first.flat.clone());
+        self.x = vec![0.0; problem.nz()];
+        self.setup()
+    }
+
+    /// A new OSQP problem: its first solve starts cold.
+    fn reset(&mut self) {
+        if let Err(message) = self.setup() {
+            eprintln!("warning: {message}");
+        }
+    }
+
+    fn step(&mut self, index: usize) {
+        let (Some(problem), Some(qp)) = (&mut self.problem, &self.structure) else {
+            return;
+        };
+        let data = &self.data[index];
+        problem.update_lin_cost(&data.q);
+        problem.update_bounds(&data.l, &data.u);
+        if data.matrices_changed {
+            problem.update_P_A(osqp_csc(&qp.p, &data.p), osqp_csc(&qp.a, &data.a));
+        }
+        let status = problem.solve();
+        let x = match &status {
+            osqp::Status::Solved(s)
+            | osqp::Status::SolvedInaccurate(s)
+            | osqp::Status::MaxIterationsReached(s)
+            | osqp::Status::TimeLimitReached(s) => Some(s.x()),
+            _ => None,
+        };
+        match x {
+            Some(x) => {
+                let n = self.x.len();
+                self.x.copy_from_slice(&x[..n]);
+            }
+            None => self.x.fill(f64::NAN),
+        }
+    }
+
+    fn z(&self) -> Vec<f64> {
+        self.x.clone()
+    }
+}

@@ -1,0 +1,214 @@
+//! `fastmpc bench`: time one MPC step of the generated solvers (Rust, and C
+//! at gcc -O2 and -O3) against the reference solver, Clarabel, OSQP (the
+//! `osqp` feature) and tinympc-rs on the bench problems, and count its
+//! instructions under callgrind where valgrind exists. The machinery lives
+//! in `runtime/src/bench/`.
+
+use clap::Args;
+
+#[path = "../bench/mod.rs"]
+pub mod suite;
+
+use suite::instances::{Instance, closed_loop};
+use suite::problems::ProblemId;
+use suite::report::{self, Row};
+use suite::solvers::{self, SolverId, StepSolver};
+use suite::timing::{self, Plan};
+use suite::{callgrind, solvers::rust::flops_per_solve};
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// A short run (for CI): fewer steps and rounds, callgrind on the axis model at T = 20 only.
+    #[arg(long)]
+    quick: bool,
+    /// Print `{"rows": [...]}` instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Do not count instructions with valgrind, even where it exists.
+    #[arg(long)]
+    no_callgrind: bool,
+    /// Internal (what the bench runs under valgrind): run the measured steps
+    /// of one solver on one problem and exit.
+    #[arg(long, num_args = 2, value_names = ["SOLVER", "PROBLEM"])]
+    callgrind_one: Option<Vec<String>>,
+    /// Steps of the instance sequence (default: 200, quick: 30; with
+    /// --callgrind-one the measured steps, default 40).
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Passes over the sequence (default: 5, quick: 2).
+    #[arg(long)]
+    rounds: Option<usize>,
+}
+
+/// Steps one callgrind run measures.
+const CALLGRIND_STEPS: usize = 40;
+/// The same for the slow rows (Clarabel, tinympc at 500 iterations, ...).
+const CALLGRIND_STEPS_SLOW: usize = 10;
+/// Steps the C is checked against the generated Rust on, per problem.
+const CHECKED_STEPS: usize = 50;
+
+pub fn run(args: &BenchArgs) -> Result<(), String> {
+    if let Some(names) = &args.callgrind_one {
+        let [solver, problem] = names.as_slice() else {
+            return Err("--callgrind-one: expected SOLVER PROBLEM".into());
+        };
+        return callgrind::run_measured(
+            SolverId::from_name(solver)?,
+            ProblemId::from_key(problem)?,
+            args.steps.unwrap_or(CALLGRIND_STEPS).max(1),
+        );
+    }
+    let steps = args
+        .steps
+        .unwrap_or(if args.quick { 30 } else { 200 })
+        .max(2);
+    let plan = Plan {
+        rounds: args.rounds.unwrap_or(if args.quick { 2 } else { 5 }).max(1),
+        block: 10,
+    };
+
+    let mut rows = Vec::new();
+    let mut notes = Vec::new();
+    for problem in ProblemId::ALL {
+        eprintln!(
+            "bench: {} ({steps} steps x {} rounds)",
+            problem.key(),
+            plan.rounds
+        );
+        let spec = problem.load()?;
+        let instances = closed_loop(problem, &spec, steps);
+        notes.push(check_c_against_rust(problem, &spec, &instances)?);
+
+        let mut ids = Vec::new();
+        let mut benches: Vec<Box<dyn StepSolver>> = Vec::new();
+        for id in SolverId::ALL {
+            match solvers::make(id, problem) {
+                Ok(mut bench) => {
+                    bench
+                        .prepare(&spec, &instances)
+                        .map_err(|e| format!("{} on {}: {e}", id.name(), problem.key()))?;
+                    ids.push(id);
+                    benches.push(bench);
+                }
+                Err(why) if id == SolverId::Osqp && problem == ProblemId::AxisT10 => {
+                    notes.push(format!("osqp: not run: {why}"));
+                }
+                Err(_) => {}
+            }
+        }
+        let measured = timing::measure(&spec, &instances, &mut benches, plan);
+        for (id, m) in ids.into_iter().zip(measured) {
+            rows.push(Row {
+                problem: problem.model().into(),
+                horizon: problem.horizon(),
+                solver: id.name(),
+                median_us: m.median_us(),
+                speedup_vs_clarabel: f64::NAN,
+                max_violation: m.violation.all,
+                hard_violation: m.violation.hard,
+                instructions_per_solve: None,
+                id: problem,
+                solver_id: id,
+                samples: m.seconds.len(),
+                flops_per_solve: id.is_generated().then(|| flops_per_solve(problem)),
+            });
+        }
+    }
+    report::set_speedups(&mut rows);
+
+    if args.no_callgrind {
+        notes.push("instructions: not counted (--no-callgrind)".into());
+    } else if !callgrind::available() {
+        notes.push("instructions: not counted: valgrind not found".into());
+    } else {
+        count_instructions(&mut rows, args.quick)?;
+        notes.push(format!(
+            "instructions: valgrind --tool=callgrind, {CALLGRIND_STEPS} warm-started steps per row \
+             ({CALLGRIND_STEPS_SLOW} for the slow rows), only inside the measured steps"
+        ));
+    }
+
+    if args.json {
+        println!("{}", report::json(&rows));
+    } else {
+        let samples = rows.iter().map(|r| r.samples).min().unwrap_or(0);
+        println!(
+            "fastmpc bench: one MPC step (the spec's Newton iterations, warm-started) per row; \
+             median over {samples} steps ({steps}-step closed loop x {} rounds, solvers interleaved)\n",
+            plan.rounds
+        );
+        print!("{}", report::text(&rows, &notes));
+    }
+    Ok(())
+}
+
+/// The generated C (both levels) and the generated Rust agree on the bench
+/// instances (they print one solver description; bit for bit expected with
+/// -ffp-contract=off): catches a params layout the FFI gets wrong.
+fn check_c_against_rust(
+    problem: ProblemId,
+    spec: &fastmpc_codegen::Problem,
+    instances: &[Instance],
+) -> Result<String, String> {
+    let steps = instances.len().min(CHECKED_STEPS);
+    let mut rust = solvers::make(SolverId::GeneratedRust, problem)?;
+    rust.prepare(spec, instances)?;
+    let mut worst: f64 = 0.0;
+    for level in [2, 3] {
+        let mut c = solvers::make(SolverId::GeneratedC(level), problem)?;
+        c.prepare(spec, instances)?;
+        rust.reset();
+        c.reset();
+        for index in 0..steps {
+            rust.step(index);
+            c.step(index);
+            let (zr, zc) = (rust.z(), c.z());
+            let scale = zr.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+            let diff = zr
+                .iter()
+                .zip(&zc)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            if diff.is_nan() || diff > 1e-12 * scale {
+                return Err(format!(
+                    "{}: the generated C at -O{level} differs from the generated Rust at step \
+                     {index} by {diff:.3e}: the FFI params layout or the build is wrong",
+                    problem.key()
+                ));
+            }
+            worst = worst.max(diff / scale);
+        }
+    }
+    Ok(format!(
+        "check {}: generated C (-O2, -O3) = generated Rust on {steps} steps, largest relative \
+         difference {worst:.1e}",
+        problem.key()
+    ))
+}
+
+/// Instructions per step for the generated rows (every problem; quick: the
+/// axis model at T = 20) and for every row of the axis model at T = 20 (not
+/// in quick mode).
+fn count_instructions(rows: &mut [Row], quick: bool) -> Result<(), String> {
+    for row in rows.iter_mut() {
+        let wanted = if quick {
+            row.id == ProblemId::AxisT20 && row.solver_id.is_generated()
+        } else {
+            row.solver_id.is_generated() || row.id == ProblemId::AxisT20
+        };
+        if !wanted {
+            continue;
+        }
+        let steps = if row.solver_id.is_generated() {
+            CALLGRIND_STEPS
+        } else {
+            CALLGRIND_STEPS_SLOW
+        };
+        eprintln!("bench: callgrind {} on {}", row.solver, row.id.key());
+        row.instructions_per_solve = Some(callgrind::instructions_per_step(
+            row.solver_id,
+            row.id,
+            steps,
+        )?);
+    }
+    Ok(())
+}
