@@ -332,8 +332,8 @@ mod tests {
             .copied()
             .collect();
         let ax = flat.a.mul_vec(&x);
-        for r in 0..flat.n_eq {
-            assert!((ax[r] - flat.l[r]).abs() < 1e-14, "row {}", flat.rows[r]);
+        for (r, (ax, l)) in ax.iter().zip(&flat.l).take(flat.n_eq).enumerate() {
+            assert!((ax - l).abs() < 1e-14, "row {}", flat.rows[r]);
         }
     }
 

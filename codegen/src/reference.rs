@@ -825,10 +825,24 @@ impl ReferenceSolver {
             for (i, row) in stage.rows.iter().enumerate() {
                 let s = self.slack_of[k][i].map_or(0.0, |j| self.s[j]);
                 let t = row_margin(row, &zk, Some(s));
-                let magnitude = row.rhs.abs() + s + row.a.iter().zip(zk.iter()).map(|(a, z)| (a * z).abs()).sum::<f64>();
+                let magnitude = row.rhs.abs()
+                    + s
+                    + row
+                        .a
+                        .iter()
+                        .zip(zk.iter())
+                        .map(|(a, z)| (a * z).abs())
+                        .sum::<f64>();
                 let error = self.kappa / (t * t) * f64::EPSILON * magnitude;
                 // once in r_d (times |a|) and, for soft rows, once in r_s
-                sum += error * error * (row.a.norm_squared() + if self.slack_of[k][i].is_some() { 1.0 } else { 0.0 });
+                sum += error
+                    * error
+                    * (row.a.norm_squared()
+                        + if self.slack_of[k][i].is_some() {
+                            1.0
+                        } else {
+                            0.0
+                        });
             }
         }
         sum.sqrt()

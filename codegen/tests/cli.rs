@@ -37,7 +37,11 @@ fn error(args: &[&str]) -> String {
     assert!(!out.status.success(), "{args:?} should fail");
     assert!(out.stdout.is_empty(), "{args:?} printed to stdout on error");
     let stderr = String::from_utf8(out.stderr).expect("UTF-8");
-    assert_eq!(stderr.lines().count(), 1, "{args:?}: not one line: {stderr:?}");
+    assert_eq!(
+        stderr.lines().count(),
+        1,
+        "{args:?}: not one line: {stderr:?}"
+    );
     assert!(stderr.starts_with("fastmpc-codegen: "), "{stderr}");
     stderr.trim_end().to_string()
 }
@@ -58,7 +62,11 @@ fn numbers(v: &Value) -> Vec<f64> {
 }
 
 fn matrix(v: &Value) -> Vec<Vec<f64>> {
-    v.as_array().expect("array of rows").iter().map(numbers).collect()
+    v.as_array()
+        .expect("array of rows")
+        .iter()
+        .map(numbers)
+        .collect()
 }
 
 fn usize_of(v: &Value) -> usize {
@@ -67,8 +75,18 @@ fn usize_of(v: &Value) -> usize {
 
 /// Entries (row, column, value) of a CSC object of the export.
 fn csc_entries(m: &Value) -> Vec<(usize, usize, f64)> {
-    let colptr: Vec<usize> = m["colptr"].as_array().unwrap().iter().map(usize_of).collect();
-    let rowval: Vec<usize> = m["rowval"].as_array().unwrap().iter().map(usize_of).collect();
+    let colptr: Vec<usize> = m["colptr"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(usize_of)
+        .collect();
+    let rowval: Vec<usize> = m["rowval"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(usize_of)
+        .collect();
     let nzval = numbers(&m["nzval"]);
     assert_eq!(rowval.len(), nzval.len());
     assert_eq!(*colptr.last().unwrap(), nzval.len());
@@ -87,9 +105,17 @@ fn objective(export: &Value, x: &[f64]) -> f64 {
     let mut j = 0.0;
     for (r, c, v) in csc_entries(&export["P"]) {
         assert!(r <= c, "P holds its upper triangle");
-        j += if r == c { 0.5 * v * x[r] * x[r] } else { v * x[r] * x[c] };
+        j += if r == c {
+            0.5 * v * x[r] * x[r]
+        } else {
+            v * x[r] * x[c]
+        };
     }
-    j + numbers(&export["q"]).iter().zip(x).map(|(q, x)| q * x).sum::<f64>()
+    j + numbers(&export["q"])
+        .iter()
+        .zip(x)
+        .map(|(q, x)| q * x)
+        .sum::<f64>()
 }
 
 /// `(du(0), x(1), du(1), ..., x(T), slacks)` from a solve's JSON.
@@ -125,9 +151,18 @@ fn inspect_reports_every_shipped_model() {
             usize_of(&info["horizon"]),
         );
         let (a, b, c) = (matrix(&info["a"]), matrix(&info["b"]), matrix(&info["c"]));
-        assert!(a.len() == nx && a.iter().all(|r| r.len() == nx), "{name}: a is nx by nx");
-        assert!(b.len() == nx && b.iter().all(|r| r.len() == nu), "{name}: b is nx by nu");
-        assert!(c.len() == ny && c.iter().all(|r| r.len() == nx), "{name}: c is ny by nx");
+        assert!(
+            a.len() == nx && a.iter().all(|r| r.len() == nx),
+            "{name}: a is nx by nx"
+        );
+        assert!(
+            b.len() == nx && b.iter().all(|r| r.len() == nu),
+            "{name}: b is nx by nu"
+        );
+        assert!(
+            c.len() == ny && c.iter().all(|r| r.len() == nx),
+            "{name}: c is ny by nx"
+        );
         let stages = info["stage_rows"].as_array().unwrap();
         assert_eq!(stages.len(), t + 1);
         let hard: usize = stages.iter().map(|s| usize_of(&s["hard"])).sum();
@@ -138,21 +173,49 @@ fn inspect_reports_every_shipped_model() {
     }
     // What the spec files say.
     let axis = json(&["inspect", &model("ardrone_axis")]);
-    assert_eq!((axis["nx"].as_u64(), axis["nu"].as_u64(), axis["horizon"].as_u64()), (Some(4), Some(1), Some(20)));
+    assert_eq!(
+        (
+            axis["nx"].as_u64(),
+            axis["nu"].as_u64(),
+            axis["horizon"].as_u64()
+        ),
+        (Some(4), Some(1), Some(20))
+    );
     assert_eq!(axis["terminal_rows"], 1);
     assert_eq!(axis["terminal"][0]["state"], "v");
     assert_eq!(axis["bounds"], serde_json::json!(["lower_p", "upper_p"]));
     // stage 0: the du row-less first stage has no state rows; stage k: v (2 soft), p (2 soft), u (2 hard)
-    assert_eq!(axis["stage_rows"][0], serde_json::json!({"stage": 0, "hard": 0, "soft": 0}));
-    assert_eq!(axis["stage_rows"][5], serde_json::json!({"stage": 5, "hard": 2, "soft": 4}));
+    assert_eq!(
+        axis["stage_rows"][0],
+        serde_json::json!({"stage": 0, "hard": 0, "soft": 0})
+    );
+    assert_eq!(
+        axis["stage_rows"][5],
+        serde_json::json!({"stage": 5, "hard": 2, "soft": 4})
+    );
     let planar = json(&["inspect", &model("ardrone_planar")]);
     assert_eq!(planar["polytopes"][0]["rows"], 4);
-    assert_eq!(planar["polytopes"][0]["states"], serde_json::json!(["p_x", "p_y"]));
-    assert_eq!(planar["stage_rows"][20], serde_json::json!({"stage": 20, "hard": 4, "soft": 8}));
+    assert_eq!(
+        planar["polytopes"][0]["states"],
+        serde_json::json!(["p_x", "p_y"])
+    );
+    assert_eq!(
+        planar["stage_rows"][20],
+        serde_json::json!({"stage": 20, "hard": 4, "soft": 8})
+    );
     let masses = json(&["inspect", &model("masses")]);
-    assert_eq!(masses["stage_rows"][0], serde_json::json!({"stage": 0, "hard": 6, "soft": 0}));
-    assert_eq!(masses["stage_rows"][1], serde_json::json!({"stage": 1, "hard": 30, "soft": 0}));
-    assert_eq!(masses["stage_rows"][30], serde_json::json!({"stage": 30, "hard": 24, "soft": 0}));
+    assert_eq!(
+        masses["stage_rows"][0],
+        serde_json::json!({"stage": 0, "hard": 6, "soft": 0})
+    );
+    assert_eq!(
+        masses["stage_rows"][1],
+        serde_json::json!({"stage": 1, "hard": 30, "soft": 0})
+    );
+    assert_eq!(
+        masses["stage_rows"][30],
+        serde_json::json!({"stage": 30, "hard": 24, "soft": 0})
+    );
 }
 
 #[test]
@@ -168,7 +231,11 @@ fn inspect_axis_model_is_the_papers_eq_13_14() {
     let (a, b) = (matrix(&info["a"]), matrix(&info["b"]));
     for i in 0..4 {
         for j in 0..4 {
-            assert!((a[i][j] - paper_a[i][j]).abs() <= 5e-5, "a[{i}][{j}] = {}", a[i][j]);
+            assert!(
+                (a[i][j] - paper_a[i][j]).abs() <= 5e-5,
+                "a[{i}][{j}] = {}",
+                a[i][j]
+            );
         }
         assert!((b[i][0] - paper_b[i]).abs() <= 5e-5, "b[{i}] = {}", b[i][0]);
     }
@@ -181,7 +248,11 @@ fn solve_objective_is_the_exported_objective_at_its_trajectory() {
         let solve = json(&["solve", &model(name)]);
         let export = json(&["export-qp", &model(name)]);
         let x = point(&solve);
-        assert_eq!(x.len(), usize_of(&export["n"]), "{name}: solve's point fits the export");
+        assert_eq!(
+            x.len(),
+            usize_of(&export["n"]),
+            "{name}: solve's point fits the export"
+        );
         let j = solve["objective"].as_f64().unwrap();
         let expected = objective(&export, &x);
         assert!(
@@ -192,9 +263,15 @@ fn solve_objective_is_the_exported_objective_at_its_trajectory() {
         let ax = a_times(&export, &x);
         let l = numbers(&export["l"]);
         let n_eq = usize_of(&export["n_eq"]);
-        let primal = (0..n_eq).map(|r| (ax[r] - l[r]).powi(2)).sum::<f64>().sqrt();
+        let primal = (0..n_eq)
+            .map(|r| (ax[r] - l[r]).powi(2))
+            .sum::<f64>()
+            .sqrt();
         let reported = solve["primal_residual"].as_f64().unwrap();
-        assert!((primal - reported).abs() <= 1e-12, "{name}: {primal} vs {reported}");
+        assert!(
+            (primal - reported).abs() <= 1e-12,
+            "{name}: {primal} vs {reported}"
+        );
         assert_eq!(solve["status"], "ok", "{name}: {solve}");
         assert_eq!(solve["finite"], true);
     }
@@ -205,21 +282,50 @@ fn export_qp_has_the_documented_shape() {
     for name in MODELS {
         let info = json(&["inspect", &model(name)]);
         let export = json(&["export-qp", &model(name)]);
-        let (nx, nu, t) = (usize_of(&info["nx"]), usize_of(&info["nu"]), usize_of(&info["horizon"]));
+        let (nx, nu, t) = (
+            usize_of(&info["nx"]),
+            usize_of(&info["nu"]),
+            usize_of(&info["horizon"]),
+        );
         let hard = usize_of(&info["rows"]["hard"]);
         let soft = usize_of(&info["rows"]["soft"]);
         let n_eq = t * nx + usize_of(&info["terminal_rows"]);
         let (n, m) = (usize_of(&export["n"]), usize_of(&export["m"]));
-        assert_eq!(n, t * (nx + nu) + soft, "{name}: z then one slack per soft row");
-        assert_eq!(m, n_eq + hard + 2 * soft, "{name}: equalities, rows, slack signs");
+        assert_eq!(
+            n,
+            t * (nx + nu) + soft,
+            "{name}: z then one slack per soft row"
+        );
+        assert_eq!(
+            m,
+            n_eq + hard + 2 * soft,
+            "{name}: equalities, rows, slack signs"
+        );
         assert_eq!(usize_of(&export["n_eq"]), n_eq);
         let (l, u) = (numbers(&export["l"]), numbers(&export["u"]));
         assert_eq!((l.len(), u.len(), numbers(&export["q"]).len()), (m, m, n));
-        assert!((0..n_eq).all(|r| l[r] == u[r]), "{name}: equalities are l = u rows");
-        assert!((n_eq..m - soft).all(|r| l[r] == -1e20 && u[r] < 1e20), "{name}: a'x <= u rows");
-        assert!((m - soft..m).all(|r| l[r] == 0.0 && u[r] == 1e20), "{name}: s >= 0 rows");
-        assert!(csc_entries(&export["A"]).iter().all(|&(r, c, _)| r < m && c < n));
-        assert!(csc_entries(&export["P"]).iter().all(|&(r, c, _)| r <= c && c < n));
+        assert!(
+            (0..n_eq).all(|r| l[r] == u[r]),
+            "{name}: equalities are l = u rows"
+        );
+        assert!(
+            (n_eq..m - soft).all(|r| l[r] == -1e20 && u[r] < 1e20),
+            "{name}: a'x <= u rows"
+        );
+        assert!(
+            (m - soft..m).all(|r| l[r] == 0.0 && u[r] == 1e20),
+            "{name}: s >= 0 rows"
+        );
+        assert!(
+            csc_entries(&export["A"])
+                .iter()
+                .all(|&(r, c, _)| r < m && c < n)
+        );
+        assert!(
+            csc_entries(&export["P"])
+                .iter()
+                .all(|&(r, c, _)| r <= c && c < n)
+        );
     }
 }
 
@@ -227,7 +333,14 @@ fn export_qp_has_the_documented_shape() {
 fn solve_takes_iterations_kappa_and_a_params_file() {
     let info = json(&["inspect", &model("ardrone_axis")]);
     let p = info["barrier_terms"].as_f64().unwrap();
-    let solve = json(&["solve", &model("ardrone_axis"), "--iterations", "3", "--kappa", "0.05"]);
+    let solve = json(&[
+        "solve",
+        &model("ardrone_axis"),
+        "--iterations",
+        "3",
+        "--kappa",
+        "0.05",
+    ]);
     assert_eq!(solve["iterations"], 3);
     assert_eq!(solve["kappa"], 0.05);
     assert!((solve["gap_bound"].as_f64().unwrap() - 0.05 * p).abs() < 1e-12);
@@ -238,14 +351,23 @@ fn solve_takes_iterations_kappa_and_a_params_file() {
         r#"{"x0": [0.5, -0.2, 0.1, 0.05], "w": [0.001, 0.002, 0.0, 0.0], "setpoint": [-1.0],
             "bounds": {"lower_p": -2.0, "upper_p": 2.0}}"#,
     );
-    let solve = json(&["solve", &model("ardrone_axis"), "--params", params.to_str().unwrap()]);
+    let solve = json(&[
+        "solve",
+        &model("ardrone_axis"),
+        "--params",
+        params.to_str().unwrap(),
+    ]);
     let (a, b) = (matrix(&info["a"]), matrix(&info["b"]));
     let (x0, w) = ([0.5, -0.2, 0.1, 0.05], [0.001, 0.002, 0.0, 0.0]);
     let du0 = matrix(&solve["du"])[0][0];
     let x1 = &matrix(&solve["x"])[0];
     for i in 0..4 {
         let expected: f64 = (0..4).map(|j| a[i][j] * x0[j]).sum::<f64>() + b[i][0] * du0 + w[i];
-        assert!((x1[i] - expected).abs() < 1e-9, "x1[{i}] = {} vs {expected}", x1[i]);
+        assert!(
+            (x1[i] - expected).abs() < 1e-9,
+            "x1[{i}] = {} vs {expected}",
+            x1[i]
+        );
     }
     // Heading for -1 from 0.5 now: the first move is negative.
     assert!(du0 < 0.0, "du0 = {du0}");
@@ -265,7 +387,10 @@ fn defaults_make_constraints_active() {
         let closest = (n_eq..ax.len() - soft)
             .map(|r| (u[r] - ax[r]) / u[r].abs().max(1.0))
             .fold(f64::INFINITY, f64::min);
-        assert!(closest < 0.02, "{name}: the nearest row is {closest} from its bound");
+        assert!(
+            closest < 0.02,
+            "{name}: the nearest row is {closest} from its bound"
+        );
         assert!(closest > 0.0, "{name}: the barrier keeps the point inside");
     }
 }
@@ -275,15 +400,28 @@ fn errors_are_one_line_with_a_non_zero_exit() {
     let missing = error(&["inspect", "/nonexistent/spec.toml"]);
     assert!(missing.contains("/nonexistent/spec.toml"), "{missing}");
 
-    let spec = temp_file("bad.toml", &std::fs::read_to_string(model("ardrone_axis")).unwrap().replace("horizon = 20", "horizon = 0"));
+    let spec = temp_file(
+        "bad.toml",
+        &std::fs::read_to_string(model("ardrone_axis"))
+            .unwrap()
+            .replace("horizon = 20", "horizon = 0"),
+    );
     let bad_spec = error(&["solve", spec.to_str().unwrap()]);
-    assert!(bad_spec.contains("horizon") && bad_spec.contains(spec.to_str().unwrap()), "{bad_spec}");
+    assert!(
+        bad_spec.contains("horizon") && bad_spec.contains(spec.to_str().unwrap()),
+        "{bad_spec}"
+    );
     std::fs::remove_file(spec).ok();
 
     let no_params = error(&["solve", &model("masses"), "--params", "/nonexistent/p.json"]);
     assert!(no_params.contains("/nonexistent/p.json"), "{no_params}");
     let params = temp_file("bad.json", r#"{"x0": [1, 2, 3]}"#);
-    let bad_params = error(&["export-qp", &model("masses"), "--params", params.to_str().unwrap()]);
+    let bad_params = error(&[
+        "export-qp",
+        &model("masses"),
+        "--params",
+        params.to_str().unwrap(),
+    ]);
     assert!(
         bad_params.contains("field `x0`") && bad_params.contains("expected 12 numbers"),
         "{bad_params}"

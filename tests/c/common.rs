@@ -293,7 +293,10 @@ pub fn session(problem: &Problem, seed: u64, instances: usize, long: bool) -> Ve
         if i % 20 == 5 {
             let out = &problem.model.c * DVector::from_fn(problem.nx(), |_, _| rng.random());
             steps.push(Step::Target {
-                setpoint: out.iter().map(|y| y + rng.random_range(-2.0..=2.0)).collect(),
+                setpoint: out
+                    .iter()
+                    .map(|y| y + rng.random_range(-2.0..=2.0))
+                    .collect(),
                 w: (0..problem.nx())
                     .map(|_| 0.01 * rng.random_range(-1.0..=1.0))
                     .collect(),

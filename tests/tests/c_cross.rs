@@ -45,8 +45,7 @@ fn host(name: &'static str) -> &'static Host {
         let dir = scratch(&format!("cross-host-{name}"));
         let folder = emit_model(name, &dir);
         let binary = dir.join("harness");
-        compile_harness("gcc", &folder, name, &["-O2"], &binary)
-            .unwrap_or_else(|e| panic!("{e}"));
+        compile_harness("gcc", &folder, name, &["-O2"], &binary).unwrap_or_else(|e| panic!("{e}"));
         let steps = session(&problem, 0xa11 ^ name.len() as u64, INSTANCES, false);
         let input = stdin_text(&problem, &steps);
         let answers = parse_answers(&run(&binary, None, &input).unwrap_or_else(|e| panic!("{e}")));
@@ -117,7 +116,11 @@ fn section_size(object: &Path, section: &str) -> usize {
         .arg(object)
         .output()
         .expect("run arm-none-eabi-size");
-    assert!(out.status.success(), "arm-none-eabi-size {}", object.display());
+    assert!(
+        out.status.success(),
+        "arm-none-eabi-size {}",
+        object.display()
+    );
     String::from_utf8_lossy(&out.stdout)
         .lines()
         .filter_map(|l| {

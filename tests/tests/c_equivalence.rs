@@ -217,7 +217,44 @@ fn cmake_builds_the_library_and_the_example() {
         );
     }
     assert!(build.join(format!("lib{name}.a")).exists(), "the library");
-    let out = run(&build.join(format!("{name}_example")), None, "")
-        .unwrap_or_else(|e| panic!("{e}"));
+    let out =
+        run(&build.join(format!("{name}_example")), None, "").unwrap_or_else(|e| panic!("{e}"));
     assert!(out.contains("du0[0] = "), "{out}");
+}
+
+/// What the benchmark calls: an emitted folder with its own prefix, built by
+/// `tools::make` into a static library, and callgrind's count of the
+/// instructions inside `<prefix>_solve`. Each counted flop is at least half
+/// an instruction (two doubles per SSE2 instruction at most), and the count
+/// stays within a small multiple of the flops.
+#[test]
+fn callgrind_counts_the_instructions_of_one_solve() {
+    use fastmpc_codegen::emit::c::{self, tools};
+    if !tools::valgrind_available() {
+        println!("valgrind not found: skipping the instruction count");
+        return;
+    }
+    let problem = load_model("ardrone_axis");
+    let dir = scratch("callgrind");
+    let prefix = "axis_bench";
+    let folder = dir.join(prefix);
+    c::write_problem(
+        &problem,
+        Default::default(),
+        &c::Config::new("ardrone_axis.toml").with_prefix(prefix),
+        &folder,
+    )
+    .expect("emit");
+    let built = tools::make(&folder, &dir.join("build-o2"), prefix, "-O2").expect("make");
+    assert!(built.library.is_file(), "{}", built.library.display());
+    let per_solve = tools::callgrind_instructions_per_solve(&built, prefix, 20).expect("callgrind");
+    let flops = fastmpc_generated::ardrone_axis::FLOPS_PER_SOLVE as f64;
+    println!(
+        "ardrone_axis at -O2: {per_solve:.0} instructions per solve, {:.2} per flop",
+        per_solve / flops
+    );
+    assert!(
+        per_solve >= 0.5 * flops && per_solve <= 20.0 * flops,
+        "{per_solve} instructions per solve for {flops} flops"
+    );
 }

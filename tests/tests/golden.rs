@@ -14,7 +14,7 @@ use nalgebra::DVector;
 use std::time::Instant;
 
 /// Random instances per shipped model.
-const INSTANCES: u64 = 10;
+const INSTANCES: u64 = 200;
 /// Where the continuation drives kappa to before comparing points.
 const KAPPA_FINAL: f64 = 1e-8;
 
@@ -200,7 +200,7 @@ fn outside_start(problem: &Problem, seed: u64) -> Params {
     for ax in 0..problem.axes {
         let p = ax * nx_axis;
         // 2..3 m away, on either side, and too fast.
-        let side = if (seed + ax as u64) % 2 == 0 {
+        let side = if (seed + ax as u64) & 1 == 0 {
             1.0
         } else {
             -1.0
@@ -245,7 +245,11 @@ fn soft_rows_absorb_an_infeasible_start() {
             // The embedded path: a few Newton iterations from the start.
             let mut solver = ReferenceSolver::new(&problem);
             let status = solver.solve(&params);
-            let values = solver.z().iter().chain(solver.slacks().iter()).chain(solver.nu().iter());
+            let values = solver
+                .z()
+                .iter()
+                .chain(solver.slacks().iter())
+                .chain(solver.nu().iter());
             assert!(
                 status.finite && values.into_iter().all(|v| v.is_finite()),
                 "{name} seed {seed}: {status:?}"

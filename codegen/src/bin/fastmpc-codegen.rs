@@ -191,9 +191,10 @@ fn generate(
     let problem = load(spec)?;
     let options = fastmpc_codegen::describe::Options { unroll_horizon };
     // The file name only, so the output does not depend on where it ran.
-    let source = spec
-        .file_name()
-        .map_or_else(|| spec.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let source = spec.file_name().map_or_else(
+        || spec.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
     let files = match lang {
         Lang::C => {
             let mut config = c::Config::new(source);

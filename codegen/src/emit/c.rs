@@ -17,10 +17,10 @@ use std::path::{Path, PathBuf};
 use minijinja::{AutoEscape, Environment, UndefinedBehavior};
 use serde::Serialize;
 
+use crate::describe::Options;
 use crate::describe::interp::{ParamValues, param_values};
 use crate::describe::ir::*;
 use crate::describe::prune::uses;
-use crate::describe::Options;
 use crate::error::Error;
 
 /// The compiler flags the emitted C is written for (and checked with): the
@@ -49,7 +49,10 @@ const TEMPLATES: [(&str, &str); 8] = [
         "example_main.c",
         include_str!("../../../templates/c/example_main.c.j2"),
     ),
-    ("README.md", include_str!("../../../templates/c/README.md.j2")),
+    (
+        "README.md",
+        include_str!("../../../templates/c/README.md.j2"),
+    ),
     (
         "Cargo.toml",
         include_str!("../../../templates/rust/Cargo.toml.j2"),
@@ -120,8 +123,11 @@ pub fn emit(
     defaults: &ParamValues,
     config: &Config,
 ) -> Result<Vec<EmittedFile>, Error> {
-    let prefix = config.prefix.clone().unwrap_or_else(|| program.name.clone());
-    check_identifier(&prefix)?;
+    let prefix = config
+        .prefix
+        .clone()
+        .unwrap_or_else(|| program.name.clone());
+    check_identifier(&prefix).map_err(|e| Error::Params(format!("prefix: {e}")))?;
     let model = Model::new(program, defaults, config, &prefix)?;
     let env = environment()?;
     let files = [
@@ -337,6 +343,8 @@ struct Model {
     prefix: String,
     upper: String,
     source: String,
+    /// ` --prefix <prefix>` when it is not the spec's name (for the regeneration command).
+    prefix_option: String,
     version: &'static str,
     strict_flags: String,
     macros: Vec<Macro>,
@@ -447,7 +455,11 @@ impl Model {
             .map(|par| c_name(&par.name))
             .collect();
         let macros = vec![
-            int("NX", p.nx, "States (stacked axes, input-rate form included)."),
+            int(
+                "NX",
+                p.nx,
+                "States (stacked axes, input-rate form included).",
+            ),
             int(
                 "NU",
                 p.nu,
@@ -455,7 +467,11 @@ impl Model {
             ),
             int("NY", p.ny, "Outputs (rows of C)."),
             int("HORIZON", p.horizon, "Prediction horizon T."),
-            int("N_TERMINAL", p.n_terminal, "Terminal equalities EF x(T) = eF."),
+            int(
+                "N_TERMINAL",
+                p.n_terminal,
+                "Terminal equalities EF x(T) = eF.",
+            ),
             int(
                 "ITERATIONS",
                 p.iterations,
@@ -491,7 +507,11 @@ impl Model {
                 p.workspace_bytes(),
                 "Size of the workspace struct in bytes (doubles only, no padding).",
             ),
-            int("N_BOUNDS", bounds.len(), "Run-time box bounds in the params."),
+            int(
+                "N_BOUNDS",
+                bounds.len(),
+                "Run-time box bounds in the params.",
+            ),
             int(
                 "SLACK_WIDTH",
                 slack_width,
@@ -510,7 +530,10 @@ impl Model {
                     .rows
                     .iter()
                     .map(|r| {
-                        let es = r.iter().map(|&x| c_double(x)).collect::<Result<Vec<_>, _>>()?;
+                        let es = r
+                            .iter()
+                            .map(|&x| c_double(x))
+                            .collect::<Result<Vec<_>, _>>()?;
                         Ok(format!("{{{}}}", es.join(", ")))
                     })
                     .collect::<Result<Vec<_>, Error>>()?;
@@ -585,6 +608,11 @@ impl Model {
             prefix: prefix.to_string(),
             upper,
             source: config.source.clone(),
+            prefix_option: if prefix == p.name {
+                String::new()
+            } else {
+                format!(" --prefix {prefix}")
+            },
             version: env!("CARGO_PKG_VERSION"),
             strict_flags: STRICT_FLAGS.join(" "),
             macros,
@@ -654,8 +682,23 @@ fn default_initializer(p: &Program, defaults: &ParamValues) -> Result<String, Er
                 values.len()
             )));
         }
-        let init = braced(values, &dims)?;
-        fields.push(format!("    {init}, /* {} */", c_name(&par.name)));
+        let name = c_name(&par.name);
+        if dims.len() >= 2 {
+            // One line per stage (or first index).
+            let inner: usize = dims[1..].iter().product();
+            let rows = values
+                .chunks(inner)
+                .map(|c| braced(c, &dims[1..]))
+                .collect::<Result<Vec<_>, _>>()?;
+            fields.push(format!(
+                "    {{ /* {name} */
+        {}
+    }},",
+                rows.join(",\n        ")
+            ));
+        } else {
+            fields.push(format!("    {}, /* {name} */", braced(values, &dims)?));
+        }
     }
     Ok(format!("{{\n{}\n}}", fields.join("\n")))
 }

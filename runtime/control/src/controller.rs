@@ -12,10 +12,13 @@
 //! regulation struggle when the setpoint jumps (paper Fig. 6).
 //!
 //! Fallback. A bad status (not finite, or the residual grew) leaves the
-//! previous good plan in force: the input change applied is that plan's
-//! `du(j)` for the `j`-th step since it was made (0 beyond its horizon), and
-//! it also supplies the predictions. A non-finite solve also resets the
-//! solver's warm start. Every bad solve is counted.
+//! previous plan in force: the input change applied is that plan's `du(j)`
+//! for the `j`-th step since it was made, and it also supplies the
+//! predictions. Once that plan is used up (`j >= T`, or there is none), a
+//! finite solve is taken even with a bad status, since holding the last
+//! input for ever would be worse. A bad solve also resets the solver's warm
+//! start, so the next solve starts cold instead of from the point whose
+//! residual grew. Every bad solve is counted.
 //!
 //! Nothing here allocates: plans and regions are fixed-size arrays and the
 //! obstacles are borrowed slices.
@@ -176,9 +179,11 @@ impl<const NX: usize, const NU: usize, const H: usize> SolverLoop<NX, NU, H> {
         x0: &[f64; NX],
         shift: &[f64; NX],
     ) -> [f64; NU] {
-        if status.good {
+        let exhausted = !self.plan.valid || self.plan.elapsed >= H;
+        if status.good || (status.finite && exhausted) {
             self.plan.store(solver.inputs(), solver.states(), shift);
-        } else if !status.finite {
+        }
+        if !status.good {
             solver.reset();
         }
         let du = self.plan.input_now();

@@ -8,6 +8,8 @@
 //! borrowed slices), and no dependency on the generator, the QP solvers used
 //! as references or the plotting crates.
 #![no_std]
+// Matrix and vector formulas read best with explicit indices.
+#![allow(clippy::needless_range_loop)]
 
 pub mod controller;
 pub mod disturbance;

@@ -20,10 +20,12 @@ pub struct Row {
     /// Clarabel's solve-only median on the same problem over this row's.
     pub speedup_vs_clarabel: f64,
     /// Largest violation of any inequality row (soft ones without their
-    /// slack) or terminal equality, over the steps of the first round.
+    /// slack), over the steps of the first round.
     pub max_violation: f64,
-    /// The same over the hard rows and the terminal equalities.
+    /// The same over the hard inequality rows.
     pub hard_violation: f64,
+    /// Largest residual of the equalities (dynamics, terminal rows).
+    pub equality_residual: f64,
     /// Instructions per step under callgrind (null when not counted).
     pub instructions_per_solve: Option<f64>,
     #[serde(skip)]
@@ -90,7 +92,7 @@ pub fn text(rows: &[Row], notes: &[String]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{:<15} {:>3}  {:<16} {:>10} {:>11} {:>9} {:>9} {:>12} {:>10}",
+        "{:<15} {:>3}  {:<16} {:>10} {:>11} {:>9} {:>9} {:>9} {:>12} {:>10}",
         "problem",
         "T",
         "solver",
@@ -98,6 +100,7 @@ pub fn text(rows: &[Row], notes: &[String]) -> String {
         "x Clarabel",
         "max viol",
         "hard viol",
+        "eq resid",
         "instr/step",
         "instr/flop"
     );
@@ -113,7 +116,7 @@ pub fn text(rows: &[Row], notes: &[String]) -> String {
         };
         let _ = writeln!(
             out,
-            "{:<15} {:>3}  {:<16} {:>10} {:>11} {:>9} {:>9} {:>12} {:>10}",
+            "{:<15} {:>3}  {:<16} {:>10} {:>11} {:>9} {:>9} {:>9} {:>12} {:>10}",
             r.problem,
             r.horizon,
             r.solver,
@@ -121,6 +124,7 @@ pub fn text(rows: &[Row], notes: &[String]) -> String {
             format!("{}x", number(r.speedup_vs_clarabel, 1)),
             violation(r.max_violation),
             violation(r.hard_violation),
+            violation(r.equality_residual),
             r.instructions_per_solve
                 .map_or(String::new(), |i| format!("{i:.0}")),
             per_flop,

@@ -3,14 +3,17 @@
 
 use fastmpc_codegen::{Problem, StructuredQp};
 
-/// The largest violation of the stage inequality rows and the terminal
-/// equalities at one z.
+/// How far one z is from feasible.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Violation {
-    /// Over every row; a soft row counts without its slack (`a'z - f`).
+    /// The largest violation of any inequality row; a soft row counts
+    /// without its slack (`a'z - f`).
     pub all: f64,
-    /// Over the hard rows and the terminal equalities only.
+    /// The same over the hard inequality rows only.
     pub hard: f64,
+    /// The largest residual of the equalities: the dynamics
+    /// `x(k+1) = A x(k) + B du(k) + w` and the terminal rows `EF x(T) = eF`.
+    pub equality: f64,
 }
 
 impl Violation {
@@ -19,36 +22,51 @@ impl Violation {
         Violation {
             all: self.all.max(other.all),
             hard: self.hard.max(other.hard),
+            equality: self.equality.max(other.equality),
         }
     }
 }
 
+/// NaN counts as infinitely far.
+fn amount(x: f64) -> f64 {
+    if x.is_nan() {
+        f64::INFINITY
+    } else {
+        x.max(0.0)
+    }
+}
+
 /// The violation of `z = (du(0), x(1), du(1), ..., x(T))` for one instance.
-/// Not finite when z is not.
 pub fn violation(problem: &Problem, qp: &StructuredQp, z: &[f64]) -> Violation {
+    let (nx, nu, t) = (problem.nx(), problem.nu(), problem.horizon);
     let mut v = Violation::default();
-    let mut worse = |amount: f64, hard: bool| {
-        let amount = if amount.is_nan() {
-            f64::INFINITY
-        } else {
-            amount.max(0.0)
-        };
-        v.all = v.all.max(amount);
-        if hard {
-            v.hard = v.hard.max(amount);
-        }
-    };
     for (k, stage) in qp.stages.iter().enumerate() {
         let block = &z[problem.stage_offset(k)..][..problem.stage_vars(k).len()];
         for row in &stage.rows {
             let lhs: f64 = row.a.iter().zip(block).map(|(a, z)| a * z).sum();
-            worse(lhs - row.rhs, row.soft.is_none());
+            let excess = amount(lhs - row.rhs);
+            v.all = v.all.max(excess);
+            if row.soft.is_none() {
+                v.hard = v.hard.max(excess);
+            }
         }
     }
-    let terminal = &z[problem.stage_offset(problem.horizon)..][..problem.nx()];
+    let x = |k: usize| &z[problem.stage_offset(k)..][..nx];
+    let du = |k: usize| &z[problem.stage_offset(k) + if k == 0 { 0 } else { nx }..][..nu];
+    for k in 0..t {
+        // b_dyn[0] holds A x(0) + w, the others w.
+        for i in 0..nx {
+            let mut predicted = qp.b_dyn[k][i];
+            predicted += (0..nu).map(|j| qp.b[(i, j)] * du(k)[j]).sum::<f64>();
+            if k > 0 {
+                predicted += (0..nx).map(|j| qp.a[(i, j)] * x(k)[j]).sum::<f64>();
+            }
+            v.equality = v.equality.max(amount((x(k + 1)[i] - predicted).abs()));
+        }
+    }
     for (i, value) in qp.ef_rhs.iter().enumerate() {
-        let lhs: f64 = qp.ef.row(i).iter().zip(terminal).map(|(a, x)| a * x).sum();
-        worse((lhs - value).abs(), true);
+        let lhs: f64 = qp.ef.row(i).iter().zip(x(t)).map(|(a, x)| a * x).sum();
+        v.equality = v.equality.max(amount((lhs - value).abs()));
     }
     v
 }
@@ -59,9 +77,9 @@ mod tests {
     use crate::commands::bench::suite::problems::ProblemId;
 
     /// The axis model: du, then (p, v, a, u) per stage; |v| <= 0.5 soft,
-    /// |u| <= 0.37 hard, v(T) = 0.
+    /// |u| <= 0.37 hard, v(T) = 0; x(k+1) = A x(k) + B du(k) + w.
     #[test]
-    fn measures_hard_soft_and_terminal_rows() {
+    fn measures_hard_soft_and_equality_rows() {
         let problem = ProblemId::AxisT10.load().expect("the axis spec");
         let mut params = fastmpc_codegen::Params::zeros(&problem);
         params.bounds = vec![-10.0, 10.0];
@@ -70,17 +88,21 @@ mod tests {
         assert_eq!(violation(&problem, &qp, &z), Violation::default());
 
         let x = |k: usize| problem.stage_offset(k);
+        z[x(10) + 1] = 0.1; // v(T) = 0.1 against v(T) = 0 (and the dynamics)
+        let v = violation(&problem, &qp, &z);
+        assert_eq!((v.all, v.hard), (0.0, 0.0));
+        assert!((v.equality - 0.1).abs() < 1e-15, "{v:?}");
+
         z[x(3) + 1] = 0.75; // v(3) above its soft bound by 0.25
         let v = violation(&problem, &qp, &z);
         assert!((v.all - 0.25).abs() < 1e-15 && v.hard == 0.0, "{v:?}");
+        // x(3) = A x(2) predicts v(3) = 0; x(4) = A x(3), v(4) = 0.9967 * 0.75.
+        assert!((v.equality - 0.75).abs() < 1e-15, "{v:?}");
+        assert!(problem.model.a[(1, 1)] < 1.0);
 
         z[x(4) + 3] = -0.5; // u(4) below its hard bound by 0.13
-        z[x(10) + 1] = 0.1; // v(T) = 0.1 against v(T) = 0, inside the soft box
         let v = violation(&problem, &qp, &z);
         assert!((v.all - 0.25).abs() < 1e-15, "{v:?}");
         assert!((v.hard - 0.13).abs() < 1e-15, "{v:?}");
-
-        z[x(10) + 1] = 0.2;
-        assert!((violation(&problem, &qp, &z).hard - 0.2).abs() < 1e-15);
     }
 }

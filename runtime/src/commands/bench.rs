@@ -106,6 +106,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
                 speedup_vs_clarabel: f64::NAN,
                 max_violation: m.violation.all,
                 hard_violation: m.violation.hard,
+                equality_residual: m.violation.equality,
                 instructions_per_solve: None,
                 id: problem,
                 solver_id: id,

@@ -45,7 +45,9 @@ pub fn callgrind_instructions_per_solve(
     solves: u32,
 ) -> Result<f64, Error> {
     if solves == 0 {
-        return Err(Error::Params("callgrind: expected at least one solve".into()));
+        return Err(Error::Params(
+            "callgrind: expected at least one solve".into(),
+        ));
     }
     let out = built.example.with_file_name("callgrind.out");
     let mut command = Command::new("valgrind");

@@ -9,7 +9,8 @@
 //!   reference is the target state xS at every stage (du's reference 0);
 //! - the same boxes, hard here, at every stage x(1)..x(T): the soft |v| <= 0.5
 //!   and the run-time band on p, and the hard |u| <= 0.37;
-//! - [`RHO`] as the ADMM penalty with a fixed policy, its Riccati recursion
+//! - [`RHO`] as the ADMM penalty (its examples use 2 and 8; the bench's
+//!   sweep picked 10) with a fixed policy, its Riccati recursion
 //!   iterated [`RICCATI_ITERATIONS`] times when set up (not timed).
 //!
 //! What it cannot express: the terminal equality v(T) = 0 and the terminal
@@ -36,8 +37,10 @@ use crate::commands::bench::suite::problems::{Family, ProblemId};
 /// States and decisions of the axis model.
 const NX: usize = 4;
 const NU: usize = 1;
-/// The ADMM penalty.
-pub const RHO: f64 = 1.0;
+/// The ADMM penalty. Swept over 0.1, 0.3, 1, 3, 10, 30 on the T = 20
+/// sequence: the violation of |u| <= 0.37 at the defaults falls from 0.54
+/// (0.1) and 0.09 (1) to 0.026 (10) and 0.022 (30); 10 it is.
+pub const RHO: f64 = 10.0;
 /// Iterations of the Riccati recursion that caches the LQR solution.
 const RICCATI_ITERATIONS: usize = 1000;
 
@@ -219,32 +222,5 @@ impl<const HX: usize, const HU: usize> StepSolver for Tiny<HX, HU> {
 
     fn z(&self) -> Vec<f64> {
         self.z.clone()
-    }
-}
-
-#[cfg(test)]
-mod debug_tests {
-    use super::*;
-    use crate::commands::bench::suite::instances::closed_loop;
-    use crate::commands::bench::suite::violation::violation;
-
-    #[test]
-    fn debug_tinympc() {
-        let id = ProblemId::AxisT20;
-        let problem = id.load().unwrap();
-        let instances = closed_loop(id, &problem, 60);
-        for iters in [50usize, 500, 2000, 10000] {
-            let mut t = Tiny::<21, 20>::new(Iterations::Fixed(iters));
-            t.prepare(&problem, &instances).unwrap();
-            t.reset();
-            let mut worst = (0.0, 0);
-            for i in 0..instances.len() {
-                t.step(i);
-                let v = violation(&problem, &instances[i].structured, &t.z());
-                if v.hard > worst.0 { worst = (v.hard, i); }
-            }
-            let i = worst.1;
-            eprintln!("iters {iters}: worst hard {:.3e} at step {i}, x0 {:?} bounds {:?}", worst.0, instances[i].params.x0.as_slice(), instances[i].params.bounds);
-        }
     }
 }
