@@ -93,6 +93,16 @@
 //! violated at the start (obstacle faces, an operating region the vehicle may
 //! be outside of) should be soft: their slack is raised at the start instead.
 //!
+//! Soft rows keep such a start inside the domain, but not necessarily in
+//! reach: from a start far outside them (metres outside the operating band,
+//! well over the speed limit) the slack initialisation leaves `t_i` at
+//! `SLACK_MARGIN`, the Newton step wants to cross that boundary many times
+//! over, and phase 1 may find no feasible step within `max_backtracks`
+//! shrinks (the shortest it tries is `beta^(M-1)`, 0.047 for the defaults):
+//! every iteration is then capped with `step = 0`, and the solve returns its
+//! start (finite, `line_search_capped`). Warm starts near the previous
+//! solution do not meet this.
+//!
 //! # Convergence helper (tests only)
 //!
 //! [`converge`] is not the embedded algorithm: it follows the central path,

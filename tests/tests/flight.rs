@@ -130,3 +130,39 @@ fn control_crate_depends_on_no_generator_solver_or_plotting_crate() {
         );
     }
 }
+
+/// Strictly inside a convex polygon given in either orientation.
+fn inside_convex(vertices: &[fastmpc_control::Vec2], p: fastmpc_control::Vec2) -> bool {
+    let n = vertices.len();
+    let sides: Vec<f64> = (0..n)
+        .map(|i| (vertices[(i + 1) % n] - vertices[i]).cross(p - vertices[i]))
+        .collect();
+    sides.iter().all(|&s| s > 0.0) || sides.iter().all(|&s| s < 0.0)
+}
+
+#[test]
+fn polygon_scenario_is_flown_without_collision_by_both_convexifiers() {
+    let text = include_str!("../../runtime/scenarios/polygons.toml");
+    let scenario = Scenario::parse(text, "runtime/scenarios/polygons.toml")
+        .expect("the shipped scenario is valid");
+    assert!(scenario.obstacles.iter().any(|o| !o.rectangle));
+    for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
+        let log = fly(&scenario, &FlightOptions::new(convexifier));
+        let name = convexifier.name();
+        assert!(log.summary.reached, "{name}: {:?}", log.summary);
+        assert_eq!(log.summary.collisions, 0, "{name}");
+        for p in &log.track {
+            for o in &scenario.obstacles {
+                assert!(
+                    !inside_convex(&o.vertices, *p),
+                    "{name}: inside {o:?} at {p:?}"
+                );
+            }
+        }
+        let last = *log.track.last().expect("a track");
+        assert!(
+            (last - scenario.target).norm() <= 0.05,
+            "{name}: ended at {last:?}"
+        );
+    }
+}

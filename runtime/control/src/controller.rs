@@ -30,7 +30,7 @@ use crate::linalg::{mat_t_vec, mat_vec};
 use crate::mpc::{
     AXIS_NX, AxisMpc, Mpc, PLANAR_NX, PlanarMpc, Polytopes, PositionBounds, Setup, SolveStatus,
 };
-use crate::orthogonal::{OperatingRectangle, OrthogonalConvexifier};
+use crate::orthogonal::{Expansion, OperatingRectangle, OrthogonalConvexifier};
 use crate::polygon::{FACES, PolygonConfig, PolygonConvexifier, PolygonRegions};
 
 /// Setpoint formulation (paper section III and Fig. 6).
@@ -256,7 +256,10 @@ impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
         obstacles: &[Rect],
     ) -> StepReport {
         let position = Vec2::new(estimate[0].p, estimate[1].p);
-        let region = self.convexifier.region(position, target, obstacles);
+        let previous = self.region.map_or(Expansion::None, |r| r.expansion);
+        let region = self
+            .convexifier
+            .region_after(position, target, obstacles, previous);
         self.region = Some(region);
         let mut report = StepReport {
             u: Vec2::ZERO,

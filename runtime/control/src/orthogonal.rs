@@ -15,7 +15,11 @@
 //!    instead, so the rectangle stays obstacle-free and the soft position
 //!    bounds pull the vehicle out.
 //! 3. **Expansion towards the destination.** The primary axis is the one
-//!    along which `|target - r|` is larger (x on a tie). Expanding along an
+//!    along which `|target - r|` is larger (x on a tie); in the loop, the
+//!    previous step's expansion axis stays primary until the other axis's
+//!    distance exceeds it by [`AXIS_HYSTERESIS`], since near the diagonal
+//!    the rule would otherwise swap the rectangle (and jerk the setpoint)
+//!    between two shapes from one step to the next. Expanding along an
 //!    axis moves only the side facing the target, outwards to the nearest
 //!    obstacle whose near side lies at or beyond it and whose extent on the
 //!    other axis overlaps the rectangle's open interval there (or to the
@@ -27,6 +31,10 @@
 //!    the rectangle's nearest point to it (the target clamped to it).
 
 use crate::geometry::{Rect, Vec2};
+
+/// How much further the target must be along the other axis before the
+/// primary axis changes from the previous step's expansion axis (m).
+pub const AXIS_HYSTERESIS: f64 = 0.1;
 
 /// Smallest outward move of a side that counts as an expansion (m).
 pub const MIN_EXPANSION: f64 = 1e-6;
@@ -66,12 +74,27 @@ impl OrthogonalConvexifier {
     /// The operating rectangle for a vehicle at `position` heading for
     /// `target`, among inflated axis-aligned `obstacles`.
     pub fn region(&self, position: Vec2, target: Vec2, obstacles: &[Rect]) -> OperatingRectangle {
+        self.region_after(position, target, obstacles, Expansion::None)
+    }
+
+    /// As [`Self::region`], given the previous step's expansion: its axis
+    /// stays primary until the other axis's distance to the target exceeds
+    /// it by [`AXIS_HYSTERESIS`] (step 3).
+    pub fn region_after(
+        &self,
+        position: Vec2,
+        target: Vec2,
+        obstacles: &[Rect],
+        previous: Expansion,
+    ) -> OperatingRectangle {
         let r = self.reference_point(position, obstacles);
         let initial = self.initial(r, obstacles);
-        let primary = if (target.y - r.y).abs() > (target.x - r.x).abs() {
-            1
-        } else {
-            0
+        let (dx, dy) = ((target.x - r.x).abs(), (target.y - r.y).abs());
+        let primary = match previous {
+            Expansion::X if dy <= dx + AXIS_HYSTERESIS => 0,
+            Expansion::Y if dx <= dy + AXIS_HYSTERESIS => 1,
+            _ if dy > dx => 1,
+            _ => 0,
         };
         let mut rect = initial;
         let mut expansion = Expansion::None;

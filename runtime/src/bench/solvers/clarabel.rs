@@ -175,3 +175,44 @@ impl StepSolver for ClarabelBench {
         self.x.clone()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::commands::bench::suite::instances::closed_loop;
+    use crate::commands::bench::suite::problems::ProblemId;
+
+    /// Clarabel on the converted QP finds the barrier method's solution with
+    /// kappa driven to 1e-8 (the reference solver's continuation), on
+    /// instances of every bench family, and the update path (one set-up
+    /// solver, new values) gives what a fresh setup gives.
+    #[test]
+    fn converted_qp_solves_to_the_continuation_solution() {
+        for id in [ProblemId::AxisT10, ProblemId::Planar, ProblemId::Masses] {
+            let problem = id.load().expect("the bench spec");
+            let instances = closed_loop(id, &problem, 12);
+            let mut solve_only = ClarabelBench::solve_only();
+            solve_only.prepare(&problem, &instances).expect("prepares");
+            for index in [3, 11] {
+                let converged =
+                    fastmpc_codegen::reference::converge(&problem, &instances[index].params, 1e-8);
+                assert!(converged.converged, "{}: the continuation settles", id.key());
+                let z = converged.solver.z();
+                let scale = z.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+
+                let mut fresh = ClarabelBench::with_setup();
+                fresh.prepare(&problem, &instances).expect("prepares");
+                fresh.step(index);
+                solve_only.step(index);
+                for (what, x) in [("setup", fresh.z()), ("solve-only", solve_only.z())] {
+                    let diff = x.iter().zip(z.iter()).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                    assert!(
+                        diff <= 1e-5 * scale,
+                        "{} step {index} ({what}): Clarabel differs from the continuation by {diff:.2e}",
+                        id.key()
+                    );
+                }
+            }
+        }
+    }
+}

@@ -224,3 +224,25 @@ impl<const HX: usize, const HU: usize> StepSolver for Tiny<HX, HU> {
         self.z.clone()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::commands::bench::suite::instances::closed_loop;
+
+    /// The boxes handed to tinympc-rs are the axis spec's: |v| <= 0.5,
+    /// |u| <= 0.37, the run-time band on p, nothing on a.
+    #[test]
+    fn boxes_are_the_specs() {
+        let id = ProblemId::AxisT20;
+        let problem = id.load().expect("the axis spec");
+        let instances = closed_loop(id, &problem, 3);
+        for instance in &instances {
+            let b = stage_box(instance).expect("the axis rows are boxes");
+            let (lower_p, upper_p) = (instance.params.bounds[0], instance.params.bounds[1]);
+            assert_eq!(b.lower.as_slice(), &[lower_p, -0.5, f64::NEG_INFINITY, -0.37]);
+            assert_eq!(b.upper.as_slice(), &[upper_p, 0.5, f64::INFINITY, 0.37]);
+        }
+        assert!(solver(ProblemId::Planar, Iterations::Default).is_err());
+    }
+}
