@@ -306,30 +306,46 @@ pub fn session(problem: &Problem, seed: u64, instances: usize, long: bool) -> Ve
     steps
 }
 
-/// Bit for bit, both NaN counting as equal.
-pub fn assert_same_bits(what: &str, c: &[Answer], rust: &[Answer]) {
-    assert_eq!(c.len(), rust.len(), "{what}: number of answers");
+/// Where `c` and `rust` first differ in any bit (both NaN counting as equal).
+pub fn bit_difference(c: &[Answer], rust: &[Answer]) -> Option<String> {
+    if c.len() != rust.len() {
+        return Some(format!("{} answers vs {}", c.len(), rust.len()));
+    }
     let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
     for (i, (a, b)) in c.iter().zip(rust).enumerate() {
         let (va, vb) = match (a, b) {
             (Answer::Solve(x), Answer::Solve(y)) => {
-                assert_eq!(
+                let (sx, sy) = (
                     (x.iterations, x.code, x.capped, x.finite),
                     (y.iterations, y.code, y.capped, y.finite),
-                    "{what}: answer {i}: (iterations, code, capped, finite) of C vs Rust"
                 );
+                if sx != sy {
+                    return Some(format!(
+                        "answer {i}: (iterations, code, capped, finite) {sx:?} vs {sy:?}"
+                    ));
+                }
                 (&x.values, &y.values)
             }
             (Answer::Target(x), Answer::Target(y)) => (x, y),
-            _ => panic!("{what}: answer {i}: C {a:?} vs Rust {b:?}"),
+            _ => return Some(format!("answer {i}: {a:?} vs {b:?}")),
         };
-        assert_eq!(va.len(), vb.len(), "{what}: answer {i}: values");
-        if let Some(j) = (0..va.len()).find(|&j| !same(va[j], vb[j])) {
-            panic!(
-                "{what}: answer {i}: value {j} differs: C {:e} vs Rust {:e}",
-                va[j], vb[j]
-            );
+        if va.len() != vb.len() {
+            return Some(format!("answer {i}: {} values vs {}", va.len(), vb.len()));
         }
+        if let Some(j) = (0..va.len()).find(|&j| !same(va[j], vb[j])) {
+            return Some(format!(
+                "answer {i}: value {j} differs: {:e} vs {:e}",
+                va[j], vb[j]
+            ));
+        }
+    }
+    None
+}
+
+/// Bit for bit, C against Rust.
+pub fn assert_same_bits(what: &str, c: &[Answer], rust: &[Answer]) {
+    if let Some(difference) = bit_difference(c, rust) {
+        panic!("{what}: C vs Rust: {difference}");
     }
 }
 

@@ -32,7 +32,7 @@ typedef API(workspace) workspace;
 typedef API(params) params;
 typedef API(status) status;
 
-enum { N_PARAMS = sizeof(params) / sizeof(double) };
+enum { N_PARAMS = DIM(N_PARAM_VALUES) };
 
 static int read_double(double *x)
 {
@@ -66,7 +66,7 @@ static int read_params(params *p)
             return 0;
         }
     }
-    memcpy(p, values, sizeof *p);
+    API(params_from_values)(p, values);
     return 1;
 }
 
@@ -122,7 +122,7 @@ int main(void)
         case 'D': {
             double values[N_PARAMS];
             API(default_params)(&p);
-            memcpy(values, &p, sizeof p);
+            API(params_to_values)(&p, values);
             printf("D");
             put_all(values, N_PARAMS);
             printf("\n");

@@ -88,6 +88,44 @@ fn axis_c_at_o3_equals_rust_bit_for_bit() {
     c_equals_rust("ardrone_axis", "o3", &["-O3"]);
 }
 
+/// Why the build files set -ffp-contract=off: with fused multiply-adds
+/// allowed (on a CPU that has them) the same C no longer matches the Rust,
+/// and the bit-for-bit comparison sees it.
+#[test]
+fn fused_multiply_adds_would_change_the_bits() {
+    let has_fma = std::fs::read_to_string("/proc/cpuinfo")
+        .is_ok_and(|info| info.split_whitespace().any(|flag| flag == "fma"));
+    if !has_fma || !cfg!(target_arch = "x86_64") {
+        println!("no FMA on this CPU: skipping the contraction check");
+        return;
+    }
+    let name = "ardrone_axis";
+    let problem = load_model(name);
+    let dir = scratch("fma");
+    let folder = emit_model(name, &dir);
+    let binary = dir.join("harness");
+    // Later flags win: this undoes the -ffp-contract=off of STRICT.
+    compile_harness(
+        "gcc",
+        &folder,
+        name,
+        &["-O2", "-mfma", "-ffp-contract=fast"],
+        &binary,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let steps = session(&problem, 0xf3a, 20, false);
+    let c = parse_answers(&run(&binary, None, &stdin_text(&problem, &steps)).unwrap());
+    let rust = rust_answers(&problem, &steps);
+    let difference = bit_difference(&c, &rust);
+    assert!(
+        difference.is_some(),
+        "with FMA contraction the C still matched bit for bit"
+    );
+    println!("with FMA contraction: {}", difference.unwrap_or_default());
+    // Still the same solution up to round-off.
+    assert_close("contracted", &c, &rust, 1e-8);
+}
+
 const SANITIZE: [&str; 5] = [
     "-O1",
     "-g1",

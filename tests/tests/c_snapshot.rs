@@ -79,7 +79,8 @@ fn rust_crate_is_the_builder_module_and_builds_with_libm_only() {
     let name = "ardrone_axis";
     let problem = load_model(name);
     let source = format!("{name}.toml");
-    let files = c::rust_crate(&problem, Default::default(), &source).expect("the crate");
+    let files = fastmpc_codegen::emit::folder::rust_crate(&problem, Default::default(), &source)
+        .expect("the crate");
     let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
     assert_eq!(names, ["Cargo.toml", "src/lib.rs"]);
 

@@ -355,3 +355,39 @@ fn convexifiers_do_not_allocate() {
     // The work was done (keeps the calls from being optimised away).
     assert!(r.rect.max.x > r.rect.min.x && q.stages[0].scale >= 0.0);
 }
+
+#[test]
+fn control_steps_with_the_generated_solvers_do_not_allocate() {
+    use fastmpc_control::controller::{ControllerConfig, OrthogonalController, PolygonController};
+    use fastmpc_control::estimator::AxisEstimate;
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let rects = random_rects(&mut rng, 6);
+    let (_, faces) = random_faces(&mut rng, 6);
+    let arena = ARENA.inflated(-MARGIN);
+    let mut orthogonal = OrthogonalController::new(
+        [
+            fastmpc::solvers::axis_solver(),
+            fastmpc::solvers::axis_solver(),
+        ],
+        arena,
+        ControllerConfig::default(),
+    );
+    let mut polygon = PolygonController::new(
+        fastmpc::solvers::planar_solver(),
+        PolygonConfig::default(),
+        ControllerConfig::default(),
+    );
+    let target = Vec2::new(4.6, 4.6);
+    let mut moved = 0.0;
+    let before = allocations();
+    for k in 0..40 {
+        let e = |p: f64| AxisEstimate { p, v: 0.1, a: 0.0 };
+        let p = 0.3 + 0.01 * k as f64;
+        let a = orthogonal.step([e(p), e(p)], target, &rects);
+        let (b, _) = polygon.step([e(p), e(p)], target, &faces);
+        moved += a.u.x.abs() + b.u.y.abs();
+    }
+    let after = allocations();
+    assert_eq!(after - before, 0, "allocations in 80 control steps");
+    assert!(moved > 0.0, "the controllers commanded something");
+}

@@ -11,7 +11,18 @@ use fastmpc_tests::{random_params, seeded};
 use rand::Rng;
 
 fn matrix(rows: &[Vec<f64>]) -> String {
-    let r: Vec<String> = rows.iter().map(|row| format!("[{}]", row.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(", "))).collect();
+    let r: Vec<String> = rows
+        .iter()
+        .map(|row| {
+            format!(
+                "[{}]",
+                row.iter()
+                    .map(|x| format!("{x:?}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+        .collect();
     format!("[{}]", r.join(", "))
 }
 
@@ -21,10 +32,36 @@ fn random_spec(rng: &mut impl Rng, case: usize) -> String {
     let m = rng.random_range(1..=2);
     let horizon = rng.random_range(1..=6);
     let input_rate = rng.random_bool(0.5);
-    let a: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| if i == j { 0.9 } else if rng.random_bool(0.5) { rng.random_range(-0.3..0.3) } else { 0.0 }).collect()).collect();
+    let a: Vec<Vec<f64>> = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| {
+                    if i == j {
+                        0.9
+                    } else if rng.random_bool(0.5) {
+                        rng.random_range(-0.3..0.3)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
+        .collect();
     // s0 is directly actuated, so a terminal equality on it stays feasible.
     let b: Vec<Vec<f64>> = (0..n)
-        .map(|i| (0..m).map(|j| if i == 0 && j == 0 { 1.0 } else if rng.random_bool(0.6) { rng.random_range(-1.0..1.0) } else { 0.0 }).collect())
+        .map(|i| {
+            (0..m)
+                .map(|j| {
+                    if i == 0 && j == 0 {
+                        1.0
+                    } else if rng.random_bool(0.6) {
+                        rng.random_range(-1.0..1.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
         .collect();
     let nxa = n + if input_rate { m } else { 0 };
     let q: Vec<f64> = (0..nxa).map(|_| rng.random_range(0.1..2.0)).collect();
@@ -41,24 +78,55 @@ fn random_spec(rng: &mut impl Rng, case: usize) -> String {
     if rng.random_bool(0.5) {
         // a full terminal weight: Qf = Q + v v'
         let v: Vec<f64> = (0..nxa).map(|_| rng.random_range(-0.5..0.5)).collect();
-        let qf: Vec<Vec<f64>> = (0..nxa).map(|i| (0..nxa).map(|j| v[i] * v[j] + if i == j { q[i] } else { 0.0 }).collect()).collect();
+        let qf: Vec<Vec<f64>> = (0..nxa)
+            .map(|i| {
+                (0..nxa)
+                    .map(|j| v[i] * v[j] + if i == j { q[i] } else { 0.0 })
+                    .collect()
+            })
+            .collect();
         text += &format!("qf = {}\n", matrix(&qf));
     }
-    let soft = |rng: &mut dyn rand::RngCore| if rng.random_bool(0.5) { "soft = { rho1 = 50.0, rho2 = 100.0 }\n" } else { "" };
+    let soft = |rng: &mut dyn rand::RngCore| {
+        if rng.random_bool(0.5) {
+            "soft = { rho1 = 50.0, rho2 = 100.0 }\n"
+        } else {
+            ""
+        }
+    };
     for s in &states {
         if rng.random_bool(0.6) {
-            let bound = if rng.random_bool(0.3) { "\"runtime\"".to_string() } else { format!("{:?}", rng.random_range(2.0..4.0)) };
-            text += &format!("\n[[boxes]]\non = \"{s}\"\nlower = {}\nupper = {bound}\n{}", if bound.contains("runtime") { bound.clone() } else { format!("-{bound}") }, soft(rng));
+            let bound = if rng.random_bool(0.3) {
+                "\"runtime\"".to_string()
+            } else {
+                format!("{:?}", rng.random_range(2.0..4.0))
+            };
+            text += &format!(
+                "\n[[boxes]]\non = \"{s}\"\nlower = {}\nupper = {bound}\n{}",
+                if bound.contains("runtime") {
+                    bound.clone()
+                } else {
+                    format!("-{bound}")
+                },
+                soft(rng)
+            );
         }
     }
     for u in &inputs {
         if rng.random_bool(0.7) {
-            let name = if input_rate && rng.random_bool(0.5) { format!("d{u}") } else { u.clone() };
+            let name = if input_rate && rng.random_bool(0.5) {
+                format!("d{u}")
+            } else {
+                u.clone()
+            };
             text += &format!("\n[[boxes]]\non = \"{name}\"\nlower = -3.0\nupper = 3.0\n");
         }
     }
     if n >= 2 && rng.random_bool(0.4) {
-        text += &format!("\n[[polytopes]]\non = [\"s0\", \"s1\"]\nrows = {}\nsoft = {{ rho1 = 50.0, rho2 = 100.0 }}\n", rng.random_range(1..=3));
+        text += &format!(
+            "\n[[polytopes]]\non = [\"s0\", \"s1\"]\nrows = {}\nsoft = {{ rho1 = 50.0, rho2 = 100.0 }}\n",
+            rng.random_range(1..=3)
+        );
     }
     if rng.random_bool(0.4) {
         text += "\n[[terminal]]\non = \"s0\"\nvalue = 0.0\n";
@@ -83,9 +151,17 @@ fn random_specs_interpreted_match_the_reference() {
     let mut checked = 0;
     for case in 0..120 {
         let text = random_spec(&mut rng, case);
-        let problem = fastmpc_codegen::parse(&text, "fuzz.toml").unwrap_or_else(|e| panic!("case {case}: {e}\n{text}"));
-        let program = describe::describe(&problem, Options::default()).unwrap_or_else(|e| panic!("case {case}: {e}\n{text}"));
-        let unrolled = describe::describe(&problem, Options { unroll_horizon: true }).expect("describes");
+        let problem = fastmpc_codegen::parse(&text, "fuzz.toml")
+            .unwrap_or_else(|e| panic!("case {case}: {e}\n{text}"));
+        let program = describe::describe(&problem, Options::default())
+            .unwrap_or_else(|e| panic!("case {case}: {e}\n{text}"));
+        let unrolled = describe::describe(
+            &problem,
+            Options {
+                unroll_horizon: true,
+            },
+        )
+        .expect("describes");
         for instance in 0..3 {
             let params = random_params(&problem, &mut rng);
             let qp = StructuredQp::new(&problem, &params);
@@ -105,9 +181,19 @@ fn random_specs_interpreted_match_the_reference() {
                 let z = flat(&looped, &program, &problem);
                 let zr = reference.z().as_slice();
                 let scale = zr.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-                let err = z.iter().zip(zr).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-                assert!(err <= 1e-9 * scale, "case {case} instance {instance} iteration {it}: |z - z_ref| = {err:.3e}\n{text}");
-                assert_eq!(z, flat(&flat_unrolled, &unrolled, &problem), "case {case}: unrolled differs from looped\n{text}");
+                let err = z
+                    .iter()
+                    .zip(zr)
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                assert!(
+                    err <= 1e-9 * scale,
+                    "case {case} instance {instance} iteration {it}: |z - z_ref| = {err:.3e}\n{text}"
+                );
+                assert_eq!(
+                    z,
+                    flat(&flat_unrolled, &unrolled, &problem),
+                    "case {case}: unrolled differs from looped\n{text}"
+                );
                 checked += 1;
             }
         }

@@ -220,7 +220,11 @@ fn axis_closed_loop_setpoint_change_agrees_at_every_step() {
         let setpoint = if step < 20 { 0.0 } else { 1.5 };
         let mut params = Params::zeros(&problem);
         params.bounds = vec![-2.0, 2.0];
-        params.target = fastmpc_codegen::target::target_state(&problem, &DVector::from_element(1, setpoint), &DVector::zeros(nx));
+        params.target = fastmpc_codegen::target::target_state(
+            &problem,
+            &DVector::from_element(1, setpoint),
+            &DVector::zeros(nx),
+        );
         params.x0 = x_ref.clone();
         let rs = reference.solve(&params);
         params.x0 = x_gen.clone();
@@ -228,13 +232,27 @@ fn axis_closed_loop_setpoint_change_agrees_at_every_step() {
         assert!(rs.is_good() && gs.is_good(), "step {step}: {rs:?} {gs:?}");
         let du_ref = reference.first_input();
         let du_gen = DVector::from_column_slice(&generated.first_input());
-        assert_close(&format!("step {step}: du(0)"), du_gen.as_slice(), du_ref.as_slice(), 1e-10);
+        assert_close(
+            &format!("step {step}: du(0)"),
+            du_gen.as_slice(),
+            du_ref.as_slice(),
+            1e-10,
+        );
         x_ref = a * &x_ref + b * &du_ref;
         x_gen = a * &x_gen + b * &du_gen;
-        assert_close(&format!("step {step}: x"), x_gen.as_slice(), x_ref.as_slice(), 1e-10);
+        assert_close(
+            &format!("step {step}: x"),
+            x_gen.as_slice(),
+            x_ref.as_slice(),
+            1e-10,
+        );
         moved = moved.max(x_ref[0]);
         assert_eq!(du_ref.len(), nu);
     }
     // The loop really tracked the new setpoint (the test is not vacuous).
-    assert!((x_ref[0] - 1.5).abs() < 0.05 && moved > 1.4, "final position {}", x_ref[0]);
+    assert!(
+        (x_ref[0] - 1.5).abs() < 0.05 && moved > 1.4,
+        "final position {}",
+        x_ref[0]
+    );
 }

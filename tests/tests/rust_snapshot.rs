@@ -12,8 +12,10 @@ use fastmpc_tests::load_model;
 fn axis_snapshot_is_fresh() {
     let problem = load_model("ardrone_axis");
     // The same source name the generated crate's build.rs passes.
-    let now = rust_source(&problem, Default::default(), "models/ardrone_axis.toml").expect("generates");
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../generated/snapshot/ardrone_axis.rs");
+    let now =
+        rust_source(&problem, Default::default(), "models/ardrone_axis.toml").expect("generates");
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../generated/snapshot/ardrone_axis.rs");
     if std::env::var_os("FASTMPC_BLESS").is_some() {
         std::fs::write(&path, &now).expect("writes the snapshot");
         return;
@@ -30,8 +32,15 @@ fn axis_snapshot_is_fresh() {
 #[test]
 fn generated_crate_uses_the_same_generator() {
     let problem = load_model("ardrone_axis");
-    let text = rust_source(&problem, Default::default(), "models/ardrone_axis.toml").expect("generates");
+    let text =
+        rust_source(&problem, Default::default(), "models/ardrone_axis.toml").expect("generates");
     // Constants the crate exposes are the ones printed in the text.
-    let flops = format!("pub const FLOPS_PER_SOLVE: usize = {};", fastmpc_generated::ardrone_axis::FLOPS_PER_SOLVE);
-    assert!(text.contains(&flops), "the generated crate and the generator disagree on {flops}");
+    let flops = format!(
+        "pub const FLOPS_PER_SOLVE: usize = {};",
+        fastmpc_generated::ardrone_axis::FLOPS_PER_SOLVE
+    );
+    assert!(
+        text.contains(&flops),
+        "the generated crate and the generator disagree on {flops}"
+    );
 }

@@ -203,7 +203,7 @@ fn generate(
             }
             c::emit_problem(&problem, options, &config)
         }
-        Lang::Rust => c::rust_crate(&problem, options, &source),
+        Lang::Rust => fastmpc_codegen::emit::folder::rust_crate(&problem, options, &source),
     }
     .map_err(|e| e.to_string())?;
     let written = c::write_files(&files, out).map_err(|e| e.to_string())?;

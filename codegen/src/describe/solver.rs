@@ -13,7 +13,6 @@
 //! 4. `step`, per stage: `dz`, `ds`, row slack directions, the longest step;
 //! 5. the bounded line search, then the update.
 
-
 // Index loops here read as the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
@@ -330,9 +329,26 @@ fn trace_once(
             stages,
             max_soft,
         ),
-        rd: t.scratch_array("dual_residual", "r_d = 2Hz + g + kappa sum a_i / t_i + C'nu at the current point", stages, n),
-        t_try: opt_scratch(&mut t, max_rows > 0, "row_slack_trial", "t_i at the line search's trial point", stages, max_rows),
-        rlin_try: t.scratch_array("dual_linear_trial", "2Hz + g + C'nu at the trial point", stages, n),
+        rd: t.scratch_array(
+            "dual_residual",
+            "r_d = 2Hz + g + kappa sum a_i / t_i + C'nu at the current point",
+            stages,
+            n,
+        ),
+        t_try: opt_scratch(
+            &mut t,
+            max_rows > 0,
+            "row_slack_trial",
+            "t_i at the line search's trial point",
+            stages,
+            max_rows,
+        ),
+        rlin_try: t.scratch_array(
+            "dual_linear_trial",
+            "2Hz + g + C'nu at the trial point",
+            stages,
+            n,
+        ),
         rlin: t.scratch_array(
             "dual_linear",
             "2Hz + g + C'nu (the dual residual without the barrier)",
@@ -462,7 +478,10 @@ fn trace_once(
             "warm",
             "1 when the workspace holds a solution to warm-start from",
         ),
-        left: t.scalar("backtracks_left", "shrinks the decrease phase may still make"),
+        left: t.scalar(
+            "backtracks_left",
+            "shrinks the decrease phase may still make",
+        ),
         res2: t.scalar("residual2", "||r||^2 at the current point"),
         rp2: t.scalar("primal2", "||r_p||^2 at the current point"),
         gamma: t.scalar(
@@ -1193,9 +1212,21 @@ impl Desc<'_> {
         // the rest is read only by the next Newton step, so it goes straight
         // to the current arrays (the accepted trial is the last one run).
         let (inv_t_out, inv_s_out, rs_out, rd_out) = (a.inv_t, a.inv_s, a.rs, a.rd);
-        let (t_out, rlin_out) = if trial { (a.t_try, a.rlin_try) } else { (a.t_row, a.rlin) };
-        let step = if trial { self.t.load_scalar(self.s.step) } else { Sym::ZERO };
-        let z = if trial { vec![Sym::ZERO; n] } else { self.load_z(st, k, self.a.x, self.a.du) };
+        let (t_out, rlin_out) = if trial {
+            (a.t_try, a.rlin_try)
+        } else {
+            (a.t_row, a.rlin)
+        };
+        let step = if trial {
+            self.t.load_scalar(self.s.step)
+        } else {
+            Sym::ZERO
+        };
+        let z = if trial {
+            vec![Sym::ZERO; n]
+        } else {
+            self.load_z(st, k, self.a.x, self.a.du)
+        };
         // linear part of the dual residual: 2Hz + g + C'nu
         let mut rlin = vec![Sym::ZERO; n];
         if trial {
@@ -1273,7 +1304,9 @@ impl Desc<'_> {
         if k < th {
             let a = mat(&self.p.model.a);
             let b = mat(&self.p.model.b);
-            let xk: Vec<Sym> = (0..nx).map(|i| self.t.load(self.a.x, st.here(), i)).collect();
+            let xk: Vec<Sym> = (0..nx)
+                .map(|i| self.t.load(self.a.x, st.here(), i))
+                .collect();
             for i in 0..nx {
                 let next = self.t.load(self.a.x, st.at(1), i);
                 let axi = self.t.dot(&a[i], &xk);
@@ -1289,7 +1322,8 @@ impl Desc<'_> {
             for (row, term) in self.p.terminal.clone().iter().enumerate() {
                 let r = self.t.sub(z[term.state], Sym::C(term.value));
                 sq_primal = self.t.fma(sq_primal, r, r);
-                self.t.store(self.a.rpf.expect("terminal"), StageIndex::Fixed(0), row, r);
+                self.t
+                    .store(self.a.rpf.expect("terminal"), StageIndex::Fixed(0), row, r);
             }
         }
         let res2 = self.t.load_scalar(self.s.res2);
@@ -1331,7 +1365,8 @@ impl Desc<'_> {
                     let hss = self.t.add(b1, ks2);
                     let inv_hss = self.t.div(Sym::ONE, hss);
                     self.t.store(self.a.h_row.expect("soft"), st.here(), si, h);
-                    self.t.store(self.a.hss.expect("soft"), st.here(), si, inv_hss);
+                    self.t
+                        .store(self.a.hss.expect("soft"), st.here(), si, inv_hss);
                     // weight in Phi: h - h^2 / H_ss; rt_d gets (h r_s / H_ss) a
                     let h_over = self.t.mul(h, inv_hss);
                     let hh = self.t.mul(h_over, h);
@@ -1375,7 +1410,11 @@ impl Desc<'_> {
                 && !(c.is_finite() && *c > 0.0)
             {
                 let c = live[ii];
-                let variable = if c < nx { self.p.state_names[c].clone() } else { self.p.input_names[c - nx].clone() };
+                let variable = if c < nx {
+                    self.p.state_names[c].clone()
+                } else {
+                    self.p.input_names[c - nx].clone()
+                };
                 self.singular.push(Singular { variable, stage: k });
             }
         }
@@ -2047,7 +2086,10 @@ impl Desc<'_> {
         let rows: Vec<usize> = (0..self.rows[k].len()).collect();
         let live = self.live(k);
         let a = &self.a;
-        let pairs = [(a.t_try, a.t_row, rows), (Some(a.rlin_try), Some(a.rlin), live)];
+        let pairs = [
+            (a.t_try, a.t_row, rows),
+            (Some(a.rlin_try), Some(a.rlin), live),
+        ];
         for (f, t, cols) in pairs {
             copy(self, f, t, &cols);
         }
@@ -2079,7 +2121,8 @@ impl Desc<'_> {
             &mut |d, st| d.finite_stage(st),
         );
         let s = &self.s;
-        let (res2, rp2, primal, dual, fin, finite) = (s.res2, s.rp2, s.primal, s.dual, s.fin, s.finite);
+        let (res2, rp2, primal, dual, fin, finite) =
+            (s.res2, s.rp2, s.primal, s.dual, s.fin, s.finite);
         self.t.block("status: residual norms at the returned point (kept from its line search) and finiteness", |t| {
             let r = t.load_scalar(res2);
             let p = t.load_scalar(rp2);

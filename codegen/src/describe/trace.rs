@@ -348,7 +348,11 @@ impl Tracer {
         let mut uniform = true;
         for k in self.stages_of(stage) {
             // Never written: the workspace starts zeroed.
-            let kn = self.known.get(&(array, k, col)).copied().unwrap_or(Known::Const(0));
+            let kn = self
+                .known
+                .get(&(array, k, col))
+                .copied()
+                .unwrap_or(Known::Const(0));
             match same {
                 None => same = Some(kn),
                 Some(s) if s != kn => uniform = false,
@@ -376,9 +380,12 @@ impl Tracer {
         debug_assert!(col < self.arrays[array.0].width, "column within the array");
         let place = Place { array, stage, col };
         let stages = self.stages_of(stage);
-        let may_be_nonzero = stages
-            .clone()
-            .any(|k| !matches!(self.known.get(&(array, k, col)), None | Some(Known::Const(0))));
+        let may_be_nonzero = stages.clone().any(|k| {
+            !matches!(
+                self.known.get(&(array, k, col)),
+                None | Some(Known::Const(0))
+            )
+        });
         if !v.is_zero() || may_be_nonzero {
             self.push(Stmt::Store(place, v.atom()));
         }
@@ -396,7 +403,8 @@ impl Tracer {
                 && q.col == col
                 && matches!(
                     (q.stage, stage),
-                    (StageIndex::Fixed(_), StageIndex::Loop { .. }) | (StageIndex::Loop { .. }, StageIndex::Fixed(_))
+                    (StageIndex::Fixed(_), StageIndex::Loop { .. })
+                        | (StageIndex::Loop { .. }, StageIndex::Fixed(_))
                 )
         };
         self.frame().loads.retain(|q, _| !may_alias(q));
@@ -481,7 +489,15 @@ impl Tracer {
         self.next_loop += 1;
         self.loops.insert(var, (start, end));
         self.open();
-        f(self, Stage::Loop { var, start, end, shift: 0 });
+        f(
+            self,
+            Stage::Loop {
+                var,
+                start,
+                end,
+                shift: 0,
+            },
+        );
         let body = self.close();
         self.push(Stmt::Comment(comment));
         self.push(Stmt::For {
@@ -570,7 +586,10 @@ impl Stage {
     pub fn at(self, offset: isize) -> StageIndex {
         match self {
             Stage::Fixed(k) => StageIndex::Fixed((k as isize + offset) as usize),
-            Stage::Loop { var, shift, .. } => StageIndex::Loop { var, offset: shift + offset },
+            Stage::Loop { var, shift, .. } => StageIndex::Loop {
+                var,
+                offset: shift + offset,
+            },
         }
     }
 
@@ -582,7 +601,17 @@ impl Stage {
     pub fn shifted(self, by: isize) -> Stage {
         match self {
             Stage::Fixed(k) => Stage::Fixed((k as isize + by) as usize),
-            Stage::Loop { var, start, end, shift } => Stage::Loop { var, start, end, shift: shift + by },
+            Stage::Loop {
+                var,
+                start,
+                end,
+                shift,
+            } => Stage::Loop {
+                var,
+                start,
+                end,
+                shift: shift + by,
+            },
         }
     }
 

@@ -14,7 +14,7 @@ use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use minijinja::{AutoEscape, Environment, UndefinedBehavior};
+use minijinja::Environment;
 use serde::Serialize;
 
 use crate::describe::Options;
@@ -22,6 +22,9 @@ use crate::describe::interp::{ParamValues, param_values};
 use crate::describe::ir::*;
 use crate::describe::prune::uses;
 use crate::error::Error;
+
+pub use super::folder::{EmittedFile, write_files};
+use super::folder::{environment, template_error};
 
 /// The compiler flags the emitted C is written for (and checked with): the
 /// warnings the build files pass, and no contraction of `a * b + c` into a
@@ -34,30 +37,6 @@ pub const STRICT_FLAGS: [&str; 7] = [
     "-Wshadow",
     "-Wconversion",
     "-ffp-contract=off",
-];
-
-/// The skeletons, compiled in so the CLI works from any directory.
-const TEMPLATES: [(&str, &str); 8] = [
-    ("solver.h", include_str!("../../../templates/c/solver.h.j2")),
-    ("solver.c", include_str!("../../../templates/c/solver.c.j2")),
-    (
-        "CMakeLists.txt",
-        include_str!("../../../templates/c/CMakeLists.txt.j2"),
-    ),
-    ("Makefile", include_str!("../../../templates/c/Makefile.j2")),
-    (
-        "example_main.c",
-        include_str!("../../../templates/c/example_main.c.j2"),
-    ),
-    (
-        "README.md",
-        include_str!("../../../templates/c/README.md.j2"),
-    ),
-    (
-        "Cargo.toml",
-        include_str!("../../../templates/rust/Cargo.toml.j2"),
-    ),
-    ("lib.rs", include_str!("../../../templates/rust/lib.rs.j2")),
 ];
 
 /// How to name what is emitted.
@@ -85,13 +64,6 @@ impl Config {
         self.prefix = Some(prefix.into());
         self
     }
-}
-
-/// One emitted file: its name inside the folder and its text.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct EmittedFile {
-    pub name: String,
-    pub contents: String,
 }
 
 /// The C folder for a validated problem, in memory: describes the solver,
@@ -131,12 +103,12 @@ pub fn emit(
     let model = Model::new(program, defaults, config, &prefix)?;
     let env = environment()?;
     let files = [
-        ("solver.h", format!("{prefix}.h")),
-        ("solver.c", format!("{prefix}.c")),
-        ("CMakeLists.txt", "CMakeLists.txt".to_string()),
-        ("Makefile", "Makefile".to_string()),
-        ("example_main.c", "example_main.c".to_string()),
-        ("README.md", "README.md".to_string()),
+        ("c/solver.h", format!("{prefix}.h")),
+        ("c/solver.c", format!("{prefix}.c")),
+        ("c/CMakeLists.txt", "CMakeLists.txt".to_string()),
+        ("c/Makefile", "Makefile".to_string()),
+        ("c/example_main.c", "example_main.c".to_string()),
+        ("c/README.md", "README.md".to_string()),
     ];
     files
         .into_iter()
@@ -159,82 +131,10 @@ pub fn emit_folder(
     write_files(&emit(program, defaults, config)?, dir)
 }
 
-/// A standalone Rust crate for a validated problem: `Cargo.toml` (depending
-/// on `libm` only) and `src/lib.rs` holding the module the build-script API
-/// generates ([`crate::builder::rust_source`]).
-pub fn rust_crate(
-    problem: &crate::Problem,
-    options: Options,
-    source: &str,
-) -> Result<Vec<EmittedFile>, Error> {
-    let module = crate::builder::rust_source(problem, options, source)?;
-    let env = environment()?;
-    let ctx = minijinja::context! {
-        name => &problem.name,
-        package => problem.name.replace('_', "-"),
-        source => source,
-        version => env!("CARGO_PKG_VERSION"),
-        module => module,
-    };
-    let render_ctx = |t: &str| -> Result<String, Error> {
-        env.get_template(t)
-            .and_then(|t| t.render(&ctx))
-            .map_err(|e| template_error(t, e))
-    };
-    Ok(vec![
-        EmittedFile {
-            name: "Cargo.toml".into(),
-            contents: render_ctx("Cargo.toml")?,
-        },
-        EmittedFile {
-            name: "src/lib.rs".into(),
-            contents: render_ctx("lib.rs")?,
-        },
-    ])
-}
-
-/// Write emitted files under `dir`, creating directories as needed.
-pub fn write_files(files: &[EmittedFile], dir: &Path) -> Result<Vec<PathBuf>, Error> {
-    let io = |path: &Path| {
-        let path = path.display().to_string();
-        move |source| Error::Io { path, source }
-    };
-    let mut written = Vec::new();
-    for f in files {
-        let path = dir.join(&f.name);
-        if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent).map_err(io(parent))?;
-        }
-        std::fs::write(&path, &f.contents).map_err(io(&path))?;
-        written.push(path);
-    }
-    Ok(written)
-}
-
-fn environment() -> Result<Environment<'static>, Error> {
-    let mut env = Environment::new();
-    env.set_trim_blocks(true);
-    env.set_lstrip_blocks(true);
-    env.set_keep_trailing_newline(true);
-    env.set_undefined_behavior(UndefinedBehavior::Strict);
-    env.set_auto_escape_callback(|_| AutoEscape::None);
-    for (name, source) in TEMPLATES {
-        env.add_template(name, source)
-            .map_err(|e| template_error(name, e))?;
-    }
-    Ok(env)
-}
-
 fn render(env: &Environment<'_>, template: &str, model: &Model) -> Result<String, Error> {
     env.get_template(template)
         .and_then(|t| t.render(model))
         .map_err(|e| template_error(template, e))
-}
-
-fn template_error(template: &str, e: minijinja::Error) -> Error {
-    Error::Params(format!(
-        "internal error: template `{template}` does not render: {e:#}"
-    ))
 }
 
 fn internal(message: String) -> Error {
@@ -353,6 +253,8 @@ struct Model {
     params: Vec<Field>,
     bounds: Vec<String>,
     default_params: String,
+    params_from_values: String,
+    params_to_values: String,
     arrays: Vec<Field>,
     scalars: Vec<Field>,
     private_functions: Vec<FunctionC>,
@@ -513,6 +415,14 @@ impl Model {
                 "Run-time box bounds in the params.",
             ),
             int(
+                "N_PARAM_VALUES",
+                p.params
+                    .iter()
+                    .map(|par| param_dims(&par.shape).iter().product::<usize>())
+                    .sum(),
+                "Doubles in the params, in the order of the params_from_values function.",
+            ),
+            int(
                 "SLACK_WIDTH",
                 slack_width,
                 "Columns of the slacks accessor per stage (soft rows of the widest stage).",
@@ -625,6 +535,8 @@ impl Model {
                 .join(", "),
             bounds,
             default_params: default_initializer(p, defaults)?,
+            params_from_values: params_copy(p, true),
+            params_to_values: params_copy(p, false),
             params,
             arrays,
             scalars,
@@ -649,6 +561,35 @@ impl Model {
             target,
         })
     }
+}
+
+/// The body of `params_from_values` (`from`) or `params_to_values`: every
+/// field element in declaration order, last index fastest.
+fn params_copy(p: &Program, from: bool) -> String {
+    let mut out = String::from("    int n = 0;\n");
+    for par in &p.params {
+        let dims = param_dims(&par.shape);
+        let index: String = (0..dims.len()).map(|i| format!("[i{i}]")).collect();
+        let field = format!("p->{}{index}", c_name(&par.name));
+        let copy = if from {
+            format!("{field} = values[n++];")
+        } else {
+            format!("values[n++] = {field};")
+        };
+        let depth = dims.len();
+        for (i, d) in dims.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                "{}for (int i{i} = 0; i{i} < {d}; ++i{i}) {{",
+                "    ".repeat(i + 1)
+            );
+        }
+        let _ = writeln!(out, "{}{copy}", "    ".repeat(depth + 1));
+        for i in (0..depth).rev() {
+            let _ = writeln!(out, "{}}}", "    ".repeat(i + 1));
+        }
+    }
+    out
 }
 
 fn param_dims(shape: &ParamShape) -> Vec<usize> {

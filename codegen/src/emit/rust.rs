@@ -405,7 +405,11 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
         let id = format_ident!("{}", fun.name);
         let doc = format!(" {}", fun.doc);
         let body = cx.function_body(&fun.body);
-        let p_name = if uses_params(p, &fun.body) { format_ident!("p") } else { format_ident!("_p") };
+        let p_name = if uses_params(p, &fun.body) {
+            format_ident!("p")
+        } else {
+            format_ident!("_p")
+        };
         quote!(
             #[doc = #doc]
             #[doc = ""]
@@ -660,8 +664,12 @@ fn uses_params(p: &Program, body: &[Stmt]) -> bool {
     body.iter().any(|s| match s {
         Stmt::Let(_, Op::LoadParam(_)) => true,
         Stmt::Call(f) => uses_params(p, &p.function(*f).body),
-        Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => uses_params(p, body),
-        Stmt::If { then, otherwise, .. } => uses_params(p, then) || uses_params(p, otherwise),
+        Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
+            uses_params(p, body)
+        }
+        Stmt::If {
+            then, otherwise, ..
+        } => uses_params(p, then) || uses_params(p, otherwise),
         _ => false,
     })
 }

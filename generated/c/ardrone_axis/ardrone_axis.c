@@ -282,6 +282,38 @@ void ardrone_axis_default_params(ardrone_axis_params *p)
     *p = defaults;
 }
 
+void ardrone_axis_params_from_values(ardrone_axis_params *p, const double *values)
+{
+    int n = 0;
+    for (int i0 = 0; i0 < 4; ++i0) {
+        p->x0[i0] = values[n++];
+    }
+    for (int i0 = 0; i0 < 4; ++i0) {
+        p->w[i0] = values[n++];
+    }
+    for (int i0 = 0; i0 < 4; ++i0) {
+        p->target[i0] = values[n++];
+    }
+    p->lower_p = values[n++];
+    p->upper_p = values[n++];
+}
+
+void ardrone_axis_params_to_values(const ardrone_axis_params *p, double *values)
+{
+    int n = 0;
+    for (int i0 = 0; i0 < 4; ++i0) {
+        values[n++] = p->x0[i0];
+    }
+    for (int i0 = 0; i0 < 4; ++i0) {
+        values[n++] = p->w[i0];
+    }
+    for (int i0 = 0; i0 < 4; ++i0) {
+        values[n++] = p->target[i0];
+    }
+    values[n++] = p->lower_p;
+    values[n++] = p->upper_p;
+}
+
 double *ardrone_axis_bound(ardrone_axis_params *p, unsigned int i)
 {
     switch (i) {

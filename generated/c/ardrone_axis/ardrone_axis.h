@@ -54,6 +54,8 @@ extern "C" {
 #define ARDRONE_AXIS_WORKSPACE_BYTES 26840UL
 /* Run-time box bounds in the params. */
 #define ARDRONE_AXIS_N_BOUNDS 2
+/* Doubles in the params, in the order of the params_from_values function. */
+#define ARDRONE_AXIS_N_PARAM_VALUES 14
 /* Columns of the slacks accessor per stage (soft rows of the widest stage). */
 #define ARDRONE_AXIS_SLACK_WIDTH 4
 
@@ -242,6 +244,15 @@ void ardrone_axis_params_zero(ardrone_axis_params *p);
 
 /* The spec's documented default parameters (what example_main.c solves). */
 void ardrone_axis_default_params(ardrone_axis_params *p);
+
+/*
+ * The params from ARDRONE_AXIS_N_PARAM_VALUES doubles: the fields in order,
+ * arrays with the last index fastest (for FFI and files: no layout assumed).
+ */
+void ardrone_axis_params_from_values(ardrone_axis_params *p, const double *values);
+
+/* The params as ARDRONE_AXIS_N_PARAM_VALUES doubles, as params_from_values reads them. */
+void ardrone_axis_params_to_values(const ardrone_axis_params *p, double *values);
 
 /*
  * The run-time bound field number i (0 <= i < ARDRONE_AXIS_N_BOUNDS) of p, in the

@@ -347,6 +347,58 @@ void ardrone_planar_default_params(ardrone_planar_params *p)
     *p = defaults;
 }
 
+void ardrone_planar_params_from_values(ardrone_planar_params *p, const double *values)
+{
+    int n = 0;
+    for (int i0 = 0; i0 < 8; ++i0) {
+        p->x0[i0] = values[n++];
+    }
+    for (int i0 = 0; i0 < 8; ++i0) {
+        p->w[i0] = values[n++];
+    }
+    for (int i0 = 0; i0 < 8; ++i0) {
+        p->target[i0] = values[n++];
+    }
+    for (int i0 = 0; i0 < 20; ++i0) {
+        for (int i1 = 0; i1 < 4; ++i1) {
+            for (int i2 = 0; i2 < 2; ++i2) {
+                p->polytope0_a[i0][i1][i2] = values[n++];
+            }
+        }
+    }
+    for (int i0 = 0; i0 < 20; ++i0) {
+        for (int i1 = 0; i1 < 4; ++i1) {
+            p->polytope0_b[i0][i1] = values[n++];
+        }
+    }
+}
+
+void ardrone_planar_params_to_values(const ardrone_planar_params *p, double *values)
+{
+    int n = 0;
+    for (int i0 = 0; i0 < 8; ++i0) {
+        values[n++] = p->x0[i0];
+    }
+    for (int i0 = 0; i0 < 8; ++i0) {
+        values[n++] = p->w[i0];
+    }
+    for (int i0 = 0; i0 < 8; ++i0) {
+        values[n++] = p->target[i0];
+    }
+    for (int i0 = 0; i0 < 20; ++i0) {
+        for (int i1 = 0; i1 < 4; ++i1) {
+            for (int i2 = 0; i2 < 2; ++i2) {
+                values[n++] = p->polytope0_a[i0][i1][i2];
+            }
+        }
+    }
+    for (int i0 = 0; i0 < 20; ++i0) {
+        for (int i1 = 0; i1 < 4; ++i1) {
+            values[n++] = p->polytope0_b[i0][i1];
+        }
+    }
+}
+
 double *ardrone_planar_bound(ardrone_planar_params *p, unsigned int i)
 {
     switch (i) {

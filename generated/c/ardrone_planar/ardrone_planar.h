@@ -54,6 +54,8 @@ extern "C" {
 #define ARDRONE_PLANAR_WORKSPACE_BYTES 77008UL
 /* Run-time box bounds in the params. */
 #define ARDRONE_PLANAR_N_BOUNDS 0
+/* Doubles in the params, in the order of the params_from_values function. */
+#define ARDRONE_PLANAR_N_PARAM_VALUES 264
 /* Columns of the slacks accessor per stage (soft rows of the widest stage). */
 #define ARDRONE_PLANAR_SLACK_WIDTH 8
 
@@ -246,6 +248,15 @@ void ardrone_planar_params_zero(ardrone_planar_params *p);
 
 /* The spec's documented default parameters (what example_main.c solves). */
 void ardrone_planar_default_params(ardrone_planar_params *p);
+
+/*
+ * The params from ARDRONE_PLANAR_N_PARAM_VALUES doubles: the fields in order,
+ * arrays with the last index fastest (for FFI and files: no layout assumed).
+ */
+void ardrone_planar_params_from_values(ardrone_planar_params *p, const double *values);
+
+/* The params as ARDRONE_PLANAR_N_PARAM_VALUES doubles, as params_from_values reads them. */
+void ardrone_planar_params_to_values(const ardrone_planar_params *p, double *values);
 
 /*
  * The run-time bound field number i (0 <= i < ARDRONE_PLANAR_N_BOUNDS) of p, in the

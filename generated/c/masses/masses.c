@@ -229,6 +229,34 @@ void masses_default_params(masses_params *p)
     *p = defaults;
 }
 
+void masses_params_from_values(masses_params *p, const double *values)
+{
+    int n = 0;
+    for (int i0 = 0; i0 < 12; ++i0) {
+        p->x0[i0] = values[n++];
+    }
+    for (int i0 = 0; i0 < 12; ++i0) {
+        p->w[i0] = values[n++];
+    }
+    for (int i0 = 0; i0 < 12; ++i0) {
+        p->target[i0] = values[n++];
+    }
+}
+
+void masses_params_to_values(const masses_params *p, double *values)
+{
+    int n = 0;
+    for (int i0 = 0; i0 < 12; ++i0) {
+        values[n++] = p->x0[i0];
+    }
+    for (int i0 = 0; i0 < 12; ++i0) {
+        values[n++] = p->w[i0];
+    }
+    for (int i0 = 0; i0 < 12; ++i0) {
+        values[n++] = p->target[i0];
+    }
+}
+
 double *masses_bound(masses_params *p, unsigned int i)
 {
     switch (i) {

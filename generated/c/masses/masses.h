@@ -54,6 +54,8 @@ extern "C" {
 #define MASSES_WORKSPACE_BYTES 182472UL
 /* Run-time box bounds in the params. */
 #define MASSES_N_BOUNDS 0
+/* Doubles in the params, in the order of the params_from_values function. */
+#define MASSES_N_PARAM_VALUES 36
 /* Columns of the slacks accessor per stage (soft rows of the widest stage). */
 #define MASSES_SLACK_WIDTH 0
 
@@ -208,6 +210,15 @@ void masses_params_zero(masses_params *p);
 
 /* The spec's documented default parameters (what example_main.c solves). */
 void masses_default_params(masses_params *p);
+
+/*
+ * The params from MASSES_N_PARAM_VALUES doubles: the fields in order,
+ * arrays with the last index fastest (for FFI and files: no layout assumed).
+ */
+void masses_params_from_values(masses_params *p, const double *values);
+
+/* The params as MASSES_N_PARAM_VALUES doubles, as params_from_values reads them. */
+void masses_params_to_values(const masses_params *p, double *values);
 
 /*
  * The run-time bound field number i (0 <= i < MASSES_N_BOUNDS) of p, in the

@@ -196,7 +196,11 @@ mod tests {
             for index in [3, 11] {
                 let converged =
                     fastmpc_codegen::reference::converge(&problem, &instances[index].params, 1e-8);
-                assert!(converged.converged, "{}: the continuation settles", id.key());
+                assert!(
+                    converged.converged,
+                    "{}: the continuation settles",
+                    id.key()
+                );
                 let z = converged.solver.z();
                 let scale = z.iter().fold(1.0f64, |m, x| m.max(x.abs()));
 
@@ -205,7 +209,10 @@ mod tests {
                 fresh.step(index);
                 solve_only.step(index);
                 for (what, x) in [("setup", fresh.z()), ("solve-only", solve_only.z())] {
-                    let diff = x.iter().zip(z.iter()).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                    let diff = x
+                        .iter()
+                        .zip(z.iter())
+                        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
                     assert!(
                         diff <= 1e-5 * scale,
                         "{} step {index} ({what}): Clarabel differs from the continuation by {diff:.2e}",

@@ -39,17 +39,20 @@ fn osqp_csc<'a>(c: &'a Csc, values: &'a [f64]) -> osqp::CscMatrix<'a> {
     }
 }
 
-fn settings() -> osqp::Settings {
+/// The bench's tolerance (absolute and relative).
+pub const EPS: f64 = 1e-3;
+
+fn settings(eps: f64) -> osqp::Settings {
     osqp::Settings::default()
         .verbose(false)
-        .eps_abs(1e-3)
-        .eps_rel(1e-3)
+        .eps_abs(eps)
+        .eps_rel(eps)
         .polish(false)
         .warm_start(true)
 }
 
-#[derive(Default)]
 pub struct OsqpBench {
+    eps: f64,
     /// The first instance's flat QP: the structure every update keeps.
     structure: Option<FlatQp>,
     data: Vec<OsqpData>,
@@ -57,7 +60,24 @@ pub struct OsqpBench {
     x: Vec<f64>,
 }
 
+impl Default for OsqpBench {
+    fn default() -> Self {
+        OsqpBench::with_eps(EPS)
+    }
+}
+
 impl OsqpBench {
+    /// OSQP at tolerance `eps` (the bench row: [`EPS`]).
+    pub fn with_eps(eps: f64) -> OsqpBench {
+        OsqpBench {
+            eps,
+            structure: None,
+            data: Vec::new(),
+            problem: None,
+            x: Vec::new(),
+        }
+    }
+
     fn setup(&mut self) -> Result<(), String> {
         let (Some(qp), Some(first)) = (&self.structure, self.data.first()) else {
             return Ok(());
@@ -68,7 +88,7 @@ impl OsqpBench {
             osqp_csc(&qp.a, &first.a),
             &first.l,
             &first.u,
-            &settings(),
+            &settings(self.eps),
         )
         .map_err(|e| format!("OSQP setup: {e:?}"))?;
         self.problem = Some(problem);
@@ -158,5 +178,48 @@ impl StepSolver for OsqpBench {
 
     fn z(&self) -> Vec<f64> {
         self.x.clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::commands::bench::suite::instances::closed_loop;
+    use crate::commands::bench::suite::problems::ProblemId;
+    use crate::commands::bench::suite::solvers::clarabel::ClarabelBench;
+
+    /// The conversion: OSQP at a tight tolerance (it stops at its 4000
+    /// iterations before 1e-9), warm-started along the sequence through the
+    /// same updates as the bench row, finds Clarabel's solution (at its 1e-8
+    /// tolerances) to 1e-4 on every family. (At the bench's
+    /// eps 1e-3 it can be far off along weakly weighted directions, such as
+    /// the acceleration states of the axis model: that shows as its row's
+    /// constraint violation.)
+    #[test]
+    fn tight_osqp_through_the_updates_finds_clarabels_solution() {
+        for id in [ProblemId::AxisT20, ProblemId::Planar, ProblemId::Masses] {
+            let problem = id.load().expect("the bench spec");
+            let instances = closed_loop(id, &problem, 12);
+            let mut osqp = OsqpBench::with_eps(1e-9);
+            let mut clarabel = ClarabelBench::solve_only();
+            osqp.prepare(&problem, &instances).expect("prepares");
+            clarabel.prepare(&problem, &instances).expect("prepares");
+            osqp.reset();
+            for index in 0..instances.len() {
+                osqp.step(index);
+                clarabel.step(index);
+                let (a, b) = (osqp.z(), clarabel.z());
+                let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+                let diff = a
+                    .iter()
+                    .zip(&b)
+                    .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                assert!(
+                    diff <= 1e-4 * scale,
+                    "{} step {index}: OSQP is {diff:.2e} from Clarabel (scale {scale:.2})",
+                    id.key()
+                );
+            }
+        }
     }
 }

@@ -240,7 +240,10 @@ mod tests {
         for instance in &instances {
             let b = stage_box(instance).expect("the axis rows are boxes");
             let (lower_p, upper_p) = (instance.params.bounds[0], instance.params.bounds[1]);
-            assert_eq!(b.lower.as_slice(), &[lower_p, -0.5, f64::NEG_INFINITY, -0.37]);
+            assert_eq!(
+                b.lower.as_slice(),
+                &[lower_p, -0.5, f64::NEG_INFINITY, -0.37]
+            );
             assert_eq!(b.upper.as_slice(), &[upper_p, 0.5, f64::INFINITY, 0.37]);
         }
         assert!(solver(ProblemId::Planar, Iterations::Default).is_err());
