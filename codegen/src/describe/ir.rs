@@ -300,3 +300,22 @@ impl Program {
             + self.scalars.len())
     }
 }
+
+/// Call `f` on every statement of `body`, nested ones included, in order.
+pub fn walk(body: &[Stmt], f: &mut dyn FnMut(&Stmt)) {
+    for s in body {
+        f(s);
+        match s {
+            Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
+                walk(body, f)
+            }
+            Stmt::If {
+                then, otherwise, ..
+            } => {
+                walk(then, f);
+                walk(otherwise, f);
+            }
+            _ => {}
+        }
+    }
+}

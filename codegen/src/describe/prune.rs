@@ -41,24 +41,6 @@ pub fn prune(program: &mut Program) {
     renumber_arrays(program);
 }
 
-fn walk(body: &[Stmt], f: &mut dyn FnMut(&Stmt)) {
-    for s in body {
-        f(s);
-        match s {
-            Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
-                walk(body, f)
-            }
-            Stmt::If {
-                then, otherwise, ..
-            } => {
-                walk(then, f);
-                walk(otherwise, f);
-            }
-            _ => {}
-        }
-    }
-}
-
 fn walk_mut(body: &mut [Stmt], f: &mut dyn FnMut(&mut Stmt)) {
     for s in body {
         f(s);

@@ -937,7 +937,7 @@ fn uses_iterations(body: &[Stmt]) -> bool {
 /// Whether a body reads the params and whether it touches the workspace.
 fn reads(body: &[Stmt]) -> (bool, bool) {
     let (mut params, mut ws) = (false, false);
-    visit(body, &mut |s| match s {
+    walk(body, &mut |s| match s {
         Stmt::Let(_, Op::LoadParam(_)) => params = true,
         Stmt::Let(_, Op::Load(_) | Op::LoadScalar(_)) | Stmt::Store(..) | Stmt::SetScalar(..) => {
             ws = true
@@ -951,24 +951,6 @@ fn reads(body: &[Stmt]) -> (bool, bool) {
     (params, ws)
 }
 
-fn visit(body: &[Stmt], f: &mut dyn FnMut(&Stmt)) {
-    for s in body {
-        f(s);
-        match s {
-            Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
-                visit(body, f)
-            }
-            Stmt::If {
-                then, otherwise, ..
-            } => {
-                visit(then, f);
-                visit(otherwise, f);
-            }
-            _ => {}
-        }
-    }
-}
-
 /// Temporaries that C block scoping cannot hold as `const` locals where they
 /// are defined: read where no enclosing scope has defined them yet, or
 /// defined more than once. The interpreter's temporaries live for the whole
@@ -980,7 +962,7 @@ fn hoisted_temps(body: &[Stmt]) -> HashSet<TempId> {
         hoisted: HashSet<TempId>,
     }
     impl Scopes {
-        fn visit(&mut self, body: &[Stmt]) {
+        fn walk(&mut self, body: &[Stmt]) {
             self.open.push(HashSet::new());
             for s in body {
                 let mut read = HashSet::new();
@@ -997,12 +979,12 @@ fn hoisted_temps(body: &[Stmt]) -> HashSet<TempId> {
                     }
                     Stmt::For { body, .. }
                     | Stmt::Repeat { body, .. }
-                    | Stmt::Block { body, .. } => self.visit(body),
+                    | Stmt::Block { body, .. } => self.walk(body),
                     Stmt::If {
                         then, otherwise, ..
                     } => {
-                        self.visit(then);
-                        self.visit(otherwise);
+                        self.walk(then);
+                        self.walk(otherwise);
                     }
                     _ => {}
                 }
@@ -1015,7 +997,7 @@ fn hoisted_temps(body: &[Stmt]) -> HashSet<TempId> {
         defined: HashMap::new(),
         hoisted: HashSet::new(),
     };
-    scopes.visit(body);
+    scopes.walk(body);
     let mut hoisted = scopes.hoisted;
     hoisted.extend(
         scopes

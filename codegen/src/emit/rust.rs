@@ -661,15 +661,11 @@ fn param_zero(shape: &ParamShape) -> TokenStream {
 
 /// Whether a body reads the parameters (directly or through a call).
 fn uses_params(p: &Program, body: &[Stmt]) -> bool {
-    body.iter().any(|s| match s {
-        Stmt::Let(_, Op::LoadParam(_)) => true,
-        Stmt::Call(f) => uses_params(p, &p.function(*f).body),
-        Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
-            uses_params(p, body)
-        }
-        Stmt::If {
-            then, otherwise, ..
-        } => uses_params(p, then) || uses_params(p, otherwise),
-        _ => false,
-    })
+    let mut uses = false;
+    walk(body, &mut |s| match s {
+        Stmt::Let(_, Op::LoadParam(_)) => uses = true,
+        Stmt::Call(f) => uses |= uses_params(p, &p.function(*f).body),
+        _ => {}
+    });
+    uses
 }
