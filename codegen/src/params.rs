@@ -109,6 +109,9 @@ pub struct StructuredQp {
     pub stages: Vec<NumericStage>,
     /// Right-hand side of the dynamics rows: `(A x0 + w, w, ..., w)`.
     pub b_dyn: Vec<DVector<f64>>,
+    /// The state now and the disturbance (the parts of `b_dyn`).
+    pub x0: DVector<f64>,
+    pub w: DVector<f64>,
     pub ef: DMatrix<f64>,
     pub ef_rhs: DVector<f64>,
 }
@@ -167,6 +170,8 @@ impl StructuredQp {
             b,
             stages,
             b_dyn,
+            x0: params.x0.clone(),
+            w: params.w.clone(),
             ef: problem.ef(),
             ef_rhs: problem.ef_rhs(),
         }

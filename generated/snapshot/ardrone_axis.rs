@@ -22,9 +22,9 @@ pub mod ardrone_axis {
     /// `kappa * p`: bound on the suboptimality of the barrier solution.
     pub const GAP_BOUND: f64 = 2f64;
     /// Floating-point operations of one Newton iteration (one line-search trial).
-    pub const FLOPS_PER_ITERATION: usize = 10786;
+    pub const FLOPS_PER_ITERATION: usize = 10787;
     /// Floating-point operations of one `solve` with `ITERATIONS` iterations.
-    pub const FLOPS_PER_SOLVE: usize = 68798;
+    pub const FLOPS_PER_SOLVE: usize = 68804;
     /// Size of the workspace (`Solver`) in bytes.
     pub const WORKSPACE_BYTES: usize = 26840;
     /// Soft rows of each stage 0..=T (the columns of `Solver::slacks` in use).
@@ -2683,7 +2683,7 @@ pub mod ardrone_axis {
                 r0 = if r0 > r1 { r0 } else { r1 };
                 self.gamma = r0;
             }
-            // line search, phase 1: shrink until strictly feasible (step * gamma < 1), at most 30 times
+            // line search, phase 1: shrink until strictly feasible (step * gamma < 1), at most 30 times; then 0.99 of the way to the nearest boundary
             self.step = 1f64;
             self.accepted = 0f64;
             for _ in 0..30 {
@@ -2700,7 +2700,9 @@ pub mod ardrone_axis {
             }
             r0 = self.accepted;
             if r0 < 0.5f64 {
-                self.step = 0f64;
+                r0 = self.gamma;
+                r0 = 0.99f64 / r0;
+                self.step = r0;
                 self.status_capped = 1f64;
             }
             // line search, phase 2: shrink until ||r|| decreases by (1 - 0.01 step), at most 30 times; the residual at the last step tried is the one at the new point

@@ -344,3 +344,31 @@ pub fn dense_newton_step(
         solution.rows(n, ne).into_owned(),
     ))
 }
+
+/// An instance of a model with soft rows whose start is far outside them.
+pub fn outside_start(problem: &Problem, seed: u64) -> Params {
+    let mut params = random_params(problem, &mut seeded(seed));
+    let nx_axis = problem.nx() / problem.axes;
+    for ax in 0..problem.axes {
+        let p = ax * nx_axis;
+        // 2..3 m away, on either side, and too fast.
+        let side = if (seed + ax as u64) & 1 == 0 {
+            1.0
+        } else {
+            -1.0
+        };
+        params.x0[p] = side * (2.0 + (seed % 10) as f64 / 10.0);
+        params.x0[p + 1] = -side * 1.0;
+    }
+    // Operating bands and polytopes around the origin, well away from x0.
+    for (slot, s) in problem.bound_slots.iter().enumerate() {
+        params.bounds[slot] = if s.upper { 0.5 } else { -0.5 };
+    }
+    for group in &mut params.polytopes {
+        for stage in group.iter_mut() {
+            // keep the random normals, centre the region on the origin
+            stage.b = DVector::from_element(stage.b.len(), 0.5);
+        }
+    }
+    params
+}

@@ -5,7 +5,7 @@
 use fastmpc_codegen::describe::{self, interp};
 use fastmpc_codegen::reference::ReferenceSolver;
 use fastmpc_codegen::{Params, Problem, StructuredQp};
-use fastmpc_tests::{load_model, random_params, seeded};
+use fastmpc_tests::{load_model, outside_start, random_params, seeded};
 use nalgebra::DVector;
 
 /// `max |a - b| <= tol * max(1, max |b|)`.
@@ -102,13 +102,13 @@ fn v(x: &DVector<f64>) -> &[f64] {
     x.as_slice()
 }
 
-/// z and the slacks: the 1e-12 (measured: at most 2e-13).
+/// z, the slacks and the multipliers: the 1e-12 relative. The
+/// reference follows the generated code's order of operations (L D L',
+/// carried residuals; reference/newton.rs), so the two agree to rounding
+/// (measured: bit for bit on these instances); a solver that differs in the
+/// order of its sums differs in nu by up to ~1e-11, Y's conditioning with
+/// barrier curvatures up to 1e6.
 const TOL: f64 = 1e-12;
-/// The multipliers inherit the conditioning of Y = C Phi^-1 C' (barrier
-/// curvatures up to 1e6 next to 2R = 1): two backward-stable factorizations
-/// (Cholesky in the reference, L D L' here) differ by up to 7e-12 of max |nu|
-/// on 3500 axis iterates, while z agrees to 2e-13.
-const TOL_NU: f64 = 1e-11;
 
 macro_rules! iteration_by_iteration {
     ($test:ident, $m:ident, $name:literal, $instances:expr) => {
@@ -134,7 +134,7 @@ macro_rules! iteration_by_iteration {
                     let what = format!("{} instance {instance} after {it} iterations", $name);
                     assert_close(&format!("{what}: z"), &f.z, v(reference.z()), TOL);
                     assert_close(&format!("{what}: s"), &f.s, v(reference.slacks()), TOL);
-                    assert_close(&format!("{what}: nu"), &f.nu, v(reference.nu()), TOL_NU);
+                    assert_close(&format!("{what}: nu"), &f.nu, v(reference.nu()), TOL);
                 }
                 generated.finish(&gp);
                 let (gs, rs) = (generated.status(), reference.status(&qp));
@@ -255,4 +255,49 @@ fn axis_closed_loop_setpoint_change_agrees_at_every_step() {
         "final position {}",
         x_ref[0]
     );
+}
+
+/// A start metres outside the soft rows (operating band, speed limit): the
+/// Newton step wants to cross the boundaries many times over, so phase 1's
+/// M shrinks are not enough and the fraction-to-the-boundary step is taken.
+/// Both solvers move, agree at every iteration, and the residual falls at
+/// every iteration (before this step, nothing moved and du(0) stayed 0).
+#[test]
+fn far_outside_start_moves_and_agrees() {
+    let problem = load_model("ardrone_axis");
+    let iterations = problem.settings.iterations;
+    let mut fraction_steps = 0;
+    for i in 0..40 {
+        let params = outside_start(&problem, 4000 + i);
+        let qp = StructuredQp::new(&problem, &params);
+        let gp = ardrone_axis::params(&problem, &params);
+        let mut reference = ReferenceSolver::new(&problem);
+        let mut generated = ardrone_axis::Solver::new();
+        reference.start(&params);
+        generated.start(&gp);
+        let start = reference.z().clone();
+        for it in 1..=iterations {
+            let info = reference.iterate(&qp);
+            generated.iterate(&gp);
+            assert!(
+                info.step > 0.0 && info.residual_after < info.residual_before,
+                "seed {i} iteration {it}: {info:?}"
+            );
+            fraction_steps += usize::from(info.capped);
+            let f = ardrone_axis::flat(&generated);
+            let what = format!("outside start {i} after {it} iterations");
+            assert_close(&format!("{what}: z"), &f.z, v(reference.z()), TOL);
+            assert_close(&format!("{what}: s"), &f.s, v(reference.slacks()), TOL);
+            assert_close(&format!("{what}: nu"), &f.nu, v(reference.nu()), TOL);
+        }
+        generated.finish(&gp);
+        let (gs, rs) = (generated.status(), reference.status(&qp));
+        assert_eq!(gs.line_search_capped, rs.line_search_capped);
+        assert!(
+            (reference.z() - &start).amax() > 0.1,
+            "seed {i}: the plan hardly moved"
+        );
+    }
+    // The instances do exercise the fraction-to-the-boundary step.
+    assert!(fraction_steps > 0);
 }

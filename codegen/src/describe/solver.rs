@@ -22,7 +22,7 @@ use super::ir::*;
 use super::linalg::{self, SymMat, packed, packed_strict};
 use super::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
 use crate::problem::{Problem, Softness, Value, Var};
-use crate::reference::{PULL_INSIDE, SLACK_MARGIN};
+use crate::reference::{FRACTION_TO_BOUNDARY, PULL_INSIDE, SLACK_MARGIN};
 
 /// Options of the description.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -1942,7 +1942,8 @@ impl Desc<'_> {
         let st = &self.p.settings;
         let (beta, alpha, m) = (st.beta, st.alpha, st.max_backtracks);
         self.t.comment(format!(
-            "line search, phase 1: shrink until strictly feasible (step * gamma < 1), at most {m} times"
+            "line search, phase 1: shrink until strictly feasible (step * gamma < 1), at most {m} times; \
+             then {FRACTION_TO_BOUNDARY} of the way to the nearest boundary"
         ));
         self.t.set_scalar(step, Sym::ONE);
         self.t.set_scalar(ok, Sym::ZERO);
@@ -1963,10 +1964,14 @@ impl Desc<'_> {
             let s2 = t.mul(s, Sym::C(beta));
             t.set_scalar(step, s2);
         });
+        // Not feasible after M shrinks: the fraction of the way to the
+        // nearest boundary (capped; 0 when gamma is infinite).
         self.t.if_then(
             |t| (t.load_scalar(ok), CondKind::Lt, Sym::C(0.5)),
             |t| {
-                t.set_scalar(step, Sym::ZERO);
+                let g = t.load_scalar(gamma);
+                let s = t.div(Sym::C(FRACTION_TO_BOUNDARY), g);
+                t.set_scalar(step, s);
                 t.set_scalar(capped, Sym::ONE);
             },
             |_| {},

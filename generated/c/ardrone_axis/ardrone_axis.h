@@ -47,9 +47,9 @@ extern "C" {
 /* kappa * p: bound on the suboptimality of the barrier solution. */
 #define ARDRONE_AXIS_GAP_BOUND 2.0
 /* Floating-point operations of one Newton iteration (one line-search trial). */
-#define ARDRONE_AXIS_FLOPS_PER_ITERATION 10786UL
+#define ARDRONE_AXIS_FLOPS_PER_ITERATION 10787UL
 /* Floating-point operations of one solve with ITERATIONS iterations. */
-#define ARDRONE_AXIS_FLOPS_PER_SOLVE 68798UL
+#define ARDRONE_AXIS_FLOPS_PER_SOLVE 68804UL
 /* Size of the workspace struct in bytes (doubles only, no padding). */
 #define ARDRONE_AXIS_WORKSPACE_BYTES 26840UL
 /* Run-time box bounds in the params. */

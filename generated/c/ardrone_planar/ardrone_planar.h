@@ -47,9 +47,9 @@ extern "C" {
 /* kappa * p: bound on the suboptimality of the barrier solution. */
 #define ARDRONE_PLANAR_GAP_BOUND 4.0
 /* Floating-point operations of one Newton iteration (one line-search trial). */
-#define ARDRONE_PLANAR_FLOPS_PER_ITERATION 36748UL
+#define ARDRONE_PLANAR_FLOPS_PER_ITERATION 36749UL
 /* Floating-point operations of one solve with ITERATIONS iterations. */
-#define ARDRONE_PLANAR_FLOPS_PER_SOLVE 229346UL
+#define ARDRONE_PLANAR_FLOPS_PER_SOLVE 229352UL
 /* Size of the workspace struct in bytes (doubles only, no padding). */
 #define ARDRONE_PLANAR_WORKSPACE_BYTES 77008UL
 /* Run-time box bounds in the params. */

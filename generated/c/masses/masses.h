@@ -47,9 +47,9 @@ extern "C" {
 /* kappa * p: bound on the suboptimality of the barrier solution. */
 #define MASSES_GAP_BOUND 9.0
 /* Floating-point operations of one Newton iteration (one line-search trial). */
-#define MASSES_FLOPS_PER_ITERATION 260985UL
+#define MASSES_FLOPS_PER_ITERATION 260986UL
 /* Floating-point operations of one solve with ITERATIONS iterations. */
-#define MASSES_FLOPS_PER_SOLVE 1343822UL
+#define MASSES_FLOPS_PER_SOLVE 1343827UL
 /* Size of the workspace struct in bytes (doubles only, no padding). */
 #define MASSES_WORKSPACE_BYTES 182472UL
 /* Run-time box bounds in the params. */

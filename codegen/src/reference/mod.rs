@@ -1,7 +1,12 @@
-//! The reference Fast MPC solver: run-time sizes (nalgebra), written for
-//! clarity. It is the yardstick every generated solver must match to 1e-12,
-//! iteration by iteration, so the algorithm is pinned down here exactly; the
-//! solver description (`crate::describe`) follows the same text.
+//! The reference Fast MPC solver: run-time sizes (nalgebra), dense. It is
+//! the yardstick every generated solver must match to 1e-12, iteration by
+//! iteration, so the algorithm is pinned down here exactly, down to the order
+//! of operations ([`newton`]): the multipliers inherit the conditioning of Y
+//! (barrier curvatures up to 1e6 next to 2R = 1), and two solvers that sum in
+//! different orders differ in nu by up to ~1e-11. The solver description
+//! (`crate::describe`) follows the same text; what it adds (sparsity,
+//! constant folding with exact identities, loops, emitters) changes no
+//! rounding, so the two agree bit for bit on the shipped models.
 //!
 //! # The algorithm (ALGORITHM.md sections 2-3, made exact)
 //!
@@ -29,39 +34,48 @@
 //! - `Phi = 2H + sum_hard h_i a_i a_i' + sum_soft (h_i - h_i^2 / H_ss,i) a_i a_i'`
 //!   (block diagonal by stage);
 //! - reduced dual residual `rt_d = r_d + sum_soft (h_i r_s,i / H_ss,i) a_i`;
-//! - `Y = C Phi^-1 C'`, `Y dnu = r_p - C Phi^-1 rt_d` by block Cholesky with
-//!   the terminal rows last (paper appendix A); `dz = -Phi^-1 (rt_d + C' dnu)`;
+//! - `Y = C Phi^-1 C'`, `Y dnu = r_p - C Phi^-1 rt_d` by a block `L D L'`
+//!   with the terminal rows last (paper appendix A); `dz = -Phi^-1 (rt_d + C' dnu)`;
 //! - `ds_i = -(r_s,i - h_i a_i' dz) / H_ss,i`.
 //!
 //! The blocks of `Y`, written for any Phi block (also when a row couples
 //! `x(k)` and `du(k)`): dynamics block row k (0..T) touches stage k through
 //! `E_k` (`[-B]` for k = 0, `[-A -B]` for 0 < k < T) and stage k+1 through
 //! `D_(k+1)` (`[I 0]`, or `[I]` at stage T); the terminal rows touch stage T
-//! through `F = [EF]`. Then, with `Phi_k` factored as `L_k L_k'`,
+//! through `F = [EF]`. Then, with `Phi_k` factored as `L_k D_k L_k'`,
 //! - `Y_kk = E_k Phi_k^-1 E_k' + D_(k+1) Phi_(k+1)^-1 D_(k+1)'`,
 //! - `Y_k,k+1 = D_(k+1) Phi_(k+1)^-1 E_(k+1)'`,
 //! - `YFC = D_T Phi_T^-1 F'` (block row T-1, terminal column), `YFF = F Phi_T^-1 F'`
 //!
 //! (Wang and Boyd's `B Rt^-1 B' + Qt^-1`, `-Qt^-1 A'` when Phi has no cross
-//! terms). Block Cholesky `Y = L L'`: `L_00 L_00' = Y_00`; for k = 1..T-1,
-//! `L_(k,k-1)' = L_(k-1,k-1)^-1 Y_(k-1,k)` and
-//! `L_kk L_kk' = Y_kk - L_(k,k-1) L_(k,k-1)'`; then `LFC = L_(T-1,T-1)^-1 YFC`
-//! and `LFF LFF' = YFF - LFC' LFC`. Forward substitution block by block (the
-//! terminal block last), then back substitution in reverse.
+//! terms), each formed as `U' D_k^-1 V` with `U = L_k^-1 E_k'` (and so on).
+//! Block `L D L'` of Y (the block form of the paper's block Cholesky, no
+//! square roots): block 0 factors `Y_00`; for k = 1..T-1,
+//! `G_k = L_(k-1)^-1 Y_(k-1,k)` and block k factors
+//! `Y_kk - G_k' D_(k-1)^-1 G_k`; the terminal block factors
+//! `YFF - G_F' D_(T-1)^-1 G_F` with `G_F = L_(T-1)^-1 YFC`. Forward
+//! substitution block by block (the terminal block last), then back
+//! substitution in reverse, `L_k' dnu_k = yhat_k - D_k^-1 G_(k+1) dnu_(k+1)`.
 //!
 //! Line search, both phases bounded by `max_backtracks` (M), `step = 1`:
-//! 1. feasibility: `for j in 0..M { if every t_i > 0 and every s_i > 0 at
-//!    (z + step dz, s + step ds) { ok; break } step *= beta }`; if not ok,
-//!    `step = 0` and the iteration is capped (nothing moves).
+//! 1. feasibility: with `gamma = max(0, max_i -dt_i / t_i, max_soft -ds_i / s_i)`
+//!    (`t_i + step dt_i > 0` and `s_i + step ds_i > 0` iff `step gamma < 1`):
+//!    `for j in 0..M { if step gamma < 1 { ok; break } step *= beta }`; if
+//!    not ok, `step = FRACTION_TO_BOUNDARY / gamma` (0.99 of the way to the
+//!    nearest boundary) and the iteration is capped. Without this, a start
+//!    far outside the soft rows found no feasible step in M shrinks and the
+//!    solve returned its start;
 //! 2. decrease (only when step > 0): `for j in 0..M { if ||r(z + step dz,
-//!    s + step ds, nu + step dnu)|| <= (1 - alpha step) ||r(z, s, nu)|| { ok;
-//!    break } step *= beta }`; if not ok, the iteration is capped, and the
+//!    s + step ds, nu + step dnu)||^2 <= (1 - alpha step)^2 ||r(z, s, nu)||^2 { ok;
+//!    break } step *= beta }`, the residual along the step formed from the
+//!    carried pieces ([`newton`]); if not ok, the iteration is capped, and the
 //!    step the loop leaves (beta^M times the step phase 2 started from; never
 //!    tested itself, still feasible when the current point is) is taken anyway.
 //!
-//! Then `z += step dz`, `s += step ds`, `nu += step dnu`. A Phi block or a
-//! block of `Y` that is not positive definite (Cholesky fails) gives no
-//! direction: the iteration is capped with `step = 0`.
+//! Then `z += step dz`, `s += step ds`, `nu += step dnu`, and the residual of
+//! the last step tried is the residual of the new point. A Phi block or a
+//! block of `Y` with a pivot that is not positive gives no direction: the
+//! iteration is capped with `step = 0`.
 //!
 //! Start of a solve ([`ReferenceSolver::start`]):
 //! - cold (first solve, after `reset`, or warm start off): `du = 0`,
@@ -87,21 +101,22 @@
 //! The pull inside only moves variables with hard *box* rows. A start that
 //! violates any other hard row (a hard polytope row, or a hard box whose
 //! bounds leave no interior, `u - l <= 0`) is outside the barrier's domain:
-//! its residual is meaningless, the feasibility phase may find no step (the
-//! status then reports `line_search_capped` and the solve goes nowhere) and
-//! later iterates are not guaranteed feasible. Constraints that can be
-//! violated at the start (obstacle faces, an operating region the vehicle may
-//! be outside of) should be soft: their slack is raised at the start instead.
+//! its residual is meaningless, so is the feasibility phase's distance to
+//! a boundary the point is already past, and later iterates are not
+//! guaranteed feasible. Constraints that can be violated at the start
+//! (obstacle faces, an operating region the vehicle may be outside of)
+//! should be soft: their slack is raised at the start instead.
 //!
 //! Soft rows keep such a start inside the domain, but not necessarily in
-//! reach: from a start far outside them (metres outside the operating band,
-//! well over the speed limit) the slack initialisation leaves `t_i` at
+//! easy reach: from a start far outside them (metres outside the operating
+//! band, well over the speed limit) the slack initialisation leaves `t_i` at
 //! `SLACK_MARGIN`, the Newton step wants to cross that boundary many times
-//! over, and phase 1 may find no feasible step within `max_backtracks`
-//! shrinks (the shortest it tries is `beta^(M-1)`, 0.047 for the defaults):
-//! every iteration is then capped with `step = 0`, and the solve returns its
-//! start (finite, `line_search_capped`). Warm starts near the previous
-//! solution do not meet this.
+//! over, and phase 1's `max_backtracks` shrinks (down to `beta^(M-1)`, 0.047
+//! for the defaults) are not enough. The fraction-to-the-boundary step then
+//! moves the point anyway (capped): on the axis model 2.5 m outside a 1 m
+//! band the steps are 0.003 to 0.2, the residual falls from 1.47e4 to 1.13e4
+//! in 6 iterations and du(0) is at the saturation towards the band from the
+//! third. Warm starts near the previous solution do not meet this.
 //!
 //! # Convergence helper (tests only)
 //!
@@ -112,13 +127,20 @@
 //! can no longer reduce it), with a longer but still bounded line search
 //! ([`CONVERGE_MAX_BACKTRACKS`]). The golden tests compare it with Clarabel.
 
-use nalgebra::{Cholesky, DMatrix, DVector, DVectorView, Dyn};
+use nalgebra::{DMatrix, DVector, DVectorView};
+
+use newton::Point;
+
+mod newton;
 
 use crate::params::{Params, StructuredQp};
 use crate::problem::{Problem, Settings, Value};
 
 /// Slack of a soft row above its violation at the start of a solve.
 pub const SLACK_MARGIN: f64 = 1e-3;
+/// Fraction of the way to the nearest boundary phase 1 of the line search
+/// steps when `max_backtracks` shrinks have not made the step feasible.
+pub const FRACTION_TO_BOUNDARY: f64 = 0.99;
 /// Fraction of a hard box's width the start is pulled inside by.
 pub const PULL_INSIDE: f64 = 0.01;
 
@@ -211,15 +233,6 @@ struct BoxedVar {
     rows: Vec<(usize, f64)>,
 }
 
-/// Per soft row, the numbers the slack elimination needs.
-struct SoftElimination {
-    stage: usize,
-    row: usize,
-    slack: usize,
-    h: f64,
-    h_ss: f64,
-}
-
 /// The reference solver with its warm start.
 #[derive(Debug, Clone)]
 pub struct ReferenceSolver {
@@ -244,6 +257,11 @@ pub struct ReferenceSolver {
     d_blocks: Vec<DMatrix<f64>>,
     /// `F = EF` over stage T's block.
     f_block: DMatrix<f64>,
+    /// Per stage, per row: the local indices of its terms, in the spec's order.
+    term_order: Vec<Vec<Vec<usize>>>,
+    /// The residual at the current point, carried from the last line search
+    /// (None: form it from the point).
+    point: Option<Point>,
     // Bookkeeping of the current solve.
     iterations: usize,
     capped: bool,
@@ -316,6 +334,20 @@ impl ReferenceSolver {
             })
             .collect();
         let f_block = problem.ef();
+        let term_order = (0..=t)
+            .map(|k| {
+                problem
+                    .stage_rows(k)
+                    .iter()
+                    .map(|row| {
+                        row.terms
+                            .iter()
+                            .map(|&(var, _)| problem.local_index(k, var).expect("stage variable"))
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
 
         let nz = problem.nz();
         ReferenceSolver {
@@ -333,6 +365,8 @@ impl ReferenceSolver {
             e_blocks,
             d_blocks,
             f_block,
+            term_order,
+            point: None,
             iterations: 0,
             capped: false,
             start_residual: 0.0,
@@ -345,6 +379,7 @@ impl ReferenceSolver {
         self.s.fill(0.0);
         self.nu.fill(0.0);
         self.has_solution = false;
+        self.point = None;
     }
 
     pub fn problem(&self) -> &Problem {
@@ -357,6 +392,7 @@ impl ReferenceSolver {
 
     pub fn set_settings(&mut self, settings: Settings) {
         self.settings = settings;
+        self.point = None;
     }
 
     /// The barrier weight the iterations use.
@@ -367,6 +403,7 @@ impl ReferenceSolver {
     /// Change the barrier weight (continuation); the point is kept.
     pub fn set_kappa(&mut self, kappa: f64) {
         self.kappa = kappa;
+        self.point = None;
     }
 
     /// One solve with the spec's settings: start, `settings.iterations`
@@ -415,7 +452,9 @@ impl ReferenceSolver {
         self.has_solution = true;
         self.iterations = 0;
         self.capped = false;
-        self.start_residual = self.residuals(qp).norm();
+        let point = self.point(qp);
+        self.start_residual = point.norm();
+        self.point = Some(point);
     }
 
     /// Warm start: shift z and nu by one stage and roll x(T) on.
@@ -495,13 +534,11 @@ impl ReferenceSolver {
 
     /// One Newton iteration with the bounded two-phase line search.
     pub fn iterate(&mut self, qp: &StructuredQp) -> IterationInfo {
-        let residuals = self.residuals(qp);
-        let residual_before = residuals.norm();
-        let (alpha, beta, m) = (
-            self.settings.alpha,
-            self.settings.beta,
-            self.settings.max_backtracks,
-        );
+        let point = match self.point.take() {
+            Some(p) => p,
+            None => self.point(qp),
+        };
+        let residual_before = point.norm();
         let mut info = IterationInfo {
             step: 0.0,
             capped: true,
@@ -510,213 +547,44 @@ impl ReferenceSolver {
             residual_after: residual_before,
         };
         self.iterations += 1;
-        let Some((dz, ds, dnu)) = self.direction(qp, &residuals) else {
+        let Some(dir) = self.step_at(qp, &point) else {
             self.capped = true;
+            self.point = Some(point);
             return info;
         };
         info.factored = true;
-
-        let mut step = 1.0;
-        let mut feasible = false;
-        for _ in 0..m {
-            if self.strictly_feasible(qp, &(&self.z + &dz * step), &(&self.s + &ds * step)) {
-                feasible = true;
-                break;
-            }
-            step *= beta;
-        }
-        let mut capped = !feasible;
-        // The residual norm at the accepted point, when phase 2 computed it.
-        let mut accepted = None;
-        if feasible {
-            for _ in 0..m {
-                let trial = self
-                    .residuals_at(
-                        qp,
-                        &(&self.z + &dz * step),
-                        &(&self.s + &ds * step),
-                        &(&self.nu + &dnu * step),
-                    )
-                    .norm();
-                if trial <= (1.0 - alpha * step) * residual_before {
-                    accepted = Some(trial);
-                    break;
-                }
-                step *= beta;
-            }
-            capped = accepted.is_none();
-        } else {
-            step = 0.0;
-        }
-
-        self.z += &dz * step;
-        self.s += &ds * step;
-        self.nu += &dnu * step;
+        let (step, capped, trial) = self.line_search(qp, &point, &dir);
         self.capped |= capped;
         info.step = step;
         info.capped = capped;
-        info.residual_after = match accepted {
-            Some(norm) => norm,
-            None => self.residuals(qp).norm(),
-        };
+        match trial {
+            Some(trial) => {
+                self.z += &dir.dz * step;
+                self.s += &dir.ds * step;
+                self.nu += &dir.dnu * step;
+                info.residual_after = trial.norm();
+                self.point = Some(trial);
+            }
+            None => self.point = Some(point),
+        }
         info
     }
 
     /// The Newton direction `(dz, ds, dnu)` at the current point; NaN
     /// everywhere when a block cannot be factored.
     pub fn newton_step(&self, qp: &StructuredQp) -> Direction {
-        self.direction(qp, &self.residuals(qp)).unwrap_or_else(|| {
-            (
+        match self.step_at(qp, &self.point(qp)) {
+            Some(d) => (d.dz, d.ds, d.dnu),
+            None => (
                 DVector::from_element(self.z.len(), f64::NAN),
                 DVector::from_element(self.s.len(), f64::NAN),
                 DVector::from_element(self.nu.len(), f64::NAN),
-            )
-        })
+            ),
+        }
     }
 
-    fn direction(&self, qp: &StructuredQp, r: &Residuals) -> Option<Direction> {
-        let (nx, t) = (self.problem.nx(), self.problem.horizon);
-        let nf = self.f_block.nrows();
-        let kappa = self.kappa;
-
-        // Phi blocks and the reduced dual residual, soft slacks eliminated.
-        let mut phi_factors: Vec<Cholesky<f64, Dyn>> = Vec::with_capacity(t + 1);
-        let mut rt: Vec<DVector<f64>> = Vec::with_capacity(t + 1);
-        let mut eliminated = Vec::new();
-        for (k, stage) in qp.stages.iter().enumerate() {
-            let (o, n) = (self.offsets[k], self.sizes[k]);
-            let zk = self.z.rows(o, n);
-            let mut phi = &stage.h * 2.0;
-            let mut rtk = r.dual.rows(o, n).into_owned();
-            for (i, row) in stage.rows.iter().enumerate() {
-                match (self.slack_of[k][i], row.soft) {
-                    (Some(j), Some(soft)) => {
-                        let tt = row.rhs + self.s[j] - row.a.dot(&zk);
-                        let h = kappa / (tt * tt);
-                        let h_ss = 2.0 * soft.rho2 + h + kappa / (self.s[j] * self.s[j]);
-                        phi += (h - h * h / h_ss) * &row.a * row.a.transpose();
-                        rtk += (h * r.slack[j] / h_ss) * &row.a;
-                        eliminated.push(SoftElimination {
-                            stage: k,
-                            row: i,
-                            slack: j,
-                            h,
-                            h_ss,
-                        });
-                    }
-                    _ => {
-                        let tt = row.rhs - row.a.dot(&zk);
-                        let h = kappa / (tt * tt);
-                        phi += h * &row.a * row.a.transpose();
-                    }
-                }
-            }
-            phi_factors.push(Cholesky::new(phi)?);
-            rt.push(rtk);
-        }
-
-        // Y = C Phi^-1 C', block tridiagonal plus the terminal block row.
-        let phi_inv_et: Vec<DMatrix<f64>> = (0..t)
-            .map(|k| phi_factors[k].solve(&self.e_blocks[k].transpose()))
-            .collect();
-        let phi_inv_dt: Vec<DMatrix<f64>> = (1..=t)
-            .map(|k| phi_factors[k].solve(&self.d_blocks[k - 1].transpose()))
-            .collect();
-        let phi_inv_ft = phi_factors[t].solve(&self.f_block.transpose());
-        let d = |k: usize| &self.d_blocks[k - 1];
-        let y_diag: Vec<DMatrix<f64>> = (0..t)
-            .map(|k| &self.e_blocks[k] * &phi_inv_et[k] + d(k + 1) * &phi_inv_dt[k])
-            .collect();
-        let y_next: Vec<DMatrix<f64>> = (0..t.saturating_sub(1))
-            .map(|k| d(k + 1) * &phi_inv_et[k + 1])
-            .collect();
-        let y_fc = d(t) * &phi_inv_ft;
-        let y_ff = &self.f_block * &phi_inv_ft;
-
-        // Block Cholesky of Y.
-        let mut l_diag: Vec<DMatrix<f64>> = Vec::with_capacity(t);
-        // l_sub_t[k-1] = L_(k,k-1)', k = 1..T.
-        let mut l_sub_t: Vec<DMatrix<f64>> = Vec::with_capacity(t);
-        l_diag.push(cholesky_factor(y_diag[0].clone())?);
-        for k in 1..t {
-            let lt = lower_solve(&l_diag[k - 1], &y_next[k - 1])?;
-            let schur = &y_diag[k] - lt.transpose() * &lt;
-            l_diag.push(cholesky_factor(schur)?);
-            l_sub_t.push(lt);
-        }
-        let (l_fc, l_ff) = if nf > 0 {
-            let l_fc = lower_solve(&l_diag[t - 1], &y_fc)?;
-            let l_ff = cholesky_factor(&y_ff - l_fc.transpose() * &l_fc)?;
-            (l_fc, l_ff)
-        } else {
-            (DMatrix::zeros(nx, 0), DMatrix::zeros(0, 0))
-        };
-
-        // Right-hand side r_p - C Phi^-1 rt_d.
-        let mut phi_inv_rt = DVector::zeros(self.z.len());
-        for k in 0..=t {
-            phi_inv_rt
-                .rows_mut(self.offsets[k], self.sizes[k])
-                .copy_from(&phi_factors[k].solve(&rt[k]));
-        }
-        let rhs = &r.primal - self.apply_c(qp, &phi_inv_rt);
-
-        // Forward substitution L v = rhs.
-        let mut v: Vec<DVector<f64>> = Vec::with_capacity(t + 1);
-        for k in 0..t {
-            let mut b = rhs.rows(k * nx, nx).into_owned();
-            if k >= 1 {
-                b -= l_sub_t[k - 1].transpose() * &v[k - 1];
-            }
-            v.push(lower_solve_vec(&l_diag[k], &b)?);
-        }
-        let v_f = if nf > 0 {
-            let b = rhs.rows(t * nx, nf) - l_fc.transpose() * &v[t - 1];
-            lower_solve_vec(&l_ff, &b)?
-        } else {
-            DVector::zeros(0)
-        };
-
-        // Back substitution L' dnu = v.
-        let mut dnu = DVector::zeros(self.nu.len());
-        let dnu_f = if nf > 0 {
-            upper_solve_vec(&l_ff, &v_f)?
-        } else {
-            DVector::zeros(0)
-        };
-        dnu.rows_mut(t * nx, nf).copy_from(&dnu_f);
-        for k in (0..t).rev() {
-            let mut b = v[k].clone();
-            if k + 1 < t {
-                b -= &l_sub_t[k] * dnu.rows((k + 1) * nx, nx);
-            }
-            if k + 1 == t && nf > 0 {
-                b -= &l_fc * &dnu_f;
-            }
-            let dnu_k = upper_solve_vec(&l_diag[k], &b)?;
-            dnu.rows_mut(k * nx, nx).copy_from(&dnu_k);
-        }
-
-        // dz = -Phi^-1 (rt_d + C' dnu), per stage.
-        let ct_dnu = self.apply_ct(&dnu);
-        let mut dz = DVector::zeros(self.z.len());
-        for k in 0..=t {
-            let (o, n) = (self.offsets[k], self.sizes[k]);
-            let b = &rt[k] + ct_dnu.rows(o, n);
-            dz.rows_mut(o, n).copy_from(&(-phi_factors[k].solve(&b)));
-        }
-
-        // ds_i = -(r_s,i - h_i a_i' dz) / H_ss,i.
-        let mut ds = DVector::zeros(self.s.len());
-        for e in &eliminated {
-            let a = &qp.stages[e.stage].rows[e.row].a;
-            let dzk = dz.rows(self.offsets[e.stage], self.sizes[e.stage]);
-            ds[e.slack] = -(r.slack[e.slack] - e.h * a.dot(&dzk)) / e.h_ss;
-        }
-        Some((dz, ds, dnu))
-    }
-
-    /// Every `t_i > 0` and every `s_i > 0` at `(z, s)`.
+    /// Every `t_i > 0` and every `s_i > 0` at `(z, s)` (checked from scratch).
+    #[cfg(test)]
     fn strictly_feasible(&self, qp: &StructuredQp, z: &DVector<f64>, s: &DVector<f64>) -> bool {
         if !s.iter().all(|&x| x > 0.0) {
             return false;
@@ -989,25 +857,6 @@ impl ReferenceSolver {
 /// `t = f + s - a' z_k` (s only for soft rows).
 fn row_margin(row: &crate::params::NumericRow, zk: &DVectorView<f64>, s: Option<f64>) -> f64 {
     row.rhs + s.unwrap_or(0.0) - row.a.dot(zk)
-}
-
-/// The lower Cholesky factor, or None when not positive definite.
-fn cholesky_factor(m: DMatrix<f64>) -> Option<DMatrix<f64>> {
-    Cholesky::new(m).map(|c| c.l())
-}
-
-/// `L^-1 B` for lower triangular L.
-fn lower_solve(l: &DMatrix<f64>, b: &DMatrix<f64>) -> Option<DMatrix<f64>> {
-    l.solve_lower_triangular(b)
-}
-
-fn lower_solve_vec(l: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
-    l.solve_lower_triangular(b)
-}
-
-/// `L'^-1 b` for lower triangular L.
-fn upper_solve_vec(l: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
-    l.tr_solve_lower_triangular(b)
 }
 
 /// Line-search cap of [`converge`]: with beta = 0.9 the shortest step is about 2e-3.
