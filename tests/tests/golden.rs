@@ -6,7 +6,7 @@ use fastmpc_codegen::export::export_qp;
 use fastmpc_codegen::reference::{
     CONVERGE_KAPPA_START, ReferenceSolver, converge, convergence_settings,
 };
-use fastmpc_codegen::{Params, Problem, StructuredQp};
+use fastmpc_codegen::{Problem, StructuredQp};
 use fastmpc_tests::{
     clarabel_solve, dense_newton_step, hard_version, load_model, outside_start, random_params,
     seeded,
