@@ -163,6 +163,38 @@ impl ReferenceSolver {
         RowResidual { inv_t, soft }
     }
 
+    /// Stage k's dual and slack residuals from `r_lin` and each row's margin
+    /// `t` (and slack): appended to `p`; returns their sum of squares.
+    fn push_stage(
+        &self,
+        qp: &StructuredQp,
+        k: usize,
+        rlin: DVector<f64>,
+        margins: Vec<(f64, Option<f64>)>,
+        p: &mut Point,
+    ) -> f64 {
+        let mut rd = rlin.clone();
+        let mut sq = 0.0;
+        let mut inv_t = Vec::with_capacity(margins.len());
+        for (i, &(t, s)) in margins.iter().enumerate() {
+            let r = self.row_residual(qp, k, i, t, s, &mut rd);
+            if let (Some(j), Some((rs, inv_s))) = (self.slack_of[k][i], r.soft) {
+                sq += rs * rs;
+                p.rs[j] = rs;
+                p.inv_s[j] = inv_s;
+            }
+            inv_t.push(r.inv_t);
+        }
+        for l in 0..rd.len() {
+            sq += rd[l] * rd[l];
+        }
+        p.rlin.push(rlin);
+        p.rd.push(rd);
+        p.t.push(margins.into_iter().map(|(t, _)| t).collect());
+        p.inv_t.push(inv_t);
+        sq
+    }
+
     /// The residual at the current point, formed from (z, s, nu).
     pub(super) fn point(&self, qp: &StructuredQp) -> Point {
         let (nx, th) = (self.problem.nx(), self.problem.horizon);
@@ -186,28 +218,17 @@ impl ReferenceSolver {
                 .copied()
                 .collect();
             let rlin = self.two_h(qp, k, &zk, true) + self.c_transpose(k, &self.nu);
-            let mut rd = rlin.clone();
-            let mut sq = 0.0;
-            let (mut tk, mut inv_tk) = (Vec::new(), Vec::new());
-            for (i, row) in qp.stages[k].rows.iter().enumerate() {
-                let az = self.row_dot(qp, k, i, &zk);
-                let s = self.slack_of[k][i].map(|j| self.s[j]);
-                let t = match s {
-                    Some(s) => (row.rhs + s) - az,
-                    None => row.rhs - az,
-                };
-                let r = self.row_residual(qp, k, i, t, s, &mut rd);
-                if let (Some(j), Some((rs, inv_s))) = (self.slack_of[k][i], r.soft) {
-                    sq += rs * rs;
-                    p.rs[j] = rs;
-                    p.inv_s[j] = inv_s;
-                }
-                tk.push(t);
-                inv_tk.push(r.inv_t);
-            }
-            for l in 0..rd.len() {
-                sq += rd[l] * rd[l];
-            }
+            let margins = (0..qp.stages[k].rows.len())
+                .map(|i| {
+                    let az = self.row_dot(qp, k, i, &zk);
+                    let rhs = qp.stages[k].rows[i].rhs;
+                    match self.slack_of[k][i].map(|j| self.s[j]) {
+                        Some(s) => ((rhs + s) - az, Some(s)),
+                        None => (rhs - az, None),
+                    }
+                })
+                .collect();
+            let sq = self.push_stage(qp, k, rlin, margins, &mut p);
             // r_p of block k: x(k+1) - A x(k) - B du(k) - w (x(0) = x0)
             let mut sq_primal = 0.0;
             if k < th {
@@ -235,10 +256,6 @@ impl ReferenceSolver {
             }
             p.res2 = (p.res2 + sq) + sq_primal;
             p.rp2 += sq_primal;
-            p.rlin.push(rlin);
-            p.rd.push(rd);
-            p.t.push(tk);
-            p.inv_t.push(inv_tk);
         }
         p
     }
@@ -261,29 +278,13 @@ impl ReferenceSolver {
         q.res2 = q.rp2;
         for k in 0..=th {
             let rlin = DVector::from_fn(self.sizes[k], |l, _| p.rlin[k][l] + step * dir.dlin[k][l]);
-            let mut rd = rlin.clone();
-            let mut sq = 0.0;
-            let (mut tk, mut inv_tk) = (Vec::new(), Vec::new());
-            for i in 0..qp.stages[k].rows.len() {
-                let t = p.t[k][i] + step * dir.dt[k][i];
-                let s = self.slack_of[k][i].map(|j| self.s[j] + step * dir.ds[j]);
-                let r = self.row_residual(qp, k, i, t, s, &mut rd);
-                if let (Some(j), Some((rs, inv_s))) = (self.slack_of[k][i], r.soft) {
-                    sq += rs * rs;
-                    q.rs[j] = rs;
-                    q.inv_s[j] = inv_s;
-                }
-                tk.push(t);
-                inv_tk.push(r.inv_t);
-            }
-            for l in 0..rd.len() {
-                sq += rd[l] * rd[l];
-            }
-            q.res2 += sq;
-            q.rlin.push(rlin);
-            q.rd.push(rd);
-            q.t.push(tk);
-            q.inv_t.push(inv_tk);
+            let margins = (0..qp.stages[k].rows.len())
+                .map(|i| {
+                    let t = p.t[k][i] + step * dir.dt[k][i];
+                    (t, self.slack_of[k][i].map(|j| self.s[j] + step * dir.ds[j]))
+                })
+                .collect();
+            q.res2 += self.push_stage(qp, k, rlin, margins, &mut q);
         }
         q
     }
