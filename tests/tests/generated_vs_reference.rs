@@ -142,7 +142,7 @@ macro_rules! iteration_by_iteration {
                     &format!("{} instance {instance}: residuals", $name),
                     &[gs.primal_residual, gs.dual_residual],
                     &[rs.primal_residual, rs.dual_residual],
-                    1e-9,
+                    TOL,
                 );
                 assert_eq!(
                     gs.line_search_capped, rs.line_search_capped,
@@ -236,7 +236,7 @@ fn axis_closed_loop_setpoint_change_agrees_at_every_step() {
             &format!("step {step}: du(0)"),
             du_gen.as_slice(),
             du_ref.as_slice(),
-            1e-10,
+            TOL,
         );
         x_ref = a * &x_ref + b * &du_ref;
         x_gen = a * &x_gen + b * &du_gen;
@@ -244,7 +244,7 @@ fn axis_closed_loop_setpoint_change_agrees_at_every_step() {
             &format!("step {step}: x"),
             x_gen.as_slice(),
             x_ref.as_slice(),
-            1e-10,
+            TOL,
         );
         moved = moved.max(x_ref[0]);
         assert_eq!(du_ref.len(), nu);

@@ -640,7 +640,15 @@ impl ReferenceSolver {
 
     /// The status at the current point.
     pub fn status(&self, qp: &StructuredQp) -> Status {
-        let r = self.residuals(qp);
+        // The residual kept from the last line search (as the generated
+        // solvers report it), else formed at the point.
+        let (primal_residual, dual_residual) = match &self.point {
+            Some(p) => p.norms(),
+            None => {
+                let r = self.residuals(qp);
+                (r.primal_norm(), r.dual_norm())
+            }
+        };
         let finite = self
             .z
             .iter()
@@ -649,8 +657,8 @@ impl ReferenceSolver {
             .all(|x| x.is_finite());
         Status {
             iterations: self.iterations as u32,
-            primal_residual: r.primal_norm(),
-            dual_residual: r.dual_norm(),
+            primal_residual,
+            dual_residual,
             start_residual: self.start_residual,
             line_search_capped: self.capped,
             gap_bound: self.kappa * self.problem.barrier_terms() as f64,
@@ -1039,6 +1047,34 @@ mod tests {
             let status = solver.status(&qp);
             assert!(status.is_good(), "{name}: {status:?}");
             assert!(status.residual() < 0.1 * r0, "{name}: {status:?} from {r0}");
+        }
+    }
+
+    #[test]
+    fn carried_residual_is_the_residual_at_the_point() {
+        for name in ["ardrone_axis", "ardrone_planar", "masses"] {
+            let p = model(name);
+            let mut params = Params::zeros(&p);
+            params.x0[0] = 0.3;
+            params.bounds.iter_mut().enumerate().for_each(|(i, b)| {
+                *b = if i % 2 == 0 { -1.0 } else { 1.0 };
+            });
+            let qp = StructuredQp::new(&p, &params);
+            let mut solver = ReferenceSolver::new(&p);
+            solver.start(&params);
+            for it in 0..8 {
+                solver.iterate(&qp);
+                let carried = solver.status(&qp);
+                let formed = solver.residuals(&qp);
+                let scale = 1.0 + formed.norm();
+                assert!(
+                    (carried.primal_residual - formed.primal_norm()).abs() <= 1e-9 * scale
+                        && (carried.dual_residual - formed.dual_norm()).abs() <= 1e-9 * scale,
+                    "{name} iteration {it}: carried {carried:?}, formed {} {}",
+                    formed.primal_norm(),
+                    formed.dual_norm()
+                );
+            }
         }
     }
 

@@ -51,6 +51,11 @@ impl Point {
     pub fn norm(&self) -> f64 {
         self.res2.sqrt()
     }
+
+    /// `(||r_p||, ||(r_d, r_s)||)`.
+    pub fn norms(&self) -> (f64, f64) {
+        (self.rp2.sqrt(), (self.res2 - self.rp2).max(0.0).sqrt())
+    }
 }
 
 /// A Newton direction and what the line search reads of it.
