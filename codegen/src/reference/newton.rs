@@ -529,7 +529,7 @@ struct StageFactor {
 struct YBlock {
     l: DMatrix<f64>,
     inv_d: DVector<f64>,
-    /// `D^-1 L^-1` (forward-substituted right-hand side).
+    /// `D^-1 L^-1 beta`: the forward-substituted right-hand side.
     yhat: DVector<f64>,
     /// `G = L_prev^-1 Y(prev, this)` (empty for the first block).
     g: DMatrix<f64>,
