@@ -5,6 +5,8 @@
 //! sized solver every generated one must match.
 
 pub mod builder;
+#[cfg(feature = "clarabel")]
+pub mod clarabel_qp;
 pub mod describe;
 pub mod emit;
 pub mod error;

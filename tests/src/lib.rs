@@ -4,11 +4,7 @@
 
 use std::path::PathBuf;
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
-    SupportedConeT, ZeroConeT,
-};
+use fastmpc_codegen::clarabel_qp::clarabel::solver::{DefaultSettings, DefaultSettingsBuilder};
 use fastmpc_codegen::export::{FlatQp, INFINITE_BOUND};
 use fastmpc_codegen::params::PolytopeStage;
 use fastmpc_codegen::problem::{Value, Var};
@@ -193,82 +189,28 @@ fn spread_normal(d: usize, i: usize, rows: usize, rng: &mut impl Rng) -> DVector
     }
 }
 
-/// Clarabel's answer for a flat QP.
-#[derive(Debug, Clone)]
-pub struct ClarabelSolution {
-    pub status: SolverStatus,
-    /// `(z, s)`.
-    pub x: Vec<f64>,
-    /// `1/2 x'Px + q'x` at `x`.
-    pub objective: f64,
-}
+pub use fastmpc_codegen::clarabel_qp::ClarabelSolution;
 
-impl ClarabelSolution {
-    pub fn solved(&self) -> bool {
-        self.status == SolverStatus::Solved
-    }
-}
-
-/// Solve `min 1/2 x'Px + q'x, l <= Ax <= u` with Clarabel (tight tolerances):
+/// Solve `min 1/2 x'Px + q'x, l <= Ax <= u` with Clarabel
+/// ([`fastmpc_codegen::clarabel_qp::solve`]) at [`golden_clarabel_settings`]:
 /// `l = u` rows go to the zero cone, every finite side to the nonnegative cone
 /// (`u - a'x >= 0`, `a'x - l >= 0`); infinite sides (`|bound| >= 1e20`) are left out.
 pub fn clarabel_solve(qp: &FlatQp) -> ClarabelSolution {
-    // Each Clarabel row: (flat row, sign, rhs) meaning sign * a'x + s = rhs.
-    let mut equalities = Vec::new();
-    let mut inequalities = Vec::new();
-    for r in 0..qp.m {
-        let (l, u) = (qp.l[r], qp.u[r]);
-        if l == u {
-            equalities.push((r, 1.0, u));
-            continue;
-        }
-        if u < INFINITE_BOUND {
-            inequalities.push((r, 1.0, u));
-        }
-        if l > -INFINITE_BOUND {
-            inequalities.push((r, -1.0, -l));
-        }
-    }
-    let rows: Vec<(usize, f64, f64)> = equalities.iter().chain(&inequalities).copied().collect();
-    let mut targets: Vec<Vec<(usize, f64)>> = vec![Vec::new(); qp.m];
-    for (i, &(r, sign, _)) in rows.iter().enumerate() {
-        targets[r].push((i, sign));
-    }
-    let mut entries = Vec::new();
-    for (r, c, v) in qp.a.entries() {
-        for &(i, sign) in &targets[r] {
-            entries.push((i, c, sign * v));
-        }
-    }
-    let a = csc(rows.len(), qp.n, entries);
-    let p = csc(qp.n, qp.n, qp.p.entries().collect());
-    let b: Vec<f64> = rows.iter().map(|r| r.2).collect();
-    let cones: Vec<SupportedConeT<f64>> = vec![
-        ZeroConeT(equalities.len()),
-        NonnegativeConeT(inequalities.len()),
-    ];
-    let settings = DefaultSettingsBuilder::default()
+    fastmpc_codegen::clarabel_qp::solve(qp, golden_clarabel_settings())
+        .expect("the flat QP has consistent dimensions")
+}
+
+/// Clarabel for the golden tests: quiet, tight tolerances (1e-10 on the gap
+/// and feasibility), at most 500 iterations, its other defaults.
+pub fn golden_clarabel_settings() -> DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(500)
         .tol_gap_abs(1e-10)
         .tol_gap_rel(1e-10)
         .tol_feas(1e-10)
         .build()
-        .expect("valid Clarabel settings");
-    let mut solver = DefaultSolver::new(&p, &qp.q, &a, &b, &cones, settings)
-        .expect("the flat QP has consistent dimensions");
-    solver.solve();
-    let x = solver.solution.x.clone();
-    ClarabelSolution {
-        status: solver.solution.status,
-        objective: qp.objective(&x),
-        x,
-    }
-}
-
-fn csc(m: usize, n: usize, entries: Vec<(usize, usize, f64)>) -> CscMatrix<f64> {
-    let c = fastmpc_codegen::export::Csc::from_triplets(m, n, entries);
-    CscMatrix::new(m, n, c.colptr, c.rowval, c.nzval)
+        .expect("valid Clarabel settings")
 }
 
 /// The hard version of a flat QP: every soft row's slack held at zero.

@@ -2,6 +2,7 @@
 //! QP, and its Newton step against a dense KKT solve (issue "Foundation",
 //! "Golden tests against Clarabel", items 1-4).
 
+use fastmpc_codegen::clarabel_qp::SolverStatus;
 use fastmpc_codegen::export::export_qp;
 use fastmpc_codegen::reference::{
     CONVERGE_KAPPA_START, ReferenceSolver, converge, convergence_settings,
@@ -208,8 +209,7 @@ fn soft_rows_absorb_an_infeasible_start() {
             assert!(
                 matches!(
                     hard.status,
-                    clarabel::solver::SolverStatus::PrimalInfeasible
-                        | clarabel::solver::SolverStatus::AlmostPrimalInfeasible
+                    SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
                 ),
                 "{name} seed {seed}: the hard version should be infeasible, Clarabel says {:?}",
                 hard.status

@@ -9,94 +9,18 @@
 //!
 //! Both use Clarabel's default tolerances with presolve off (data updates
 //! need it off, and the QP has no infinite bound for it to remove: those are
-//! left out below). Forming the flat QP from the parameters and converting it
-//! into Clarabel's cones is not timed.
+//! left out by the conversion). Forming the flat QP from the parameters and converting it
+//! into Clarabel's cones ([`ClarabelQp`], in fastmpc-codegen's `clarabel_qp`)
+//! is not timed.
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT,
-    SupportedConeT, ZeroConeT,
-};
 use fastmpc_codegen::Problem;
-use fastmpc_codegen::export::{Csc, FlatQp, INFINITE_BOUND};
+use fastmpc_codegen::clarabel_qp::ClarabelQp;
+use fastmpc_codegen::clarabel_qp::clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver,
+};
 
 use super::StepSolver;
 use crate::commands::bench::suite::instances::Instance;
-
-/// A flat QP as Clarabel takes it: `min 1/2 x'Px + q'x, Ax + s = b, s in K`.
-/// Rows `l = u` go to the zero cone; each finite side of the other rows is
-/// one nonnegative-cone row (`a'x <= u` as `a'x + s = u`, `a'x >= l` as
-/// `-a'x + s = -l`).
-#[derive(Debug, Clone)]
-pub struct ClarabelQp {
-    pub p: CscMatrix<f64>,
-    pub q: Vec<f64>,
-    pub a: CscMatrix<f64>,
-    pub b: Vec<f64>,
-    pub cones: Vec<SupportedConeT<f64>>,
-}
-
-impl ClarabelQp {
-    pub fn new(qp: &FlatQp) -> ClarabelQp {
-        // Each Clarabel row: (flat row, sign, right-hand side).
-        let mut equalities = Vec::new();
-        let mut inequalities = Vec::new();
-        for r in 0..qp.m {
-            let (l, u) = (qp.l[r], qp.u[r]);
-            if l == u {
-                equalities.push((r, 1.0, u));
-                continue;
-            }
-            if u < INFINITE_BOUND {
-                inequalities.push((r, 1.0, u));
-            }
-            if l > -INFINITE_BOUND {
-                inequalities.push((r, -1.0, -l));
-            }
-        }
-        let cones = vec![
-            ZeroConeT(equalities.len()),
-            NonnegativeConeT(inequalities.len()),
-        ];
-        let rows: Vec<(usize, f64, f64)> = equalities.into_iter().chain(inequalities).collect();
-        let mut copies: Vec<Vec<(usize, f64)>> = vec![Vec::new(); qp.m];
-        for (i, &(r, sign, _)) in rows.iter().enumerate() {
-            copies[r].push((i, sign));
-        }
-        let entries =
-            qp.a.entries()
-                .flat_map(|(r, c, v)| copies[r].iter().map(move |&(i, sign)| (i, c, sign * v)))
-                .collect();
-        ClarabelQp {
-            p: clarabel_csc(Csc::from_triplets(qp.n, qp.n, qp.p.entries().collect())),
-            q: qp.q.clone(),
-            a: clarabel_csc(Csc::from_triplets(rows.len(), qp.n, entries)),
-            b: rows.iter().map(|r| r.2).collect(),
-            cones,
-        }
-    }
-
-    /// Whether `other` has the same sparsity pattern and cones (so its
-    /// values can overwrite this one's in a set-up solver).
-    pub fn same_structure(&self, other: &ClarabelQp) -> bool {
-        let same = |x: &CscMatrix<f64>, y: &CscMatrix<f64>| {
-            (x.m, x.n, &x.colptr, &x.rowval) == (y.m, y.n, &y.colptr, &y.rowval)
-        };
-        same(&self.p, &other.p)
-            && same(&self.a, &other.a)
-            && format!("{:?}", self.cones) == format!("{:?}", other.cones)
-    }
-
-    /// A Clarabel solver set up on this QP.
-    pub fn setup(&self) -> Result<DefaultSolver<f64>, String> {
-        DefaultSolver::new(&self.p, &self.q, &self.a, &self.b, &self.cones, settings())
-            .map_err(|e| format!("Clarabel setup: {e}"))
-    }
-}
-
-fn clarabel_csc(c: Csc) -> CscMatrix<f64> {
-    CscMatrix::new(c.nrows, c.ncols, c.colptr, c.rowval, c.nzval)
-}
 
 /// Clarabel's defaults, quiet, presolve off (see the module doc).
 pub fn settings() -> DefaultSettings<f64> {
@@ -145,7 +69,7 @@ impl StepSolver for ClarabelBench {
                     problem.name
                 ));
             }
-            self.solver = Some(first.setup()?);
+            self.solver = Some(first.setup(settings())?);
         }
         self.x = vec![0.0; problem.nz()];
         Ok(())
@@ -158,7 +82,7 @@ impl StepSolver for ClarabelBench {
         // which setup succeeded: neither call below can fail.
         let qp = &self.qps[index];
         if !self.reuse_setup {
-            self.solver = Some(qp.setup().expect("set up as step 0 was"));
+            self.solver = Some(qp.setup(settings()).expect("set up as step 0 was"));
         }
         let solver = self.solver.as_mut().expect("set up in prepare");
         if self.reuse_setup {
