@@ -257,47 +257,65 @@ fn axis_closed_loop_setpoint_change_agrees_at_every_step() {
     );
 }
 
-/// A start metres outside the soft rows (operating band, speed limit): the
-/// Newton step wants to cross the boundaries many times over, so phase 1's
-/// M shrinks are not enough and the fraction-to-the-boundary step is taken.
-/// Both solvers move, agree at every iteration, and the residual falls at
-/// every iteration (before this step, nothing moved and du(0) stayed 0).
-#[test]
-fn far_outside_start_moves_and_agrees() {
-    let problem = load_model("ardrone_axis");
-    let iterations = problem.settings.iterations;
-    let mut fraction_steps = 0;
-    for i in 0..40 {
-        let params = outside_start(&problem, 4000 + i);
-        let qp = StructuredQp::new(&problem, &params);
-        let gp = ardrone_axis::params(&problem, &params);
-        let mut reference = ReferenceSolver::new(&problem);
-        let mut generated = ardrone_axis::Solver::new();
-        reference.start(&params);
-        generated.start(&gp);
-        let start = reference.z().clone();
-        for it in 1..=iterations {
-            let info = reference.iterate(&qp);
-            generated.iterate(&gp);
-            assert!(
-                info.step > 0.0 && info.residual_after < info.residual_before,
-                "seed {i} iteration {it}: {info:?}"
-            );
-            fraction_steps += usize::from(info.capped);
-            let f = ardrone_axis::flat(&generated);
-            let what = format!("outside start {i} after {it} iterations");
-            assert_close(&format!("{what}: z"), &f.z, v(reference.z()), TOL);
-            assert_close(&format!("{what}: s"), &f.s, v(reference.slacks()), TOL);
-            assert_close(&format!("{what}: nu"), &f.nu, v(reference.nu()), TOL);
+/// A start metres outside the soft rows (operating band or region, speed
+/// limit): the Newton step wants to cross the boundaries many times over, so
+/// phase 1's M shrinks are not enough and the fraction-to-the-boundary step
+/// is taken. Both solvers move, agree at every iteration, and the residual
+/// falls at every iteration (before this rule, nothing moved and du(0)
+/// stayed 0).
+macro_rules! far_outside_start {
+    ($test:ident, $m:ident, $name:literal) => {
+        #[test]
+        fn $test() {
+            let problem = load_model($name);
+            let iterations = problem.settings.iterations;
+            let mut fraction_steps = 0;
+            for i in 0..40 {
+                let params = outside_start(&problem, 4000 + i);
+                let qp = StructuredQp::new(&problem, &params);
+                let gp = $m::params(&problem, &params);
+                let mut reference = ReferenceSolver::new(&problem);
+                let mut generated = $m::Solver::new();
+                reference.start(&params);
+                generated.start(&gp);
+                let start = reference.z().clone();
+                for it in 1..=iterations {
+                    let info = reference.iterate(&qp);
+                    generated.iterate(&gp);
+                    assert!(
+                        info.step > 0.0 && info.residual_after < info.residual_before,
+                        "{} seed {i} iteration {it}: {info:?}",
+                        $name
+                    );
+                    fraction_steps += usize::from(info.capped);
+                    let f = $m::flat(&generated);
+                    let what = format!("{} outside start {i} after {it} iterations", $name);
+                    assert_close(&format!("{what}: z"), &f.z, v(reference.z()), TOL);
+                    assert_close(&format!("{what}: s"), &f.s, v(reference.slacks()), TOL);
+                    assert_close(&format!("{what}: nu"), &f.nu, v(reference.nu()), TOL);
+                }
+                generated.finish(&gp);
+                let (gs, rs) = (generated.status(), reference.status(&qp));
+                assert_eq!(gs.line_search_capped, rs.line_search_capped);
+                assert!(
+                    (reference.z() - &start).amax() > 0.1,
+                    "{} seed {i}: the plan hardly moved",
+                    $name
+                );
+            }
+            // The instances do exercise the fraction-to-the-boundary step.
+            assert!(fraction_steps > 0, "{}", $name);
         }
-        generated.finish(&gp);
-        let (gs, rs) = (generated.status(), reference.status(&qp));
-        assert_eq!(gs.line_search_capped, rs.line_search_capped);
-        assert!(
-            (reference.z() - &start).amax() > 0.1,
-            "seed {i}: the plan hardly moved"
-        );
-    }
-    // The instances do exercise the fraction-to-the-boundary step.
-    assert!(fraction_steps > 0);
+    };
 }
+
+far_outside_start!(
+    axis_far_outside_start_moves_and_agrees,
+    ardrone_axis,
+    "ardrone_axis"
+);
+far_outside_start!(
+    planar_far_outside_start_moves_and_agrees,
+    ardrone_planar,
+    "ardrone_planar"
+);
