@@ -61,3 +61,21 @@ pub fn block_diag(m: &DMatrix<f64>, copies: usize) -> DMatrix<f64> {
     }
     out
 }
+
+/// `m` as a list of its rows (`rows_of(m)[i][j] = m[(i, j)]`), the form the
+/// JSON reports and the solver description write matrices in.
+pub fn rows_of(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_of_lists_the_rows() {
+        let m = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(rows_of(&m), vec![vec![1.0, 2.0, 3.0], vec![4.0, 5.0, 6.0]]);
+        assert!(rows_of(&DMatrix::zeros(0, 2)).is_empty());
+    }
+}

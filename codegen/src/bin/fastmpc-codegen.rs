@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 
 use fastmpc_codegen::export::export_qp;
+use fastmpc_codegen::model::rows_of;
 use fastmpc_codegen::params_file::{bound_name, default_params, load_params};
 use fastmpc_codegen::reference::{ReferenceSolver, Status};
 use fastmpc_codegen::{Params, Problem};
@@ -222,10 +223,6 @@ fn read_params(problem: &Problem, file: Option<&Path>) -> Result<Params, String>
         Some(path) => load_params(problem, path).map_err(|e| e.to_string()),
         None => Ok(default_params(problem)),
     }
-}
-
-fn rows_of(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
-    m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
 
 fn inspect(problem: &Problem) -> Value {
