@@ -275,14 +275,7 @@ pub fn export_qp(problem: &Problem, params: &Params) -> FlatQp {
 mod tests {
     use super::*;
     use crate::reference::ReferenceSolver;
-
-    fn model(name: &str) -> Problem {
-        crate::load(format!(
-            "{}/../generated/models/{name}.toml",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .expect("shipped model loads")
-    }
+    use crate::test_models::model;
 
     #[test]
     fn csc_from_triplets_sorts_and_sums() {

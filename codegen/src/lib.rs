@@ -25,3 +25,18 @@ pub mod export;
 pub mod params_file;
 pub mod target;
 pub use builder::Builder;
+
+/// What the unit tests share.
+#[cfg(test)]
+pub(crate) mod test_models {
+    use crate::Problem;
+
+    /// A model shipped in `generated/models/`; panics when it does not load.
+    pub fn model(name: &str) -> Problem {
+        crate::load(format!(
+            "{}/../generated/models/{name}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("shipped model loads")
+    }
+}

@@ -451,14 +451,7 @@ pub fn check_params(problem: &Problem, params: &Params) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn model(name: &str) -> Problem {
-        crate::load(format!(
-            "{}/../generated/models/{name}.toml",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .expect("shipped model loads")
-    }
+    use crate::test_models::model;
 
     fn error(problem: &Problem, text: &str) -> String {
         parse_params(problem, text, "p.json")

@@ -57,14 +57,7 @@ pub fn target_state_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn model(name: &str) -> Problem {
-        crate::load(format!(
-            "{}/../generated/models/{name}.toml",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .expect("shipped model loads")
-    }
+    use crate::test_models::model;
 
     /// Deterministic pseudo-random numbers in [-1, 1] (no rand dependency here).
     fn numbers(seed: u64, n: usize) -> DVector<f64> {
