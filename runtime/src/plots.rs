@@ -227,53 +227,28 @@ where
         .fold(1.0, f64::max);
     let panels = root.split_evenly((flights.len().max(1), 1));
     for ((panel, f), title) in panels.iter().zip(flights).zip(titles) {
-        let mut chart = ChartBuilder::on(panel)
-            .caption(title, (FAMILY, 20))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(55)
-            .build_cartesian_2d(0.0..t_max, -0.4..(limit + 0.45))
-            .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc("velocity (m/s)")
-            .label_style((FAMILY, 14))
-            .light_line_style(WHITE)
-            .draw()
-            .map_err(e)?;
-        for (level, name) in [(limit, "limit"), (-limit, "")] {
-            let s = chart
-                .draw_series(LineSeries::new(
-                    vec![(0.0, level), (t_max, level)],
-                    BLACK.stroke_width(1),
-                ))
-                .map_err(e)?;
-            if !name.is_empty() {
-                s.label(format!("limit {limit} m/s"))
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-            }
-        }
-        for (axis, name, c) in [(0, "x velocity", BLUE), (1, "y velocity", RED)] {
-            chart
-                .draw_series(LineSeries::new(
-                    f.samples.iter().map(|s| (s.t, s.velocity.get(axis))),
-                    c.stroke_width(2),
-                ))
-                .map_err(e)?
-                .label(name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .label_font((FAMILY, 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(e)?;
+        let velocity = |axis: usize| -> Vec<(f64, f64)> {
+            f.samples
+                .iter()
+                .map(|s| (s.t, s.velocity.get(axis)))
+                .collect()
+        };
+        draw_time_panel(
+            panel,
+            TimePanel {
+                title,
+                t_max,
+                y: -0.4..(limit + 0.45),
+                y_label_area: 55,
+                y_desc: "velocity (m/s)",
+                levels: vec![(limit, Some(format!("limit {limit} m/s"))), (-limit, None)],
+                series: [
+                    ("x velocity", BLUE, velocity(0)),
+                    ("y velocity", RED, velocity(1)),
+                ],
+                legend: SeriesLabelPosition::UpperRight,
+            },
+        )?;
     }
     Ok(())
 }
@@ -316,43 +291,90 @@ where
         (et, "(a) Tracking: target as setpoint"),
         (er, "(b) Regulation: target as origin"),
     ]) {
-        let mut chart = ChartBuilder::on(panel)
-            .caption(title, (FAMILY, 20))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_max, -bound..bound)
-            .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc("prediction error (mm)")
-            .label_style((FAMILY, 14))
-            .light_line_style(WHITE)
-            .draw()
-            .map_err(e)?;
-        for (name, c, pick) in [("x error", BLUE, 0), ("y error", RED, 1)] {
-            chart
-                .draw_series(LineSeries::new(
-                    data.iter()
-                        .map(|&(t, x, y)| (t, if pick == 0 { x } else { y })),
-                    c.stroke_width(2),
-                ))
-                .map_err(e)?
-                .label(name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .label_font((FAMILY, 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(e)?;
+        let x = data.iter().map(|&(t, x, _)| (t, x)).collect();
+        let y = data.iter().map(|&(t, _, y)| (t, y)).collect();
+        draw_time_panel(
+            panel,
+            TimePanel {
+                title,
+                t_max,
+                y: -bound..bound,
+                y_label_area: 60,
+                y_desc: "prediction error (mm)",
+                levels: Vec::new(),
+                series: [("x error", BLUE, x), ("y error", RED, y)],
+                legend: SeriesLabelPosition::LowerRight,
+            },
+        )?;
     }
+    Ok(())
+}
+
+/// `(legend entry, colour, points)` of one series of a [`TimePanel`].
+type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+
+/// One panel of x and y against time (Figs. 5b, 6, 7b).
+struct TimePanel<'a> {
+    title: &'a str,
+    t_max: f64,
+    y: std::ops::Range<f64>,
+    /// Width of the y label area (px).
+    y_label_area: u32,
+    y_desc: &'a str,
+    /// Black horizontal lines, each with its legend entry if any.
+    levels: Vec<(f64, Option<String>)>,
+    /// The x and the y series.
+    series: [Series<'a>; 2],
+    legend: SeriesLabelPosition,
+}
+
+/// Draw `p` on `panel`: caption, mesh, the levels, the series, the legend.
+fn draw_time_panel<DB: DrawingBackend>(panel: &DrawingArea<DB, Shift>, p: TimePanel) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(panel)
+        .caption(p.title, (FAMILY, 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(p.y_label_area)
+        .build_cartesian_2d(0.0..p.t_max, p.y)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc(p.y_desc)
+        .label_style((FAMILY, 14))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(e)?;
+    for (level, label) in p.levels {
+        let s = chart
+            .draw_series(LineSeries::new(
+                vec![(0.0, level), (p.t_max, level)],
+                BLACK.stroke_width(1),
+            ))
+            .map_err(e)?;
+        if let Some(label) = label {
+            s.label(label)
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        }
+    }
+    for (name, c, points) in p.series {
+        chart
+            .draw_series(LineSeries::new(points, c.stroke_width(2)))
+            .map_err(e)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FAMILY, 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(p.legend)
+        .draw()
+        .map_err(e)?;
     Ok(())
 }
 
