@@ -22,6 +22,7 @@ use super::ir::*;
 use super::linalg::{self, SymMat, packed, packed_strict};
 use super::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
 use crate::problem::{Problem, Softness, Value, Var};
+use crate::model::rows_of;
 use crate::reference::{FRACTION_TO_BOUNDARY, PULL_INSIDE, SLACK_MARGIN};
 
 /// Options of the description.
@@ -2195,10 +2196,4 @@ fn store_packed(t: &mut Tracer, arr: ArrayId, st: Stage, m: &SymMat) {
             t.store(arr, st.here(), packed(i, j), m[i][j]);
         }
     }
-}
-
-fn rows_of(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-        .collect()
 }
