@@ -947,14 +947,7 @@ pub fn converge(problem: &Problem, params: &Params, kappa_final: f64) -> Converg
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn model(name: &str) -> Problem {
-        crate::load(format!(
-            "{}/../generated/models/{name}.toml",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .expect("shipped model loads")
-    }
+    use crate::test_models::model;
 
     fn axis_params(p: &Problem) -> Params {
         let mut params = Params::zeros(p);
