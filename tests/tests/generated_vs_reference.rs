@@ -110,6 +110,13 @@ fn v(x: &DVector<f64>) -> &[f64] {
 /// barrier curvatures up to 1e6.
 const TOL: f64 = 1e-12;
 
+/// z, the slacks and nu of a generated solver equal the reference's to TOL.
+fn assert_same_point(what: &str, f: &Flat, reference: &ReferenceSolver) {
+    assert_close(&format!("{what}: z"), &f.z, v(reference.z()), TOL);
+    assert_close(&format!("{what}: s"), &f.s, v(reference.slacks()), TOL);
+    assert_close(&format!("{what}: nu"), &f.nu, v(reference.nu()), TOL);
+}
+
 macro_rules! iteration_by_iteration {
     ($test:ident, $m:ident, $name:literal, $instances:expr) => {
         #[test]
@@ -130,11 +137,8 @@ macro_rules! iteration_by_iteration {
                         reference.iterate(&qp);
                         generated.iterate(&gp);
                     }
-                    let f = $m::flat(&generated);
                     let what = format!("{} instance {instance} after {it} iterations", $name);
-                    assert_close(&format!("{what}: z"), &f.z, v(reference.z()), TOL);
-                    assert_close(&format!("{what}: s"), &f.s, v(reference.slacks()), TOL);
-                    assert_close(&format!("{what}: nu"), &f.nu, v(reference.nu()), TOL);
+                    assert_same_point(&what, &$m::flat(&generated), &reference);
                 }
                 generated.finish(&gp);
                 let (gs, rs) = (generated.status(), reference.status(&qp));
@@ -288,11 +292,8 @@ macro_rules! far_outside_start {
                         $name
                     );
                     fraction_steps += usize::from(info.capped);
-                    let f = $m::flat(&generated);
                     let what = format!("{} outside start {i} after {it} iterations", $name);
-                    assert_close(&format!("{what}: z"), &f.z, v(reference.z()), TOL);
-                    assert_close(&format!("{what}: s"), &f.s, v(reference.slacks()), TOL);
-                    assert_close(&format!("{what}: nu"), &f.nu, v(reference.nu()), TOL);
+                    assert_same_point(&what, &$m::flat(&generated), &reference);
                 }
                 generated.finish(&gp);
                 let (gs, rs) = (generated.status(), reference.status(&qp));

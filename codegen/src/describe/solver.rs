@@ -21,8 +21,8 @@ use nalgebra::DMatrix;
 use super::ir::*;
 use super::linalg::{self, SymMat, packed, packed_strict};
 use super::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
-use crate::problem::{Problem, Softness, Value, Var};
 use crate::model::rows_of;
+use crate::problem::{Problem, Softness, Value, Var};
 use crate::reference::{FRACTION_TO_BOUNDARY, PULL_INSIDE, SLACK_MARGIN};
 
 /// Options of the description.
