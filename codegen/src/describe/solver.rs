@@ -1,8 +1,9 @@
 //! The Fast MPC solve written once, over symbols: tracing it yields the
 //! [`Program`]. Follows the algorithm pinned in `crate::reference` exactly
-//! (same start, same residuals, same Newton step, same line search); the
-//! arithmetic inside a step differs only in its order and in using `L D L'`
-//! where the reference uses Cholesky, so results agree to round-off.
+//! (same start, same residuals, same Newton step, same line search), in the
+//! same order of operations as `reference/newton.rs`: folding uses exact
+//! identities only, so the two agree bit for bit. Reordering a sum here
+//! needs the same change there (the multipliers inherit Y's conditioning).
 //!
 //! Per Newton iteration (ALGORITHM.md section 2):
 //! 1. `prepare`, per stage: row slacks, residuals, Phi_k and its `L D L'`
