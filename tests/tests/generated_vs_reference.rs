@@ -32,7 +32,7 @@ struct Flat {
 macro_rules! generated_model {
     ($m:ident) => {
         mod $m {
-            use super::{Flat, Problem, set_polytopes};
+            use super::{Flat, Problem, ReferenceSolver, StructuredQp, set_polytopes};
             pub use fastmpc_generated::$m::{HORIZON, Params, SOFT_ROWS, Solver};
 
             pub fn params(problem: &Problem, p: &fastmpc_codegen::Params) -> Params {
@@ -45,6 +45,19 @@ macro_rules! generated_model {
                 }
                 set_polytopes(problem, p, &mut g);
                 g
+            }
+
+            /// Both solvers started on `p`, with the QP the reference iterates on.
+            pub fn started(
+                problem: &Problem,
+                p: &fastmpc_codegen::Params,
+            ) -> (StructuredQp, Params, ReferenceSolver, Solver) {
+                let (qp, gp) = (StructuredQp::new(problem, p), params(problem, p));
+                let mut reference = ReferenceSolver::new(problem);
+                let mut generated = Solver::new();
+                reference.start(p);
+                generated.start(&gp);
+                (qp, gp, reference, generated)
             }
 
             pub fn flat(s: &Solver) -> Flat {
@@ -126,12 +139,7 @@ macro_rules! iteration_by_iteration {
             let iterations = problem.settings.iterations;
             for instance in 0..$instances {
                 let params = random_params(&problem, &mut rng);
-                let qp = StructuredQp::new(&problem, &params);
-                let gp = $m::params(&problem, &params);
-                let mut reference = ReferenceSolver::new(&problem);
-                let mut generated = $m::Solver::new();
-                reference.start(&params);
-                generated.start(&gp);
+                let (qp, gp, mut reference, mut generated) = $m::started(&problem, &params);
                 for it in 0..=iterations {
                     if it > 0 {
                         reference.iterate(&qp);
@@ -276,12 +284,7 @@ macro_rules! far_outside_start {
             let mut fraction_steps = 0;
             for i in 0..40 {
                 let params = outside_start(&problem, 4000 + i);
-                let qp = StructuredQp::new(&problem, &params);
-                let gp = $m::params(&problem, &params);
-                let mut reference = ReferenceSolver::new(&problem);
-                let mut generated = $m::Solver::new();
-                reference.start(&params);
-                generated.start(&gp);
+                let (qp, gp, mut reference, mut generated) = $m::started(&problem, &params);
                 let start = reference.z().clone();
                 for it in 1..=iterations {
                     let info = reference.iterate(&qp);
@@ -291,7 +294,7 @@ macro_rules! far_outside_start {
                         "{} seed {i} iteration {it}: {info:?}",
                         $name
                     );
-                    fraction_steps += usize::from(info.capped);
+                    fraction_steps += usize::from(info.to_boundary);
                     let what = format!("{} outside start {i} after {it} iterations", $name);
                     assert_same_point(&what, &$m::flat(&generated), &reference);
                 }

@@ -184,6 +184,9 @@ pub struct IterationInfo {
     pub capped: bool,
     /// Whether every Phi and Y block could be factored.
     pub factored: bool,
+    /// Whether phase 1's shrinks were not enough and the step went a
+    /// fraction of the way to the nearest boundary.
+    pub to_boundary: bool,
     /// Residual norm before and after the iteration.
     pub residual_before: f64,
     pub residual_after: f64,
@@ -543,6 +546,7 @@ impl ReferenceSolver {
             step: 0.0,
             capped: true,
             factored: false,
+            to_boundary: false,
             residual_before,
             residual_after: residual_before,
         };
@@ -553,11 +557,13 @@ impl ReferenceSolver {
             return info;
         };
         info.factored = true;
-        let (step, capped, trial) = self.line_search(qp, &point, &dir);
-        self.capped |= capped;
+        let search = self.line_search(qp, &point, &dir);
+        let step = search.step;
+        self.capped |= search.capped;
         info.step = step;
-        info.capped = capped;
-        match trial {
+        info.capped = search.capped;
+        info.to_boundary = search.to_boundary;
+        match search.trial {
             Some(trial) => {
                 self.z += &dir.dz * step;
                 self.s += &dir.ds * step;

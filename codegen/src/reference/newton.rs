@@ -47,6 +47,21 @@ pub(super) struct Point {
 }
 
 impl Point {
+    /// A point to fill stage by stage: `stages` stages, `soft` soft rows.
+    fn empty(stages: usize, soft: usize, rp: DVector<f64>, rp2: f64) -> Point {
+        Point {
+            rlin: Vec::with_capacity(stages),
+            rd: Vec::with_capacity(stages),
+            t: Vec::with_capacity(stages),
+            inv_t: Vec::with_capacity(stages),
+            rs: DVector::zeros(soft),
+            inv_s: DVector::zeros(soft),
+            rp,
+            rp2,
+            res2: 0.0,
+        }
+    }
+
     /// `||(r_d, r_s, r_p)||`.
     pub fn norm(&self) -> f64 {
         self.res2.sqrt()
@@ -56,6 +71,17 @@ impl Point {
     pub fn norms(&self) -> (f64, f64) {
         (self.rp2.sqrt(), (self.res2 - self.rp2).max(0.0).sqrt())
     }
+}
+
+/// What the line search chose.
+pub(super) struct Search {
+    pub step: f64,
+    /// A phase hit its bound.
+    pub capped: bool,
+    /// Phase 1's shrinks were not enough: the fraction-to-the-boundary step.
+    pub to_boundary: bool,
+    /// The residual at the step (None when nothing moves).
+    pub trial: Option<Point>,
 }
 
 /// A Newton direction and what the line search reads of it.
@@ -204,17 +230,7 @@ impl ReferenceSolver {
     pub(super) fn point(&self, qp: &StructuredQp) -> Point {
         let (nx, th) = (self.problem.nx(), self.problem.horizon);
         let ns = self.s.len();
-        let mut p = Point {
-            rlin: Vec::with_capacity(th + 1),
-            rd: Vec::with_capacity(th + 1),
-            t: Vec::with_capacity(th + 1),
-            inv_t: Vec::with_capacity(th + 1),
-            rs: DVector::zeros(ns),
-            inv_s: DVector::zeros(ns),
-            rp: DVector::zeros(self.nu.len()),
-            rp2: 0.0,
-            res2: 0.0,
-        };
+        let mut p = Point::empty(th + 1, ns, DVector::zeros(self.nu.len()), 0.0);
         for k in 0..=th {
             let zk: Vec<f64> = self
                 .z
@@ -269,18 +285,9 @@ impl ReferenceSolver {
     fn trial(&self, qp: &StructuredQp, p: &Point, dir: &Step, step: f64) -> Point {
         let th = self.problem.horizon;
         let one_minus = 1.0 - step;
-        let mut q = Point {
-            rlin: Vec::with_capacity(th + 1),
-            rd: Vec::with_capacity(th + 1),
-            t: Vec::with_capacity(th + 1),
-            inv_t: Vec::with_capacity(th + 1),
-            rs: p.rs.clone(),
-            inv_s: p.inv_s.clone(),
-            rp: &p.rp * one_minus,
-            rp2: (one_minus * one_minus) * p.rp2,
-            res2: 0.0,
-        };
-        q.res2 = q.rp2;
+        let rp2 = (one_minus * one_minus) * p.rp2;
+        let mut q = Point::empty(th + 1, p.rs.len(), &p.rp * one_minus, rp2);
+        q.res2 = rp2;
         for k in 0..=th {
             let rlin = DVector::from_fn(self.sizes[k], |l, _| p.rlin[k][l] + step * dir.dlin[k][l]);
             let margins = (0..qp.stages[k].rows.len())
@@ -370,11 +377,11 @@ impl ReferenceSolver {
             let w = (k >= 1).then(|| solve_lower_cols(&sf.l, &self.d_blocks[k - 1].transpose()));
             if let Some(u) = &u {
                 yee.push(weighted_gram(u, &sf.inv_d, u));
-                ev.push(u.tr_mul_ordered(&dy));
+                ev.push(tr_mul(u, &dy));
             }
             if let Some(w) = &w {
                 ydd.push(weighted_gram(w, &sf.inv_d, w));
-                dv.push(w.tr_mul_ordered(&dy));
+                dv.push(tr_mul(w, &dy));
                 if let Some(u) = &u {
                     yde.push(weighted_gram(w, &sf.inv_d, u));
                 }
@@ -382,7 +389,7 @@ impl ReferenceSolver {
                     let f = solve_lower_cols(&sf.l, &self.f_block.transpose());
                     ydf = weighted_gram(w, &sf.inv_d, &f);
                     yff = weighted_gram(&f, &sf.inv_d, &f);
-                    fv = f.tr_mul_ordered(&dy);
+                    fv = tr_mul(&f, &dy);
                 }
             }
         }
@@ -469,14 +476,8 @@ impl ReferenceSolver {
     }
 
     /// The bounded two-phase line search (module docs of [`super`]) from
-    /// `p` along `dir`: the step, whether it was capped, and the residual at
-    /// the step (None when nothing moves).
-    pub(super) fn line_search(
-        &self,
-        qp: &StructuredQp,
-        p: &Point,
-        dir: &Step,
-    ) -> (f64, bool, Option<Point>) {
+    /// `p` along `dir`.
+    pub(super) fn line_search(&self, qp: &StructuredQp, p: &Point, dir: &Step) -> Search {
         let (alpha, beta, m) = (
             self.settings.alpha,
             self.settings.beta,
@@ -491,27 +492,41 @@ impl ReferenceSolver {
             }
             step *= beta;
         }
-        if !feasible {
+        let to_boundary = !feasible;
+        if to_boundary {
             // The fraction of the way to the nearest boundary (0 when gamma
             // is infinite: nothing moves).
             step = FRACTION_TO_BOUNDARY / dir.gamma;
             if step.is_nan() || step <= 0.0 {
-                return (0.0, true, None);
+                return Search {
+                    step: 0.0,
+                    capped: true,
+                    to_boundary,
+                    trial: None,
+                };
             }
         }
-        // After M shrinks the step is taken untested (capped).
-        for left in (0..=m).rev() {
-            let trial = self.trial(qp, p, dir, step);
-            if left == 0 {
-                return (step, true, Some(trial));
-            }
+        let mut trial = self.trial(qp, p, dir, step);
+        for _ in 0..m {
             let f = 1.0 - alpha * step;
             if trial.res2 <= (f * f) * p.res2 {
-                return (step, !feasible, Some(trial));
+                return Search {
+                    step,
+                    capped: to_boundary,
+                    to_boundary,
+                    trial: Some(trial),
+                };
             }
             step *= beta;
+            trial = self.trial(qp, p, dir, step);
         }
-        unreachable!("the loop returns at left == 0")
+        // After M shrinks the step is taken untested (capped).
+        Search {
+            step,
+            capped: true,
+            to_boundary,
+            trial: Some(trial),
+        }
     }
 }
 
@@ -553,7 +568,7 @@ fn factor_block(
                 schur[(i, j)] -= gram[(i, j)];
             }
         }
-        let gy = g.tr_mul_ordered(&pb.yhat);
+        let gy = tr_mul(&g, &pb.yhat);
         rhs -= gy;
     }
     let (l, inv_d) = ldl(&schur)?;
@@ -631,15 +646,9 @@ fn weighted_gram(u: &DMatrix<f64>, w: &DVector<f64>, v: &DMatrix<f64>) -> DMatri
     })
 }
 
-/// `M' x` with each entry summed in row order.
-trait TrMulOrdered {
-    fn tr_mul_ordered(&self, x: &DVector<f64>) -> DVector<f64>;
-}
-
-impl TrMulOrdered for DMatrix<f64> {
-    fn tr_mul_ordered(&self, x: &DVector<f64>) -> DVector<f64> {
-        DVector::from_fn(self.ncols(), |j, _| {
-            dot(self.column(j).iter().copied(), x.iter().copied())
-        })
-    }
+/// `M' x`, each entry summed in row order.
+fn tr_mul(m: &DMatrix<f64>, x: &DVector<f64>) -> DVector<f64> {
+    DVector::from_fn(m.ncols(), |j, _| {
+        dot(m.column(j).iter().copied(), x.iter().copied())
+    })
 }
