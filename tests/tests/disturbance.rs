@@ -114,16 +114,22 @@ fn hover(scenario: &Scenario, convexifier: Convexifier, estimate: bool) -> f64 {
     e
 }
 
-#[test]
-fn wind_is_rejected_with_the_disturbance_estimate_only() {
-    let scenario = hover_scenario("wind_mps = [0.3, -0.25]");
-    let with = hover(&scenario, Convexifier::Orthogonal, true);
-    let without = hover(&scenario, Convexifier::Orthogonal, false);
+/// On the orthogonal convexifier the hover error is at most 1 cm with the
+/// disturbance estimate, and at least 1.5 cm and ten times that without.
+fn orthogonal_needs_the_estimate(scenario: &Scenario) {
+    let with = hover(scenario, Convexifier::Orthogonal, true);
+    let without = hover(scenario, Convexifier::Orthogonal, false);
     assert!(with <= 0.01, "with the estimate: {with} m");
     assert!(
         without >= 0.015 && without >= 10.0 * with,
         "without the estimate: {without} m (with: {with} m)"
     );
+}
+
+#[test]
+fn wind_is_rejected_with_the_disturbance_estimate_only() {
+    let scenario = hover_scenario("wind_mps = [0.3, -0.25]");
+    orthogonal_needs_the_estimate(&scenario);
     let polygon = hover(&scenario, Convexifier::Polygon, true);
     assert!(polygon <= 0.01, "polygon, with the estimate: {polygon} m");
 }
@@ -131,11 +137,5 @@ fn wind_is_rejected_with_the_disturbance_estimate_only() {
 #[test]
 fn push_and_gain_error_are_rejected_with_the_disturbance_estimate() {
     let scenario = hover_scenario("acceleration_mps2 = [-0.3, 0.2]\ngain_error = 0.15");
-    let with = hover(&scenario, Convexifier::Orthogonal, true);
-    let without = hover(&scenario, Convexifier::Orthogonal, false);
-    assert!(with <= 0.01, "with the estimate: {with} m");
-    assert!(
-        without >= 0.015 && without >= 10.0 * with,
-        "without the estimate: {without} m (with: {with} m)"
-    );
+    orthogonal_needs_the_estimate(&scenario);
 }
