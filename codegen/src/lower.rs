@@ -1151,6 +1151,7 @@ impl Source<'_> {
             beta: *s.beta.get_ref(),
             max_backtracks: *s.max_backtracks.get_ref(),
             warm_start: s.warm_start,
+            factorization: *s.factorization.get_ref(),
         };
         let checks = [
             (

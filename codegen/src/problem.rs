@@ -24,6 +24,35 @@ pub struct Settings {
     pub max_backtracks: usize,
     /// Start each solve from the previous solution shifted by one stage.
     pub warm_start: bool,
+    /// How the Newton system is factored.
+    pub factorization: Factorization,
+}
+
+/// How the Newton system `[Phi C'; C 0]` is factored (ALGORITHM.md sections 2
+/// and 8). Both give the same exact Newton step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Factorization {
+    /// The cheaper of the two that applies (decided when the spec is validated).
+    #[default]
+    Auto,
+    /// The Schur complement `Y = C Phi^-1 C'` (Wang and Boyd): needs every
+    /// Phi block positive definite (every variable weighted or bounded).
+    Schur,
+    /// A Riccati recursion over the stages: needs only `R + B' P B > 0`, so
+    /// it takes semi-definite state weights.
+    Riccati,
+}
+
+impl Factorization {
+    /// The spec's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Factorization::Auto => "auto",
+            Factorization::Schur => "schur",
+            Factorization::Riccati => "riccati",
+        }
+    }
 }
 
 impl Default for Settings {
@@ -35,6 +64,7 @@ impl Default for Settings {
             beta: 0.9,
             max_backtracks: 30,
             warm_start: true,
+            factorization: Factorization::Auto,
         }
     }
 }

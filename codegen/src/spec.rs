@@ -223,6 +223,7 @@ pub struct SolverSpec {
     pub beta: Spanned<f64>,
     pub max_backtracks: Spanned<usize>,
     pub warm_start: bool,
+    pub factorization: Spanned<crate::problem::Factorization>,
 }
 
 impl Default for SolverSpec {
@@ -235,6 +236,7 @@ impl Default for SolverSpec {
             beta: Spanned::new(0..0, d.beta),
             max_backtracks: Spanned::new(0..0, d.max_backtracks),
             warm_start: d.warm_start,
+            factorization: Spanned::new(0..0, d.factorization),
         }
     }
 }

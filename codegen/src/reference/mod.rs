@@ -132,6 +132,7 @@ use nalgebra::{DMatrix, DVector, DVectorView};
 use newton::Point;
 
 mod newton;
+mod riccati;
 
 use crate::params::{Params, StructuredQp};
 use crate::problem::{Problem, Settings, Value};

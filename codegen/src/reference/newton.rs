@@ -25,6 +25,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::{FRACTION_TO_BOUNDARY, ReferenceSolver};
 use crate::params::StructuredQp;
+use crate::problem::Factorization;
 
 /// The residual at the current point, as the next iteration reads it.
 #[derive(Debug, Clone)]
@@ -40,7 +41,7 @@ pub(super) struct Point {
     rs: DVector<f64>,
     inv_s: DVector<f64>,
     /// `r_p`: the dynamics blocks, then the terminal rows.
-    rp: DVector<f64>,
+    pub rp: DVector<f64>,
     /// `||r_p||^2` and `||(r_d, r_s, r_p)||^2`.
     rp2: f64,
     res2: f64,
@@ -98,7 +99,7 @@ pub(super) struct Step {
 }
 
 /// `sum_i a_i b_i`, in index order from 0.
-fn dot(a: impl Iterator<Item = f64>, b: impl Iterator<Item = f64>) -> f64 {
+pub(super) fn dot(a: impl Iterator<Item = f64>, b: impl Iterator<Item = f64>) -> f64 {
     a.zip(b).fold(0.0, |acc, (x, y)| acc + x * y)
 }
 
@@ -302,16 +303,24 @@ impl ReferenceSolver {
     }
 
     /// The Newton direction at `p` (section 3 of ALGORITHM.md): soft slacks
-    /// eliminated per row, Phi = L D L' per stage, Y's block L D L' with the
-    /// terminal block last, then dnu, dz, ds and the step bound. `None` when
-    /// a pivot is not positive (or not finite).
+    /// eliminated per row into each stage's Phi_k and rt_d, the step
+    /// `(dz, dnu)` by the problem's factorisation (Schur complement `Y` or a
+    /// Riccati recursion), then ds and the step bound. `None` when a pivot is
+    /// not positive (or not finite).
     pub(super) fn step_at(&self, qp: &StructuredQp, p: &Point) -> Option<Step> {
-        let (nx, th) = (self.problem.nx(), self.problem.horizon);
-        let nf = self.problem.terminal.len();
-        let kappa = self.kappa;
+        let systems = self.stage_systems(qp, p);
+        let (dz, dnu) = match self.settings.factorization {
+            Factorization::Riccati => self.riccati_direction(p, &systems)?,
+            Factorization::Schur | Factorization::Auto => self.schur_direction(p, &systems)?,
+        };
+        Some(self.step_tail(qp, p, &systems, dz, dnu))
+    }
 
-        // Per stage: rt_d, Phi = L D L', and Phi^-1 applied through L.
-        let mut stages: Vec<StageFactor> = Vec::with_capacity(th + 1);
+    /// Per stage: Phi_k (lower triangle) and rt_d with the soft slacks
+    /// eliminated (section 3 of ALGORITHM.md).
+    fn stage_systems(&self, qp: &StructuredQp, p: &Point) -> Vec<StageSystem> {
+        let kappa = self.kappa;
+        let mut systems = Vec::with_capacity(qp.stages.len());
         for (k, stage) in qp.stages.iter().enumerate() {
             let n = self.sizes[k];
             let mut rtd = p.rd[k].clone();
@@ -348,14 +357,29 @@ impl ReferenceSolver {
                     }
                 }
             }
-            let (l, inv_d) = ldl(&phi)?;
-            stages.push(StageFactor {
+            systems.push(StageSystem {
                 rtd,
-                l,
-                inv_d,
+                phi,
                 h_row,
                 inv_hss,
             });
+        }
+        systems
+    }
+
+    /// `(dz, dnu)` through the Schur complement: Phi_k = L D L' per stage,
+    /// Y's block L D L' with the terminal block last, back substitution for
+    /// dnu, then `dz = -Phi^-1 (rt_d + C' dnu)`.
+    fn schur_direction(
+        &self,
+        p: &Point,
+        systems: &[StageSystem],
+    ) -> Option<(DVector<f64>, DVector<f64>)> {
+        let (nx, th) = (self.problem.nx(), self.problem.horizon);
+        let nf = self.problem.terminal.len();
+        let mut stages: Vec<(DMatrix<f64>, DVector<f64>)> = Vec::with_capacity(th + 1);
+        for sys in systems {
+            stages.push(ldl(&sys.phi)?);
         }
 
         // Y's pieces per stage: U = L^-1 E', W = L^-1 D', F = L^-1 F',
@@ -370,25 +394,25 @@ impl ReferenceSolver {
             DMatrix::zeros(nf, nf),
             DVector::zeros(nf),
         );
-        for (k, sf) in stages.iter().enumerate() {
-            let y = solve_lower(&sf.l, &sf.rtd);
-            let dy = y.component_mul(&sf.inv_d);
-            let u = (k < th).then(|| solve_lower_cols(&sf.l, &self.e_blocks[k].transpose()));
-            let w = (k >= 1).then(|| solve_lower_cols(&sf.l, &self.d_blocks[k - 1].transpose()));
+        for (k, ((l, inv_d), sys)) in stages.iter().zip(systems).enumerate() {
+            let y = solve_lower(l, &sys.rtd);
+            let dy = y.component_mul(inv_d);
+            let u = (k < th).then(|| solve_lower_cols(l, &self.e_blocks[k].transpose()));
+            let w = (k >= 1).then(|| solve_lower_cols(l, &self.d_blocks[k - 1].transpose()));
             if let Some(u) = &u {
-                yee.push(weighted_gram(u, &sf.inv_d, u));
+                yee.push(weighted_gram(u, inv_d, u));
                 ev.push(tr_mul(u, &dy));
             }
             if let Some(w) = &w {
-                ydd.push(weighted_gram(w, &sf.inv_d, w));
+                ydd.push(weighted_gram(w, inv_d, w));
                 dv.push(tr_mul(w, &dy));
                 if let Some(u) = &u {
-                    yde.push(weighted_gram(w, &sf.inv_d, u));
+                    yde.push(weighted_gram(w, inv_d, u));
                 }
                 if k == th && nf > 0 {
-                    let f = solve_lower_cols(&sf.l, &self.f_block.transpose());
-                    ydf = weighted_gram(w, &sf.inv_d, &f);
-                    yff = weighted_gram(&f, &sf.inv_d, &f);
+                    let f = solve_lower_cols(l, &self.f_block.transpose());
+                    ydf = weighted_gram(w, inv_d, &f);
+                    yff = weighted_gram(&f, inv_d, &f);
                     fv = tr_mul(&f, &dy);
                 }
             }
@@ -434,19 +458,40 @@ impl ReferenceSolver {
                 .copy_from(&solve_upper(&blocks[j].l, &rhs));
         }
 
-        // dz = -Phi^-1 (rt_d + C' dnu), d_lin = 2H dz + C' dnu, ds, dt, gamma.
+        // dz = -Phi^-1 (rt_d + C' dnu)
         let mut dz = DVector::zeros(self.z.len());
+        for (k, ((l, inv_d), sys)) in stages.iter().zip(systems).enumerate() {
+            let rhs = &sys.rtd + self.c_transpose(k, &dnu);
+            let x = solve_upper(l, &solve_lower(l, &rhs).component_mul(inv_d));
+            for (i, v) in x.iter().enumerate() {
+                dz[self.offsets[k] + i] = -v;
+            }
+        }
+        Some((dz, dnu))
+    }
+
+    /// What every factorisation shares once `(dz, dnu)` is known:
+    /// `d_lin = 2H dz + C' dnu`, ds, dt and the step bound gamma.
+    fn step_tail(
+        &self,
+        qp: &StructuredQp,
+        p: &Point,
+        systems: &[StageSystem],
+        dz: DVector<f64>,
+        dnu: DVector<f64>,
+    ) -> Step {
+        let th = self.problem.horizon;
         let mut ds = DVector::zeros(self.s.len());
         let mut dlin = Vec::with_capacity(th + 1);
         let mut dt = Vec::with_capacity(th + 1);
         let mut gamma = 0.0f64;
-        for (k, sf) in stages.iter().enumerate() {
+        for (k, sys) in systems.iter().enumerate() {
             let ctd = self.c_transpose(k, &dnu);
-            let rhs = &sf.rtd + &ctd;
-            let x = solve_upper(&sf.l, &solve_lower(&sf.l, &rhs).component_mul(&sf.inv_d));
-            let dzk: Vec<f64> = x.iter().map(|v| -v).collect();
-            dz.rows_mut(self.offsets[k], self.sizes[k])
-                .copy_from_slice(&dzk);
+            let dzk: Vec<f64> = dz
+                .rows(self.offsets[k], self.sizes[k])
+                .iter()
+                .copied()
+                .collect();
             dlin.push(self.two_h(qp, k, &dzk, false) + &ctd);
             let mut dtk = Vec::with_capacity(qp.stages[k].rows.len());
             for i in 0..qp.stages[k].rows.len() {
@@ -454,7 +499,7 @@ impl ReferenceSolver {
                 let d = match self.slack_of[k][i] {
                     Some(j) => {
                         // ds = -(r_s - h a'dz) / H_ss
-                        ds[j] = (sf.h_row[i] * adz - p.rs[j]) * sf.inv_hss[i];
+                        ds[j] = (sys.h_row[i] * adz - p.rs[j]) * sys.inv_hss[i];
                         gamma = gamma.max(-(ds[j] * p.inv_s[j]));
                         ds[j] - adz
                     }
@@ -465,14 +510,14 @@ impl ReferenceSolver {
             }
             dt.push(dtk);
         }
-        Some(Step {
+        Step {
             dz,
             ds,
             dnu,
             dlin,
             dt,
             gamma,
-        })
+        }
     }
 
     /// The bounded two-phase line search (module docs of [`super`]) from
@@ -530,11 +575,12 @@ impl ReferenceSolver {
     }
 }
 
-/// Stage k's pieces of the Newton system.
-struct StageFactor {
-    rtd: DVector<f64>,
-    l: DMatrix<f64>,
-    inv_d: DVector<f64>,
+/// Stage k's pieces of the Newton system, soft slacks eliminated.
+pub(super) struct StageSystem {
+    /// Reduced dual residual rt_d.
+    pub rtd: DVector<f64>,
+    /// Phi_k; only its lower triangle is meaningful.
+    pub phi: DMatrix<f64>,
     /// Per row (soft rows only): `h` and `1 / H_ss`.
     h_row: Vec<f64>,
     inv_hss: Vec<f64>,
@@ -578,7 +624,7 @@ fn factor_block(
 
 /// `L D L'` of a symmetric matrix (lower triangle read): `L` unit lower and
 /// `1 / D`; `None` when a pivot is not positive and finite.
-fn ldl(m: &DMatrix<f64>) -> Option<(DMatrix<f64>, DVector<f64>)> {
+pub(super) fn ldl(m: &DMatrix<f64>) -> Option<(DMatrix<f64>, DVector<f64>)> {
     let n = m.nrows();
     let mut l = DMatrix::identity(n, n);
     let mut d = DVector::zeros(n);
@@ -606,7 +652,7 @@ fn ldl(m: &DMatrix<f64>) -> Option<(DMatrix<f64>, DVector<f64>)> {
 }
 
 /// `L^-1 b`, L unit lower.
-fn solve_lower(l: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
+pub(super) fn solve_lower(l: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
     let mut y = b.clone();
     for i in 0..y.len() {
         for k in 0..i {
@@ -617,7 +663,7 @@ fn solve_lower(l: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
 }
 
 /// `L'^-1 y`, L unit lower.
-fn solve_upper(l: &DMatrix<f64>, y: &DVector<f64>) -> DVector<f64> {
+pub(super) fn solve_upper(l: &DMatrix<f64>, y: &DVector<f64>) -> DVector<f64> {
     let n = y.len();
     let mut x = y.clone();
     for i in (0..n).rev() {
@@ -629,7 +675,7 @@ fn solve_upper(l: &DMatrix<f64>, y: &DVector<f64>) -> DVector<f64> {
 }
 
 /// `L^-1 P`, column by column.
-fn solve_lower_cols(l: &DMatrix<f64>, p: &DMatrix<f64>) -> DMatrix<f64> {
+pub(super) fn solve_lower_cols(l: &DMatrix<f64>, p: &DMatrix<f64>) -> DMatrix<f64> {
     let mut out = p.clone();
     for j in 0..p.ncols() {
         let col = solve_lower(l, &p.column(j).into_owned());
@@ -639,7 +685,7 @@ fn solve_lower_cols(l: &DMatrix<f64>, p: &DMatrix<f64>) -> DMatrix<f64> {
 }
 
 /// `U' diag(w) V`, each entry a sum in row order of `U_ki (w_k V_kj)`.
-fn weighted_gram(u: &DMatrix<f64>, w: &DVector<f64>, v: &DMatrix<f64>) -> DMatrix<f64> {
+pub(super) fn weighted_gram(u: &DMatrix<f64>, w: &DVector<f64>, v: &DMatrix<f64>) -> DMatrix<f64> {
     let wv = DMatrix::from_fn(v.nrows(), v.ncols(), |k, j| w[k] * v[(k, j)]);
     DMatrix::from_fn(u.ncols(), v.ncols(), |i, j| {
         dot(u.column(i).iter().copied(), wv.column(j).iter().copied())
@@ -647,7 +693,7 @@ fn weighted_gram(u: &DMatrix<f64>, w: &DVector<f64>, v: &DMatrix<f64>) -> DMatri
 }
 
 /// `M' x`, each entry summed in row order.
-fn tr_mul(m: &DMatrix<f64>, x: &DVector<f64>) -> DVector<f64> {
+pub(super) fn tr_mul(m: &DMatrix<f64>, x: &DVector<f64>) -> DVector<f64> {
     DVector::from_fn(m.ncols(), |j, _| {
         dot(m.column(j).iter().copied(), x.iter().copied())
     })
