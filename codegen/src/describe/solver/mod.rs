@@ -1,0 +1,642 @@
+//! The Fast MPC solve written once, over symbols: tracing it yields the
+//! [`Program`]. Follows the algorithm pinned in `crate::reference` exactly
+//! (same start, same residuals, same Newton step, same line search), in the
+//! same order of operations as `reference/newton.rs` and
+//! `reference/riccati.rs`: folding uses exact identities only, so the two
+//! agree bit for bit. Reordering a sum here needs the same change there (the
+//! multipliers inherit the Newton system's conditioning).
+//!
+//! One module per phase of the solve (ALGORITHM.md sections 2, 3 and 8):
+//! - [`workspace`]: the arrays, scalars and parameters;
+//! - [`start`]: x(0), the tracking cost, warm or cold start, pull inside,
+//!   soft slacks, the residual at the start;
+//! - [`residual`]: the residual of a point (and of a trial point);
+//! - per Newton iteration ([`Desc::iterate_fn`], below): the stage systems
+//!   (soft rows eliminated into Phi_k and rt_d), the step `(dz, dnu)` by one
+//!   of the [`factor`]isations (Schur complement or Riccati recursion), the
+//!   shared rest of the [`step`] (ds, dt, the step bound), the
+//!   [`line_search`], the [`update`];
+//! - [`status`]: the residual norms and finiteness of the returned point.
+
+// Index loops here read as the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
+use nalgebra::DMatrix;
+
+use super::ir::*;
+use super::linalg::{self, SymMat, packed, packed_strict};
+use super::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
+use crate::model::rows_of;
+use crate::problem::{Problem, Softness, Value, Var};
+
+mod factor;
+mod line_search;
+mod newton_system;
+mod update;
+mod residual;
+mod start;
+mod status;
+mod step;
+mod workspace;
+
+use workspace::{Arrays, Params, Scalars};
+
+/// Options of the description.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Options {
+    /// Unroll the horizon too: every stage gets its own straight-line code.
+    pub unroll_horizon: bool,
+}
+
+/// Describe the solver for `problem`.
+///
+/// Fails when a pivot of the Newton system is structurally zero: a variable
+/// with no cost and no constraint row makes Phi singular.
+pub fn describe(problem: &Problem, options: Options) -> Result<Program, Singular> {
+    let mut known: Knowledge = Knowledge::new();
+    loop {
+        let (program, written, singular) = trace_once(problem, options, known.clone());
+        if written == known {
+            if let Some(s) = singular.into_iter().next() {
+                return Err(s);
+            }
+            let mut program = program;
+            super::prune::prune(&mut program);
+            return Ok(program);
+        }
+        known = written;
+    }
+}
+
+/// A structurally singular Newton system.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Singular {
+    /// The variable whose pivot is zero.
+    pub variable: String,
+    pub stage: usize,
+}
+
+impl std::fmt::Display for Singular {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "`{}` at stage {} has no cost and no constraint row, so the Newton system (Phi) is singular; expected a positive weight on it in `cost.q`/`cost.qf`, or a box on it",
+            self.variable, self.stage
+        )
+    }
+}
+
+/// One row of a stage, resolved to uniform columns.
+#[derive(Debug, Clone)]
+struct Row {
+    terms: Vec<(usize, Value)>,
+    rhs: Value,
+    soft: Option<(Softness, usize)>,
+}
+
+
+struct Desc<'p> {
+    p: &'p Problem,
+    t: Tracer,
+    a: Arrays,
+    s: Scalars,
+    par: Params,
+    nx: usize,
+    nu: usize,
+    nf: usize,
+    horizon: usize,
+    options: Options,
+    /// Rows of each stage 0..=T.
+    rows: Vec<Vec<Row>>,
+    /// Structurally zero pivots found.
+    singular: Vec<Singular>,
+}
+
+fn trace_once(
+    problem: &Problem,
+    options: Options,
+    known: Knowledge,
+) -> (Program, Knowledge, Vec<Singular>) {
+    let mut t = Tracer::new(known);
+    let (nx, nu, nf, th) = (
+        problem.nx(),
+        problem.nu(),
+        problem.terminal.len(),
+        problem.horizon,
+    );
+    let _n = nx + nu;
+    let rows: Vec<Vec<Row>> = (0..=th)
+        .map(|k| {
+            let mut soft_i = 0;
+            problem
+                .stage_rows(k)
+                .into_iter()
+                .map(|r| {
+                    let soft = r.soft.map(|s| {
+                        soft_i += 1;
+                        (s, soft_i - 1)
+                    });
+                    Row {
+                        terms: r
+                            .terms
+                            .iter()
+                            .map(|&(v, val)| {
+                                let col = match v {
+                                    Var::State(i) => i,
+                                    Var::Input(j) => nx + j,
+                                };
+                                (col, val)
+                            })
+                            .collect(),
+                        rhs: r.rhs,
+                        soft,
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let (a, s, par) = workspace::allocate(&mut t, problem, &rows);
+    let mut d = Desc {
+        p: problem,
+        t,
+        a,
+        s,
+        par,
+        nx,
+        nu,
+        nf,
+        horizon: th,
+        options,
+        rows,
+        singular: Vec::new(),
+    };
+    let program = d.build();
+    let written = std::mem::take(&mut d.t.written);
+    (program, written, d.singular)
+}
+
+fn var_name(problem: &Problem, v: Var) -> String {
+    match v {
+        Var::State(i) => problem.state_names[i].clone(),
+        Var::Input(j) => problem.input_names[j].clone(),
+    }
+}
+
+fn mat(m: &DMatrix<f64>) -> SymMat {
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| Sym::C(m[(i, j)])).collect())
+        .collect()
+}
+
+impl Desc<'_> {
+    /// Stage class: rows and live variables are the same within a class.
+    fn class(&self, k: usize) -> usize {
+        if self.options.unroll_horizon {
+            k
+        } else if k == 0 {
+            0
+        } else if k < self.horizon {
+            1
+        } else {
+            2
+        }
+    }
+
+    /// Runs of consecutive stages in `range` with the same signature.
+    fn groups(
+        &self,
+        range: std::ops::Range<usize>,
+        sig: impl Fn(usize) -> Vec<usize>,
+    ) -> Vec<(usize, usize)> {
+        let mut out: Vec<(usize, usize)> = Vec::new();
+        for k in range {
+            match out.last_mut() {
+                Some((_, end)) if *end == k && sig(k - 1) == sig(k) => *end = k + 1,
+                _ => out.push((k, k + 1)),
+            }
+        }
+        out
+    }
+
+    /// Trace `f` for every stage of `range`, one loop per group.
+    fn per_stage(
+        &mut self,
+        what: &str,
+        range: std::ops::Range<usize>,
+        sig: impl Fn(&Self, usize) -> Vec<usize>,
+        reverse: bool,
+        f: &mut dyn FnMut(&mut Self, Stage),
+    ) {
+        let mut groups = self.groups(range, |k| sig(self, k));
+        if reverse {
+            groups.reverse();
+        }
+        for (a, b) in groups {
+            let comment = if b - a == 1 {
+                format!("{what}: stage {a}")
+            } else {
+                format!("{what}: stages {a}..{b}")
+            };
+            // The tracer's closure gets the tracer; `f` needs all of `self`:
+            // lend the tracer back into `self` around each call.
+            let mut t = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
+            t.for_stages(comment, a, b, reverse, |tt, st| {
+                std::mem::swap(tt, &mut self.t);
+                f(self, st);
+                std::mem::swap(tt, &mut self.t);
+            });
+            self.t = t;
+        }
+    }
+
+    fn stage_sig(&self, k: usize) -> Vec<usize> {
+        vec![self.class(k)]
+    }
+
+    fn pair_sig(&self, k: usize) -> Vec<usize> {
+        vec![self.class(k), self.class(k + 1)]
+    }
+
+    fn live(&self, k: usize) -> Vec<usize> {
+        let mut v = Vec::new();
+        if k >= 1 {
+            v.extend(0..self.nx);
+        }
+        if k < self.horizon {
+            v.extend(self.nx..self.nx + self.nu);
+        }
+        v
+    }
+
+    fn value(&mut self, v: Value, st: Stage) -> Sym {
+        match v {
+            Value::Fixed(c) => Sym::C(c),
+            Value::Bound { slot, negate } => {
+                let b = self.t.load_param(self.par.bounds[slot], None, 0);
+                if negate { self.t.neg(b) } else { b }
+            }
+            Value::Polytope { group, row, col } => {
+                let dims = self.p.polytopes[group].states.len();
+                match col {
+                    Some(c) => {
+                        self.t
+                            .load_param(self.par.poly_a[group], Some(st.at(-1)), row * dims + c)
+                    }
+                    None => self
+                        .t
+                        .load_param(self.par.poly_b[group], Some(st.at(-1)), row),
+                }
+            }
+        }
+    }
+
+    /// z_k in uniform columns (x then du); columns not of this stage are 0.
+    fn load_z(&mut self, st: Stage, k: usize, x: ArrayId, du: ArrayId) -> Vec<Sym> {
+        let mut z = vec![Sym::ZERO; self.nx + self.nu];
+        for c in self.live(k) {
+            z[c] = if c < self.nx {
+                self.t.load(x, st.here(), c)
+            } else {
+                self.t.load(du, st.here(), c - self.nx)
+            };
+        }
+        z
+    }
+
+    fn store_z(&mut self, st: Stage, k: usize, x: ArrayId, du: ArrayId, z: &[Sym]) {
+        for c in self.live(k) {
+            if c < self.nx {
+                self.t.store(x, st.here(), c, z[c]);
+            } else {
+                self.t.store(du, st.here(), c - self.nx, z[c]);
+            }
+        }
+    }
+
+    /// Row coefficients (uniform columns) and right-hand side.
+    fn row_numbers(&mut self, row: &Row, st: Stage) -> (Vec<(usize, Sym)>, Sym) {
+        let terms = row
+            .terms
+            .iter()
+            .map(|&(c, v)| (c, self.value(v, st)))
+            .collect();
+        let rhs = self.value(row.rhs, st);
+        (terms, rhs)
+    }
+
+    fn row_dot(&mut self, terms: &[(usize, Sym)], z: &[Sym]) -> Sym {
+        let mut acc = Sym::ZERO;
+        for &(c, a) in terms {
+            acc = self.t.fma(acc, a, z[c]);
+        }
+        acc
+    }
+
+    fn kappa(&self) -> Sym {
+        Sym::C(self.p.settings.kappa)
+    }
+
+    fn h_block(&self, k: usize) -> SymMat {
+        let n = self.nx + self.nu;
+        let mut h = linalg::zeros(n, n);
+        let q = if k == self.horizon {
+            &self.p.qf
+        } else {
+            &self.p.q
+        };
+        if k >= 1 {
+            for i in 0..self.nx {
+                for j in 0..self.nx {
+                    h[i][j] = Sym::C(q[(i, j)]);
+                }
+            }
+        }
+        if k < self.horizon {
+            for i in 0..self.nu {
+                for j in 0..self.nu {
+                    h[self.nx + i][self.nx + j] = Sym::C(self.p.r[(i, j)]);
+                }
+            }
+        }
+        h
+    }
+
+    /// `2 H_k v + g_k` (g only when `with_g`).
+    fn two_h(&mut self, k: usize, st: Stage, v: &[Sym], with_g: bool) -> Vec<Sym> {
+        let h = self.h_block(k);
+        let n = self.nx + self.nu;
+        let mut out = vec![Sym::ZERO; n];
+        for c in self.live(k) {
+            let mut acc = Sym::ZERO;
+            for j in self.live(k) {
+                let two = self.t.mul(Sym::C(2.0), h[c][j]);
+                acc = self.t.fma(acc, two, v[j]);
+            }
+            if with_g && self.p.tracking && c < self.nx {
+                let which = if k == self.horizon { 1 } else { 0 };
+                let g = self.t.load(self.a.lin, StageIndex::Fixed(which), c);
+                acc = self.t.add(acc, g);
+            }
+            out[c] = acc;
+        }
+        let _ = st;
+        out
+    }
+
+    /// `(C' m)_k` for multipliers `m` (dynamics blocks `mu`, terminal `mf`).
+    fn c_transpose(&mut self, k: usize, st: Stage, mu: ArrayId, mf: Option<ArrayId>) -> Vec<Sym> {
+        let (nx, nu, th) = (self.nx, self.nu, self.horizon);
+        let mut out = vec![Sym::ZERO; nx + nu];
+        let a = mat(&self.p.model.a);
+        let b = mat(&self.p.model.b);
+        if k >= 1 {
+            for (i, o) in out.iter_mut().enumerate().take(nx) {
+                *o = self.t.load(mu, st.at(-1), i);
+            }
+        }
+        if k < th {
+            let m: Vec<Sym> = (0..nx).map(|i| self.t.load(mu, st.here(), i)).collect();
+            if k >= 1 {
+                for j in 0..nx {
+                    let col: Vec<Sym> = (0..nx).map(|i| a[i][j]).collect();
+                    let v = self.t.dot(&col, &m);
+                    out[j] = self.t.sub(out[j], v);
+                }
+            }
+            for j in 0..nu {
+                let col: Vec<Sym> = (0..nx).map(|i| b[i][j]).collect();
+                let v = self.t.dot(&col, &m);
+                out[nx + j] = self.t.sub(out[nx + j], v);
+            }
+        }
+        if k == th
+            && let Some(mf) = mf
+        {
+            for (r, term) in self.p.terminal.clone().iter().enumerate() {
+                let m = self.t.load(mf, StageIndex::Fixed(0), r);
+                out[term.state] = self.t.add(out[term.state], m);
+            }
+        }
+        out
+    }
+
+    // ---- the functions -----------------------------------------------------------
+
+    fn build(&mut self) -> Program {
+        let start = self.start_fn();
+        let iterate = self.iterate_fn();
+        let finish = self.finish_fn();
+        let mut functions = vec![start, iterate, finish];
+        let (fs, fi, ff) = (FunctionId(0), FunctionId(1), FunctionId(2));
+        // solve = start, the Newton iterations, finish
+        self.t.call(fs);
+        let max = 100;
+        self.t.repeat(Count::Iterations { max }, |t| t.call(fi));
+        self.t.call(ff);
+        functions.push(Function {
+            name: "solve".into(),
+            doc: "One MPC step: start (warm or cold), the Newton iterations, the status.".into(),
+            body: self.t.take_body(),
+            public: true,
+        });
+        let p = self.p;
+        let target = rows_of(&crate::target::target_matrix(p));
+        Program {
+            name: p.name.clone(),
+            nx: self.nx,
+            nu: self.nu,
+            ny: p.ny(),
+            horizon: self.horizon,
+            n_terminal: self.nf,
+            iterations: p.settings.iterations,
+            max_iterations: max,
+            kappa: p.settings.kappa,
+            gap_bound: p.settings.kappa * p.barrier_terms() as f64,
+            arrays: self.t.arrays.clone(),
+            scalars: self.t.scalars.clone(),
+            params: self.t.params.clone(),
+            functions,
+            consts: vec![
+                ConstMatrix {
+                    name: "A".into(),
+                    doc: "discrete A of x(k+1) = A x(k) + B du(k) + w".into(),
+                    rows: rows_of(&p.model.a),
+                },
+                ConstMatrix {
+                    name: "B".into(),
+                    doc: "discrete B".into(),
+                    rows: rows_of(&p.model.b),
+                },
+                ConstMatrix {
+                    name: "C".into(),
+                    doc: "output matrix: r(k) = C x(k)".into(),
+                    rows: rows_of(&p.model.c),
+                },
+                ConstMatrix {
+                    name: "TARGET_MATRIX".into(),
+                    doc: "least-squares solution matrix of eq. 10: xS = M (w, rS)".into(),
+                    rows: target,
+                },
+            ],
+            layout: Layout {
+                x: self.a.x,
+                du: self.a.du,
+                nu: self.a.nu,
+                nu_terminal: self.a.nuf,
+                slack: self.a.s,
+                soft_rows: self
+                    .rows
+                    .iter()
+                    .map(|r| r.iter().filter(|x| x.soft.is_some()).count())
+                    .collect(),
+                solve: FunctionId(3),
+                start: fs,
+                iterate: fi,
+                finish: ff,
+                warm: self.s.warm,
+                status_primal: self.s.primal,
+                status_dual: self.s.dual,
+                status_start: self.s.start,
+                status_capped: self.s.capped,
+                status_finite: self.s.finite,
+                status_iterations: self.s.iterations,
+            },
+        }
+    }
+
+
+
+
+
+
+
+    fn iterate_fn(&mut self) -> Function {
+        let th = self.horizon;
+        let nf = self.nf;
+        // The forward sweep is one loop: stage k+1's pieces of Y are formed
+        // next to the step k of the block factorisation that needs them.
+        self.per_stage(
+            "soft rows eliminated, Phi_k = L D L', the stage's pieces of Y and beta",
+            0..1,
+            Self::stage_sig,
+            false,
+            &mut |d, st| d.prepare_stage(st),
+        );
+        self.per_stage(
+            "stage k+1: soft rows eliminated, Phi = L D L', its pieces of Y and beta; then block k of Y's L D L' and the forward solve",
+            0..th,
+            Self::pair_sig,
+            false,
+            &mut |d, st| {
+                d.prepare_stage(st.shifted(1));
+                d.factor_y(st);
+            },
+        );
+        if nf > 0 {
+            self.factor_y_terminal();
+            self.back_terminal();
+        }
+        self.per_stage(
+            "back substitution for dnu",
+            0..th,
+            Self::pair_sig,
+            true,
+            &mut |d, st| d.back_y(st),
+        );
+        self.t.set_scalar(self.s.gamma, Sym::ZERO);
+        self.per_stage(
+            "Newton step dz = -Phi^-1 (rt_d + C' dnu), ds, and the step bound",
+            0..th + 1,
+            Self::stage_sig,
+            false,
+            &mut |d, st| d.step_stage(st),
+        );
+        self.line_search();
+        let step = self.s.step;
+        let mut me = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
+        me.if_then(
+            |t| (t.load_scalar(step), CondKind::Gt, Sym::ZERO),
+            |t| {
+                std::mem::swap(t, &mut self.t);
+                self.accept_step();
+                std::mem::swap(t, &mut self.t);
+            },
+            |_| {},
+        );
+        self.t = me;
+        let it = self.s.iterations;
+        self.t.block("count the iteration", |t| {
+            let n = t.load_scalar(it);
+            let n1 = t.add(n, Sym::ONE);
+            t.set_scalar(it, n1);
+        });
+        Function {
+            name: "iterate".into(),
+            doc: "One infeasible-start Newton iteration with the bounded line search (ALGORITHM.md sections 2-3).".into(),
+            body: self.t.take_body(),
+            public: true,
+        }
+    }
+
+
+    fn load_packed(&mut self, arr: ArrayId, idx: StageIndex, n: usize) -> SymMat {
+        let mut m = linalg::zeros(n, n);
+        for i in 0..n {
+            for j in 0..=i {
+                let v = self.t.load(arr, idx, packed(i, j));
+                m[i][j] = v;
+                m[j][i] = v;
+            }
+        }
+        m
+    }
+
+    fn load_strict(&mut self, arr: ArrayId, idx: StageIndex, n: usize) -> SymMat {
+        let mut m = linalg::zeros(n, n);
+        for i in 0..n {
+            for j in 0..i {
+                m[i][j] = self.t.load(arr, idx, packed_strict(i, j));
+            }
+        }
+        m
+    }
+
+    fn load_vec(&mut self, arr: ArrayId, idx: StageIndex, n: usize) -> Vec<Sym> {
+        (0..n).map(|i| self.t.load(arr, idx, i)).collect()
+    }
+
+
+
+
+    /// Trace `f` inside a block scope of the tracer.
+    fn scoped(&mut self, comment: &str, f: &mut dyn FnMut(&mut Self)) {
+        let mut t = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
+        t.block(comment.to_string(), |tt| {
+            std::mem::swap(tt, &mut self.t);
+            f(self);
+            std::mem::swap(tt, &mut self.t);
+        });
+        self.t = t;
+    }
+
+
+
+
+
+
+
+}
+
+fn pos(live: &[usize], c: usize) -> usize {
+    live.iter()
+        .position(|&x| x == c)
+        .expect("column of a live variable")
+}
+
+fn store_packed(t: &mut Tracer, arr: ArrayId, st: Stage, m: &SymMat) {
+    for i in 0..m.len() {
+        for j in 0..=i {
+            t.store(arr, st.here(), packed(i, j), m[i][j]);
+        }
+    }
+}
