@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 
 use fastmpc_codegen::describe::ir::{Count, Op, Program, Stmt};
 use fastmpc_codegen::describe::{self, interp::Machine};
+use fastmpc_codegen::problem::Factorization;
 
 /// Flops and divisions of `body` by section, loops multiplied out.
 fn tally(
@@ -56,8 +57,15 @@ fn tally(
 
 fn main() {
     let sections = std::env::args().any(|a| a == "--sections");
-    for f in ["ardrone_axis", "ardrone_planar", "masses"] {
-        let p = fastmpc_codegen::load(format!("generated/models/{f}.toml")).unwrap();
+    let models = ["ardrone_axis", "ardrone_planar", "masses"];
+    let factorizations = [Factorization::Schur, Factorization::Riccati];
+    for (model, fact) in models
+        .iter()
+        .flat_map(|m| factorizations.iter().map(move |f| (m, *f)))
+    {
+        let mut p = fastmpc_codegen::load(format!("generated/models/{model}.toml")).unwrap();
+        p.settings.factorization = fact;
+        let f = format!("{model} ({})", fact.name());
         let t0 = std::time::Instant::now();
         let prog = describe::describe(&p, Default::default()).expect("describes");
         let el = t0.elapsed();

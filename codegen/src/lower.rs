@@ -20,8 +20,8 @@ use toml::Spanned;
 use crate::error::{Error, SpecError};
 use crate::model::{block_diag, input_rate, stack_axes, zero_order_hold};
 use crate::problem::{
-    BoundSlot, DiscreteModel, PolytopeGroup, Problem, RowTemplate, Settings, Softness, StageSet,
-    TerminalRow, Value, Var,
+    BoundSlot, DiscreteModel, Factorization, PolytopeGroup, Problem, RowTemplate, Settings,
+    Softness, StageSet, TerminalRow, Value, Var,
 };
 use crate::spec::{
     BoundSpec, BoxSpec, CostSpec, MatrixSpec, ModelKind, ModelSpec, Names, PolytopeSpec, SoftSpec,
@@ -72,7 +72,14 @@ pub fn load(path: impl AsRef<Path>) -> Result<Problem, Error> {
 pub fn parse(text: &str, file: &str) -> Result<Problem, SpecError> {
     let source = Source { text, file };
     let spec = source.deserialize()?;
-    source.lower(&spec)
+    let mut problem = source.lower(&spec)?;
+    // Which factorisation applies, and for `auto` which is cheaper, is known
+    // once the solver is described: decide it here, so every command (and
+    // the reference solver) uses the one the generated code uses.
+    let program = crate::describe::describe(&problem, crate::describe::Options::default())
+        .map_err(|e| source.describe_error(&spec, &problem, e))?;
+    problem.settings.factorization = program.factorization;
+    Ok(problem)
 }
 
 /// The spec's text and name: turns spans into line:column for errors.
@@ -195,6 +202,34 @@ impl Source<'_> {
         }
     }
 
+    /// A problem with no description: the field to change.
+    fn describe_error(
+        &self,
+        spec: &SpecFile,
+        problem: &Problem,
+        e: crate::describe::DescribeError,
+    ) -> SpecError {
+        use crate::describe::DescribeError;
+        let message = e.to_string();
+        match e {
+            DescribeError::Singular(s) => match s.factorization {
+                Factorization::Riccati
+                    if problem.state_names.contains(&s.variable)
+                        && !problem.terminal.is_empty() =>
+                {
+                    self.error("terminal", message)
+                }
+                Factorization::Riccati => self.error("cost.r", message),
+                _ => self.error_at(
+                    "solver.factorization",
+                    spec.solver.factorization.span(),
+                    message,
+                ),
+            },
+            DescribeError::NoFixedPoint { .. } => self.error("", message),
+        }
+    }
+
     // ---- TOML and serde ----------------------------------------------------
 
     fn deserialize(&self) -> Result<SpecFile, SpecError> {
@@ -256,7 +291,8 @@ impl Source<'_> {
         let cost = self.cost(&s.cost, &model)?;
         let boxes = self.boxes(&s.boxes, &model.vars)?;
         let (polytope_rows, polytopes) = self.polytopes(&s.polytopes, &model.vars)?;
-        let terminal = self.terminal(&s.terminal, &model.vars, &boxes.hard)?;
+        let reachable = reachable_basis(&model.stacked.a, &model.stacked.b, horizon);
+        let terminal = self.terminal(&s.terminal, &model.vars, &boxes.hard, &reachable, horizon)?;
         let settings = self.settings(&s.solver)?;
 
         let axes = model.vars.axes;
@@ -1081,11 +1117,17 @@ impl Source<'_> {
 
     // ---- terminal ----------------------------------------------------------
 
+    /// The terminal equalities. They must be reachable: `EF dx(T)` must take
+    /// any value as the inputs vary over the horizon (`reachable` is a basis
+    /// of the states the inputs reach in `horizon` steps), or the Newton
+    /// system is singular whatever the weights.
     fn terminal(
         &self,
         specs: &[TerminalSpec],
         vars: &Variables,
         hard: &[HardBound],
+        reachable: &DMatrix<f64>,
+        horizon: usize,
     ) -> Result<Vec<TerminalRow>, SpecError> {
         let mut rows: Vec<TerminalRow> = Vec::new();
         for (index, spec) in specs.iter().enumerate() {
@@ -1136,6 +1178,21 @@ impl Source<'_> {
                     ));
                 }
                 rows.push(TerminalRow { state, value });
+                let selected = DMatrix::from_fn(rows.len(), reachable.ncols(), |i, j| {
+                    reachable[(rows[i].state, j)]
+                });
+                if numerical_rank(&selected) < rows.len() {
+                    return Err(self.error_at(
+                        on,
+                        spec.on.span(),
+                        format!(
+                            "{name}(T) cannot be reached in {horizon} steps independently of the \
+                             terminal rows before it (the inputs do not move it), so the Newton \
+                             system is singular; expected terminal equalities the inputs can \
+                             reach within the horizon"
+                        ),
+                    ));
+                }
             }
         }
         Ok(rows)
@@ -1392,4 +1449,61 @@ fn in_words(message: &str) -> String {
         e => e,
     };
     format!("{head}, expected {words}")
+}
+
+/// An orthonormal basis of the states reachable from 0 in `steps` steps of
+/// `x(k+1) = A x(k) + B u(k)`: span(B, A B, ..., A^(steps-1) B), built by
+/// orthonormalising as it grows (powers of A are never formed, so an
+/// unstable A does not overflow).
+fn reachable_basis(a: &DMatrix<f64>, b: &DMatrix<f64>, steps: usize) -> DMatrix<f64> {
+    let n = a.nrows();
+    let mut basis = orthonormal_columns(b);
+    for _ in 1..steps {
+        if basis.ncols() == n {
+            break;
+        }
+        let next = a * &basis;
+        let mut both = DMatrix::zeros(n, b.ncols() + next.ncols());
+        both.view_mut((0, 0), (n, b.ncols())).copy_from(b);
+        both.view_mut((0, b.ncols()), (n, next.ncols()))
+            .copy_from(&next);
+        let grown = orthonormal_columns(&both);
+        if grown.ncols() == basis.ncols() {
+            break;
+        }
+        basis = grown;
+    }
+    basis
+}
+
+/// Relative size below which a singular value counts as zero.
+const RANK_TOLERANCE: f64 = 1e-10;
+
+/// An orthonormal basis of the column space of `m` (left singular vectors
+/// of the singular values above the tolerance).
+fn orthonormal_columns(m: &DMatrix<f64>) -> DMatrix<f64> {
+    if m.ncols() == 0 {
+        return DMatrix::zeros(m.nrows(), 0);
+    }
+    let svd = m.clone().svd(true, false);
+    let top = svd.singular_values.max();
+    let u = svd.u.expect("asked for U");
+    let keep: Vec<usize> = (0..svd.singular_values.len())
+        .filter(|&i| top > 0.0 && svd.singular_values[i] > RANK_TOLERANCE * top)
+        .collect();
+    DMatrix::from_fn(m.nrows(), keep.len(), |i, j| u[(i, keep[j])])
+}
+
+/// The number of singular values of `m` above the tolerance (relative to 1:
+/// the rows are selections of an orthonormal basis).
+fn numerical_rank(m: &DMatrix<f64>) -> usize {
+    if m.ncols() == 0 || m.nrows() == 0 {
+        return 0;
+    }
+    m.clone()
+        .svd(false, false)
+        .singular_values
+        .iter()
+        .filter(|&&s| s > RANK_TOLERANCE.sqrt())
+        .count()
 }

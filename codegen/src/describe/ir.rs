@@ -215,6 +215,8 @@ pub struct Program {
     pub max_iterations: usize,
     pub kappa: f64,
     pub gap_bound: f64,
+    /// How the Newton system is factored (Schur or Riccati, never auto).
+    pub factorization: crate::problem::Factorization,
     pub arrays: Vec<Array>,
     pub scalars: Vec<Scalar>,
     pub params: Vec<Param>,

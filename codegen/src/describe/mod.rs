@@ -10,4 +10,4 @@ pub mod solver;
 pub mod trace;
 
 pub use ir::Program;
-pub use solver::{Options, Singular, describe};
+pub use solver::{DescribeError, MAX_PASSES, Options, Singular, describe, describe_with};

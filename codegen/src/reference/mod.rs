@@ -135,7 +135,7 @@ mod newton;
 mod riccati;
 
 use crate::params::{Params, StructuredQp};
-use crate::problem::{Problem, Settings, Value};
+use crate::problem::{Factorization, Problem, Settings, Value};
 
 /// Slack of a soft row above its violation at the start of a solve.
 pub const SLACK_MARGIN: f64 = 1e-3;
@@ -280,6 +280,7 @@ impl ReferenceSolver {
 
     /// A solver for `problem` with other settings.
     pub fn with_settings(problem: &Problem, settings: Settings) -> Self {
+        let settings = resolved(problem, settings);
         let (nx, nu, t) = (problem.nx(), problem.nu(), problem.horizon);
         let sizes: Vec<usize> = (0..=t).map(|k| problem.stage_vars(k).len()).collect();
         let offsets: Vec<usize> = (0..=t).map(|k| problem.stage_offset(k)).collect();
@@ -395,7 +396,7 @@ impl ReferenceSolver {
     }
 
     pub fn set_settings(&mut self, settings: Settings) {
-        self.settings = settings;
+        self.settings = resolved(&self.problem, settings);
         self.point = None;
     }
 
@@ -866,6 +867,22 @@ impl ReferenceSolver {
                     .into_owned()
             })
             .collect()
+    }
+}
+
+/// `settings` with `auto` resolved as the solver description resolves it
+/// (a problem from [`crate::parse`] has it resolved already).
+fn resolved(problem: &Problem, settings: Settings) -> Settings {
+    if settings.factorization != Factorization::Auto {
+        return settings;
+    }
+    let mut p = problem.clone();
+    p.settings = settings;
+    let factorization = crate::describe::describe(&p, crate::describe::Options::default())
+        .map_or(Factorization::Schur, |program| program.factorization);
+    Settings {
+        factorization,
+        ..settings
     }
 }
 

@@ -311,6 +311,7 @@ impl ReferenceSolver {
         let systems = self.stage_systems(qp, p);
         let (dz, dnu) = match self.settings.factorization {
             Factorization::Riccati => self.riccati_direction(p, &systems)?,
+            // `auto` is resolved when the solver is built (`resolved`).
             Factorization::Schur | Factorization::Auto => self.schur_direction(p, &systems)?,
         };
         Some(self.step_tail(qp, p, &systems, dz, dnu))

@@ -27,16 +27,16 @@ use super::ir::*;
 use super::linalg::{self, SymMat, packed, packed_strict};
 use super::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
 use crate::model::rows_of;
-use crate::problem::{Problem, Softness, Value, Var};
+use crate::problem::{Factorization, Problem, Softness, Value, Var};
 
 mod factor;
 mod line_search;
 mod newton_system;
-mod update;
 mod residual;
 mod start;
 mod status;
 mod step;
+mod update;
 mod workspace;
 
 use workspace::{Arrays, Params, Scalars};
@@ -48,17 +48,47 @@ pub struct Options {
     pub unroll_horizon: bool,
 }
 
-/// Describe the solver for `problem`.
+/// Passes of the structural fixed point before [`describe`] gives up: each
+/// pass can only grow the set of written elements, and the shipped models
+/// settle in 3 to 5, so this is a bug guard, not a limit a spec can reach.
+pub const MAX_PASSES: usize = 64;
+
+/// Describe the solver for `problem` with the factorisation its settings
+/// name; `auto` takes the one whose Newton iteration costs fewer flops
+/// among those that apply (Schur on a tie).
+pub fn describe(problem: &Problem, options: Options) -> Result<Program, DescribeError> {
+    match problem.settings.factorization {
+        Factorization::Auto => {
+            let riccati = describe_with(problem, options, Factorization::Riccati);
+            match describe_with(problem, options, Factorization::Schur) {
+                Ok(schur) => match riccati {
+                    Ok(r) if r.flops(r.layout.iterate) < schur.flops(schur.layout.iterate) => Ok(r),
+                    _ => Ok(schur),
+                },
+                Err(DescribeError::Singular(_)) => riccati,
+                Err(e) => Err(e),
+            }
+        }
+        f => describe_with(problem, options, f),
+    }
+}
+
+/// Describe the solver with factorisation `f` (Schur or Riccati).
 ///
-/// Fails when a pivot of the Newton system is structurally zero: a variable
-/// with no cost and no constraint row makes Phi singular.
-pub fn describe(problem: &Problem, options: Options) -> Result<Program, Singular> {
+/// Fails when a pivot of the Newton system is structurally zero (for the
+/// Schur complement: a variable with no cost and no constraint row makes Phi
+/// singular).
+pub fn describe_with(
+    problem: &Problem,
+    options: Options,
+    f: Factorization,
+) -> Result<Program, DescribeError> {
     let mut known: Knowledge = Knowledge::new();
-    loop {
-        let (program, written, singular) = trace_once(problem, options, known.clone());
+    for _ in 0..MAX_PASSES {
+        let (program, written, singular) = trace_once(problem, options, f, known.clone());
         if written == known {
             if let Some(s) = singular.into_iter().next() {
-                return Err(s);
+                return Err(DescribeError::Singular(s));
             }
             let mut program = program;
             super::prune::prune(&mut program);
@@ -66,7 +96,31 @@ pub fn describe(problem: &Problem, options: Options) -> Result<Program, Singular
         }
         known = written;
     }
+    Err(DescribeError::NoFixedPoint { passes: MAX_PASSES })
 }
+
+/// Why a problem has no description.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DescribeError {
+    /// The Newton system is structurally singular for the factorisation.
+    Singular(Singular),
+    /// The structural fixed point did not settle (a bug in the generator).
+    NoFixedPoint { passes: usize },
+}
+
+impl std::fmt::Display for DescribeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DescribeError::Singular(s) => s.fmt(f),
+            DescribeError::NoFixedPoint { passes } => write!(
+                f,
+                "internal error: the structural fixed point of the description did not settle in {passes} passes"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for DescribeError {}
 
 /// A structurally singular Newton system.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -74,15 +128,24 @@ pub struct Singular {
     /// The variable whose pivot is zero.
     pub variable: String,
     pub stage: usize,
+    /// The factorisation that met it.
+    pub factorization: Factorization,
 }
 
 impl std::fmt::Display for Singular {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "`{}` at stage {} has no cost and no constraint row, so the Newton system (Phi) is singular; expected a positive weight on it in `cost.q`/`cost.qf`, or a box on it",
-            self.variable, self.stage
-        )
+        match self.factorization {
+            Factorization::Riccati => write!(
+                f,
+                "the Newton system is singular at `{}` (stage {}) for the Riccati recursion; expected a positive definite `cost.r` and terminal rows that the inputs can reach",
+                self.variable, self.stage
+            ),
+            _ => write!(
+                f,
+                "`{}` at stage {} has no cost and no constraint row, so Phi is singular and the Schur complement does not apply; expected `solver.factorization = \"riccati\"` (or \"auto\"), a positive weight on it in `cost.q`/`cost.qf`, or a box on it",
+                self.variable, self.stage
+            ),
+        }
     }
 }
 
@@ -93,7 +156,6 @@ struct Row {
     rhs: Value,
     soft: Option<(Softness, usize)>,
 }
-
 
 struct Desc<'p> {
     p: &'p Problem,
@@ -106,6 +168,8 @@ struct Desc<'p> {
     nf: usize,
     horizon: usize,
     options: Options,
+    /// Schur or Riccati.
+    factorization: Factorization,
     /// Rows of each stage 0..=T.
     rows: Vec<Vec<Row>>,
     /// Structurally zero pivots found.
@@ -115,6 +179,7 @@ struct Desc<'p> {
 fn trace_once(
     problem: &Problem,
     options: Options,
+    factorization: Factorization,
     known: Knowledge,
 ) -> (Program, Knowledge, Vec<Singular>) {
     let mut t = Tracer::new(known);
@@ -167,6 +232,7 @@ fn trace_once(
         nf,
         horizon: th,
         options,
+        factorization,
         rows,
         singular: Vec::new(),
     };
@@ -452,6 +518,7 @@ impl Desc<'_> {
             max_iterations: max,
             kappa: p.settings.kappa,
             gap_bound: p.settings.kappa * p.barrier_terms() as f64,
+            factorization: self.factorization,
             arrays: self.t.arrays.clone(),
             scalars: self.t.scalars.clone(),
             params: self.t.params.clone(),
@@ -504,53 +571,11 @@ impl Desc<'_> {
         }
     }
 
-
-
-
-
-
-
     fn iterate_fn(&mut self) -> Function {
-        let th = self.horizon;
-        let nf = self.nf;
-        // The forward sweep is one loop: stage k+1's pieces of Y are formed
-        // next to the step k of the block factorisation that needs them.
-        self.per_stage(
-            "soft rows eliminated, Phi_k = L D L', the stage's pieces of Y and beta",
-            0..1,
-            Self::stage_sig,
-            false,
-            &mut |d, st| d.prepare_stage(st),
-        );
-        self.per_stage(
-            "stage k+1: soft rows eliminated, Phi = L D L', its pieces of Y and beta; then block k of Y's L D L' and the forward solve",
-            0..th,
-            Self::pair_sig,
-            false,
-            &mut |d, st| {
-                d.prepare_stage(st.shifted(1));
-                d.factor_y(st);
-            },
-        );
-        if nf > 0 {
-            self.factor_y_terminal();
-            self.back_terminal();
+        match self.factorization {
+            Factorization::Riccati => self.riccati_step(),
+            _ => self.schur_step(),
         }
-        self.per_stage(
-            "back substitution for dnu",
-            0..th,
-            Self::pair_sig,
-            true,
-            &mut |d, st| d.back_y(st),
-        );
-        self.t.set_scalar(self.s.gamma, Sym::ZERO);
-        self.per_stage(
-            "Newton step dz = -Phi^-1 (rt_d + C' dnu), ds, and the step bound",
-            0..th + 1,
-            Self::stage_sig,
-            false,
-            &mut |d, st| d.step_stage(st),
-        );
         self.line_search();
         let step = self.s.step;
         let mut me = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
@@ -578,7 +603,6 @@ impl Desc<'_> {
         }
     }
 
-
     fn load_packed(&mut self, arr: ArrayId, idx: StageIndex, n: usize) -> SymMat {
         let mut m = linalg::zeros(n, n);
         for i in 0..n {
@@ -605,9 +629,6 @@ impl Desc<'_> {
         (0..n).map(|i| self.t.load(arr, idx, i)).collect()
     }
 
-
-
-
     /// Trace `f` inside a block scope of the tracer.
     fn scoped(&mut self, comment: &str, f: &mut dyn FnMut(&mut Self)) {
         let mut t = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
@@ -618,13 +639,6 @@ impl Desc<'_> {
         });
         self.t = t;
     }
-
-
-
-
-
-
-
 }
 
 fn pos(live: &[usize], c: usize) -> usize {

@@ -52,6 +52,16 @@ pub(super) struct Arrays {
     pub(super) yinvdf: Option<ArrayId>,
     pub(super) yhatf: Option<ArrayId>,
     pub(super) lin: ArrayId,
+    // The Riccati recursion (factor/riccati.rs); pruned when the Schur
+    // complement is used, as the Schur arrays are when Riccati is.
+    pub(super) ric_p: ArrayId,
+    pub(super) ric_pv: ArrayId,
+    pub(super) ric_k: ArrayId,
+    pub(super) ric_kk: ArrayId,
+    pub(super) ric_pi: Option<ArrayId>,
+    pub(super) ric_z: Option<ArrayId>,
+    pub(super) ric_gamma: Option<ArrayId>,
+    pub(super) ric_ed0: Option<ArrayId>,
 }
 
 pub(super) struct Scalars {
@@ -82,7 +92,11 @@ pub(super) struct Params {
 }
 
 /// Allocate the workspace of `problem` (with stage rows `rows`).
-pub(super) fn allocate(t: &mut Tracer, problem: &Problem, rows: &[Vec<Row>]) -> (Arrays, Scalars, Params) {
+pub(super) fn allocate(
+    t: &mut Tracer,
+    problem: &Problem,
+    rows: &[Vec<Row>],
+) -> (Arrays, Scalars, Params) {
     let (nx, nu, nf, th) = (
         problem.nx(),
         problem.nu(),
@@ -192,14 +206,7 @@ pub(super) fn allocate(t: &mut Tracer, problem: &Problem, rows: &[Vec<Row>]) -> 
             stages,
             max_rows,
         ),
-        inv_s: opt_scratch(
-            t,
-            max_soft > 0,
-            "inv_slack",
-            "1 / s_i",
-            stages,
-            max_soft,
-        ),
+        inv_s: opt_scratch(t, max_soft > 0, "inv_slack", "1 / s_i", stages, max_soft),
         rs: opt_scratch(
             t,
             max_soft > 0,
@@ -350,6 +357,62 @@ pub(super) fn allocate(t: &mut Tracer, problem: &Problem, rows: &[Vec<Row>]) -> 
             "g of the tracking cost: -2 Q xS and -2 Qf xS (eq. 11)",
             2,
             nx,
+        ),
+        ric_p: t.scratch_array(
+            "ric_p",
+            "P_k of the Riccati recursion, k = 1..=T (packed lower)",
+            stages,
+            nx * (nx + 1) / 2,
+        ),
+        ric_pv: t.scratch_array(
+            "ric_pv",
+            "p_k of the Riccati recursion, k = 1..=T",
+            stages,
+            nx,
+        ),
+        ric_k: t.scratch_array(
+            "ric_k",
+            "feedback gains K_k = -Re_k^-1 (St_k + B' P_(k+1) A), k = 1..T (nu x nx, row-major)",
+            stages,
+            nu * nx,
+        ),
+        ric_kk: t.scratch_array(
+            "ric_kk",
+            "feed-forward kk_k = -Re_k^-1 (rt_k + B' (P_(k+1) c_k + p_(k+1)))",
+            stages,
+            nu,
+        ),
+        ric_pi: opt_scratch(
+            t,
+            nf > 0,
+            "ric_pi",
+            "Pi_k = (A + B K_k)' Pi_(k+1), Pi_T = EF' (nx x n_terminal, row-major)",
+            stages,
+            nx * nf,
+        ),
+        ric_z: opt_scratch(
+            t,
+            nf > 0,
+            "ric_z",
+            "Z_k = -Re_k^-1 B' Pi_(k+1): du's sensitivity to the terminal multipliers (nu x n_terminal)",
+            stages,
+            nu * nf,
+        ),
+        ric_gamma: opt_scratch(
+            t,
+            nf > 0,
+            "ric_gamma",
+            "Gamma = sum_k Pi_(k+1)' B Re_k^-1 B' Pi_(k+1) (packed lower)",
+            1,
+            nf * (nf + 1) / 2,
+        ),
+        ric_ed0: opt_scratch(
+            t,
+            nf > 0,
+            "ric_ed0",
+            "EF dx(T) with the terminal multipliers at 0",
+            1,
+            nf,
         ),
     };
     let s = Scalars {

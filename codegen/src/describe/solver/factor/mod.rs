@@ -2,4 +2,5 @@
 //! complement `Y = C Phi^-1 C'` ([`schur`]) and a Riccati recursion over
 //! the stages ([`riccati`]); both give the same exact Newton step.
 
+mod riccati;
 mod schur;

@@ -34,7 +34,11 @@ impl Desc<'_> {
                 } else {
                     self.p.input_names[c - nx].clone()
                 };
-                self.singular.push(Singular { variable, stage: k });
+                self.singular.push(Singular {
+                    variable,
+                    stage: k,
+                    factorization: crate::problem::Factorization::Schur,
+                });
             }
         }
         for ii in 0..m {
@@ -389,5 +393,51 @@ impl Desc<'_> {
         }
         self.store_z(st, k, self.a.dx, self.a.ddu, &dz);
         self.step_tail(st, &dz, &ctd);
+    }
+
+    /// The Schur step: the forward sweep (stage k+1's pieces of Y next to
+    /// block k of Y's factorisation), the terminal block, back substitution
+    /// for dnu, then each stage's dz and the rest of its step.
+    pub(in crate::describe::solver) fn schur_step(&mut self) {
+        let th = self.horizon;
+        let nf = self.nf;
+        // The forward sweep is one loop: stage k+1's pieces of Y are formed
+        // next to the step k of the block factorisation that needs them.
+        self.per_stage(
+            "soft rows eliminated, Phi_k = L D L', the stage's pieces of Y and beta",
+            0..1,
+            Self::stage_sig,
+            false,
+            &mut |d, st| d.prepare_stage(st),
+        );
+        self.per_stage(
+            "stage k+1: soft rows eliminated, Phi = L D L', its pieces of Y and beta; then block k of Y's L D L' and the forward solve",
+            0..th,
+            Self::pair_sig,
+            false,
+            &mut |d, st| {
+                d.prepare_stage(st.shifted(1));
+                d.factor_y(st);
+            },
+        );
+        if nf > 0 {
+            self.factor_y_terminal();
+            self.back_terminal();
+        }
+        self.per_stage(
+            "back substitution for dnu",
+            0..th,
+            Self::pair_sig,
+            true,
+            &mut |d, st| d.back_y(st),
+        );
+        self.t.set_scalar(self.s.gamma, Sym::ZERO);
+        self.per_stage(
+            "Newton step dz = -Phi^-1 (rt_d + C' dnu), ds, and the step bound",
+            0..th + 1,
+            Self::stage_sig,
+            false,
+            &mut |d, st| d.step_stage(st),
+        );
     }
 }
