@@ -126,3 +126,67 @@ fn riccati_step_equals_the_schur_step_and_the_dense_kkt_solve() {
         }
     }
 }
+
+/// A spec whose Phi pivot is zero at run time: `s1` has no weight and only a
+/// polytope row whose coefficients arrive at run time; with coefficient 0 on
+/// s1 its pivot is exactly 0. Both the reference and the description take no
+/// step (capped), and the description reports the failed factorisation.
+#[test]
+fn a_zero_pivot_gives_no_direction_in_both() {
+    let text = r#"
+name = "pivot"
+horizon = 4
+[model]
+kind = "discrete"
+a = [[1.0, 0.1], [0.0, 1.0]]
+b = [[0.0], [0.1]]
+[cost]
+q = [1.0, 0.0]
+r = [1.0]
+[[polytopes]]
+on = ["x1", "x2"]
+rows = 1
+soft = { rho1 = 10.0, rho2 = 10.0 }
+[[boxes]]
+on = "x1"
+lower = -5.0
+upper = 5.0
+[solver]
+factorization = "schur"
+"#;
+    let problem = fastmpc_codegen::parse(text, "pivot.toml").expect("the spec is valid");
+    let program = describe::describe(&problem, Options::default()).expect("describes");
+    let mut params = fastmpc_codegen::Params::zeros(&problem);
+    params.x0[0] = 0.5;
+    for stage in &mut params.polytopes[0] {
+        stage.a[(0, 0)] = 1.0;
+        stage.a[(0, 1)] = 0.0;
+        stage.b[0] = 1.0;
+    }
+    let qp = StructuredQp::new(&problem, &params);
+    let pv = interp::param_values(&problem, &params);
+    let mut reference = ReferenceSolver::new(&problem);
+    let mut machine = interp::Machine::new(&program);
+    reference.start(&params);
+    machine.run(&program, program.layout.start, &pv, 0);
+    let before = reference_flat(&reference);
+    let info = reference.iterate(&qp);
+    machine.run(&program, program.layout.iterate, &pv, 0);
+    assert!(
+        !info.factored && info.step == 0.0 && info.capped,
+        "{info:?}"
+    );
+    assert_eq!(
+        reference_flat(&reference),
+        before,
+        "the reference did not move"
+    );
+    assert_eq!(
+        flat(&machine, &program, &problem),
+        before,
+        "the description did not move"
+    );
+    let l = &program.layout;
+    assert_eq!(machine.scalars[l.status_capped.0], 1.0);
+    assert_eq!(machine.scalars[l.status_factored.0], 0.0);
+}

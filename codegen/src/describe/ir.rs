@@ -252,6 +252,8 @@ pub struct Layout {
     pub status_start: ScalarId,
     pub status_capped: ScalarId,
     pub status_finite: ScalarId,
+    /// 1 when every iteration's factorisation gave a direction.
+    pub status_factored: ScalarId,
     pub status_iterations: ScalarId,
 }
 

@@ -5,6 +5,7 @@
 // Index loops here read as the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
+use super::ir::ScalarId;
 use super::trace::{Sym, Tracer};
 
 /// Square matrix of symbols, row-major.
@@ -16,7 +17,10 @@ pub fn zeros(rows: usize, cols: usize) -> SymMat {
 
 /// `L D L'` of a symmetric matrix (only the lower triangle is read): `L` unit
 /// lower (its strict lower part returned), and `1 / D`. No square roots.
-pub fn ldl(t: &mut Tracer, m: &SymMat) -> (SymMat, Vec<Sym>) {
+/// Every pivot `d` known only at run time is checked: `flag` is cleared
+/// unless `min(d, 1/d) > 0`, i.e. unless `0 < d < inf` (NaN fails too), the
+/// reference's rule for a factorisation that gives a direction.
+pub fn ldl(t: &mut Tracer, m: &SymMat, flag: ScalarId) -> (SymMat, Vec<Sym>) {
     let n = m.len();
     let mut l = zeros(n, n);
     let mut d = vec![Sym::ZERO; n];
@@ -31,6 +35,10 @@ pub fn ldl(t: &mut Tracer, m: &SymMat) -> (SymMat, Vec<Sym>) {
         }
         d[j] = dj;
         inv_d[j] = t.div(Sym::ONE, dj);
+        if let Sym::T(_) = dj {
+            let q = t.min(dj, inv_d[j]);
+            t.clear_unless_positive(q, flag);
+        }
         for i in j + 1..n {
             let mut s = m[i][j];
             for k in 0..j {

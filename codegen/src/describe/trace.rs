@@ -542,6 +542,17 @@ impl Tracer {
         });
     }
 
+    /// `if !(q > 0) { flag = 0 }` in place: a check that only clears a
+    /// scalar flag, so what the scope has loaded stays valid (no new scope).
+    pub fn clear_unless_positive(&mut self, q: Sym, flag: ScalarId) {
+        self.push(Stmt::If {
+            cond: Cond::Gt(q.atom(), Atom::Num(0.0)),
+            then: Vec::new(),
+            otherwise: vec![Stmt::SetScalar(flag, Atom::Num(0.0))],
+        });
+        self.frame().scalars.remove(&flag);
+    }
+
     pub fn break_loop(&mut self) {
         self.push(Stmt::Break);
     }

@@ -566,27 +566,47 @@ impl Desc<'_> {
                 status_start: self.s.start,
                 status_capped: self.s.capped,
                 status_finite: self.s.finite,
+                status_factored: self.s.status_factored,
                 status_iterations: self.s.iterations,
             },
         }
     }
 
     fn iterate_fn(&mut self) -> Function {
+        self.t.set_scalar(self.s.factored, Sym::ONE);
         match self.factorization {
             Factorization::Riccati => self.riccati_step(),
             _ => self.schur_step(),
         }
-        self.line_search();
-        let step = self.s.step;
+        // A pivot that is not positive gives no direction: nothing moves and
+        // the iteration is capped (the reference's rule).
+        let (factored, capped, status_factored) =
+            (self.s.factored, self.s.capped, self.s.status_factored);
         let mut me = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
         me.if_then(
-            |t| (t.load_scalar(step), CondKind::Gt, Sym::ZERO),
+            |t| (t.load_scalar(factored), CondKind::Gt, Sym::C(0.5)),
             |t| {
                 std::mem::swap(t, &mut self.t);
-                self.accept_step();
+                self.line_search();
+                let step = self.s.step;
+                let mut inner = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
+                inner.if_then(
+                    |t| (t.load_scalar(step), CondKind::Gt, Sym::ZERO),
+                    |t| {
+                        std::mem::swap(t, &mut self.t);
+                        self.accept_step();
+                        std::mem::swap(t, &mut self.t);
+                    },
+                    |_| {},
+                );
+                self.t = inner;
                 std::mem::swap(t, &mut self.t);
             },
-            |_| {},
+            |t| {
+                t.comment("no direction: a pivot was not positive");
+                t.set_scalar(capped, Sym::ONE);
+                t.set_scalar(status_factored, Sym::ZERO);
+            },
         );
         self.t = me;
         let it = self.s.iterations;

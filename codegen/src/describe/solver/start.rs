@@ -156,6 +156,7 @@ impl Desc<'_> {
             );
         }
         self.t.set_scalar(self.s.capped, Sym::ZERO);
+        self.t.set_scalar(self.s.status_factored, Sym::ONE);
         self.t.set_scalar(self.s.iterations, Sym::ZERO);
         self.t.set_scalar(self.s.res2, Sym::ZERO);
         self.t.set_scalar(self.s.rp2, Sym::ZERO);

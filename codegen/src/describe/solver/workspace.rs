@@ -80,6 +80,8 @@ pub(super) struct Scalars {
     pub(super) capped: ScalarId,
     pub(super) finite: ScalarId,
     pub(super) iterations: ScalarId,
+    pub(super) factored: ScalarId,
+    pub(super) status_factored: ScalarId,
 }
 
 pub(super) struct Params {
@@ -443,6 +445,14 @@ pub(super) fn allocate(
         capped: t.scalar("status_capped", "1 when a line search hit its cap"),
         finite: t.scalar("status_finite", "1 when the solution is finite"),
         iterations: t.scalar("status_iterations", "Newton iterations done"),
+        factored: t.scalar(
+            "factored",
+            "1 while every pivot of this iteration's factorisation is positive and finite",
+        ),
+        status_factored: t.scalar(
+            "status_factored",
+            "1 when every iteration's factorisation gave a direction",
+        ),
     };
     let x0 = t.param("x0", "current state x(0)", ParamShape::Vector(nx));
     let w = t.param(

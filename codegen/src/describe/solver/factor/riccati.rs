@@ -187,7 +187,7 @@ impl Desc<'_> {
                 self.t.add(rtd[nx + i], q)
             })
             .collect();
-        let (l, invd) = linalg::ldl(&mut self.t, &re);
+        let (l, invd) = linalg::ldl(&mut self.t, &re, self.s.factored);
         for (i, d) in invd.iter().enumerate() {
             if structurally_singular(*d) {
                 let variable = self.p.input_names[i].clone();
@@ -306,7 +306,7 @@ impl Desc<'_> {
                 self.t.add(e, p)
             })
             .collect();
-        let (l, invd) = linalg::ldl(&mut self.t, &gm);
+        let (l, invd) = linalg::ldl(&mut self.t, &gm, self.s.factored);
         for (r, d) in invd.iter().enumerate() {
             if structurally_singular(*d) {
                 let variable = self.p.state_names[self.p.terminal[r].state].clone();

@@ -23,7 +23,7 @@ impl Desc<'_> {
         let (phi, rtd) = self.stage_system(st);
         let live = self.live(k);
         let m = live.len();
-        let (l, invd) = linalg::ldl(&mut self.t, &phi);
+        let (l, invd) = linalg::ldl(&mut self.t, &phi, self.s.factored);
         for (ii, d) in invd.iter().enumerate() {
             if let Sym::C(c) = d
                 && !(c.is_finite() && *c > 0.0)
@@ -197,7 +197,7 @@ impl Desc<'_> {
                 rhs[i] = self.t.sub(rhs[i], gy[i]);
             }
         }
-        let (l, invd) = linalg::ldl(&mut self.t, &schur);
+        let (l, invd) = linalg::ldl(&mut self.t, &schur, self.s.factored);
         for i in 0..n {
             self.t.store(out_invd, idx, i, invd[i]);
             for j in 0..i {
