@@ -1,30 +1,30 @@
 //! fastmpc-codegen: from a TOML problem spec to a specialised Fast MPC solver.
 //!
-//! The pipeline: [`spec`] (the file) -> [`lower`] (validated [`Problem`]) ->
-//! the solver description -> emitters. [`reference`] is the clear, run-time
-//! sized solver every generated one must match.
+//! The modules, by what they are:
+//!
+//! - [`spec`]: the spec file and its validation into a [`Problem`];
+//! - [`describe`]: the one description of the solve (a [`describe::Program`])
+//!   that every emitter prints and its interpreter runs;
+//! - [`emit`]: the Rust and C emitters;
+//! - [`builder`]: the build-script doorway;
+//! - [`instance`]: run-time instances of a problem (parameters, their JSON
+//!   file, the eq. 10 target, the flat QP, Clarabel on it);
+//! - [`reference`][mod@reference]: the clear, run-time sized solver every
+//!   generated one must match;
+//! - [`error`]: the errors.
 
 pub mod builder;
-#[cfg(feature = "clarabel")]
-pub mod clarabel_qp;
 pub mod describe;
 pub mod emit;
 pub mod error;
-pub mod lower;
-pub mod model;
-pub mod params;
-pub mod problem;
+pub mod instance;
 pub mod reference;
 pub mod spec;
 
-pub use error::{Error, SpecError};
-pub use lower::{load, parse};
-pub use params::{Params, PolytopeStage, StructuredQp};
-pub use problem::{Problem, Settings};
-pub mod export;
-pub mod params_file;
-pub mod target;
 pub use builder::Builder;
+pub use error::{Error, SpecError};
+pub use instance::{Params, PolytopeStage, StructuredQp};
+pub use spec::{Problem, Settings, load, parse};
 
 /// What the unit tests share.
 #[cfg(test)]

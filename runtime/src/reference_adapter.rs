@@ -4,10 +4,10 @@
 //! solver whose Newton iteration count can change at run time (Fig. 7).
 
 use fastmpc_codegen::Problem;
-use fastmpc_codegen::params::Params;
-use fastmpc_codegen::problem::{Value, Var};
+use fastmpc_codegen::instance::params::Params;
+use fastmpc_codegen::instance::target::{target_matrix, target_state_with};
 use fastmpc_codegen::reference::{ReferenceSolver, Status};
-use fastmpc_codegen::target::{target_matrix, target_state_with};
+use fastmpc_codegen::spec::problem::{Value, Var};
 use fastmpc_control::mpc::{
     AXIS_NX, Model, Mpc, PLANAR_NX, Polytopes, PositionBounds, Setup, SolveStatus,
 };

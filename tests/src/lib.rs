@@ -4,10 +4,12 @@
 
 use std::path::PathBuf;
 
-use fastmpc_codegen::clarabel_qp::clarabel::solver::{DefaultSettings, DefaultSettingsBuilder};
-use fastmpc_codegen::export::{FlatQp, INFINITE_BOUND};
-use fastmpc_codegen::params::PolytopeStage;
-use fastmpc_codegen::problem::{Value, Var};
+use fastmpc_codegen::instance::clarabel_qp::clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder,
+};
+use fastmpc_codegen::instance::export::{FlatQp, INFINITE_BOUND};
+use fastmpc_codegen::instance::params::PolytopeStage;
+use fastmpc_codegen::spec::problem::{Value, Var};
 use fastmpc_codegen::{Params, Problem};
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
@@ -112,7 +114,8 @@ pub fn random_params(problem: &Problem, rng: &mut impl Rng) -> Params {
     if problem.tracking {
         let out = &problem.model.c * &params.x0;
         let setpoint = DVector::from_fn(ny, |j, _| out[j] + rng.random_range(-2.0..=2.0));
-        params.target = fastmpc_codegen::target::target_state(problem, &setpoint, &params.w);
+        params.target =
+            fastmpc_codegen::instance::target::target_state(problem, &setpoint, &params.w);
     }
 
     let value_of = |params: &Params, var: Var| match var {
@@ -189,14 +192,14 @@ fn spread_normal(d: usize, i: usize, rows: usize, rng: &mut impl Rng) -> DVector
     }
 }
 
-pub use fastmpc_codegen::clarabel_qp::ClarabelSolution;
+pub use fastmpc_codegen::instance::clarabel_qp::ClarabelSolution;
 
 /// Solve `min 1/2 x'Px + q'x, l <= Ax <= u` with Clarabel
-/// ([`fastmpc_codegen::clarabel_qp::solve`]) at [`golden_clarabel_settings`]:
+/// ([`fastmpc_codegen::instance::clarabel_qp::solve`]) at [`golden_clarabel_settings`]:
 /// `l = u` rows go to the zero cone, every finite side to the nonnegative cone
 /// (`u - a'x >= 0`, `a'x - l >= 0`); infinite sides (`|bound| >= 1e20`) are left out.
 pub fn clarabel_solve(qp: &FlatQp) -> ClarabelSolution {
-    fastmpc_codegen::clarabel_qp::solve(qp, golden_clarabel_settings())
+    fastmpc_codegen::instance::clarabel_qp::solve(qp, golden_clarabel_settings())
         .expect("the flat QP has consistent dimensions")
 }
 

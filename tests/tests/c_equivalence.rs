@@ -16,7 +16,7 @@ use std::process::Command;
 
 use common::*;
 use fastmpc_codegen::describe::interp::param_values;
-use fastmpc_codegen::params_file::default_params;
+use fastmpc_codegen::instance::params_file::default_params;
 use fastmpc_tests::load_model;
 
 const INSTANCES: usize = 500;

@@ -232,7 +232,7 @@ fn axis_closed_loop_setpoint_change_agrees_at_every_step() {
         let setpoint = if step < 20 { 0.0 } else { 1.5 };
         let mut params = Params::zeros(&problem);
         params.bounds = vec![-2.0, 2.0];
-        params.target = fastmpc_codegen::target::target_state(
+        params.target = fastmpc_codegen::instance::target::target_state(
             &problem,
             &DVector::from_element(1, setpoint),
             &DVector::zeros(nx),

@@ -2,8 +2,8 @@
 //! QP, and its Newton step against a dense KKT solve (issue "Foundation",
 //! "Golden tests against Clarabel", items 1-4).
 
-use fastmpc_codegen::clarabel_qp::SolverStatus;
-use fastmpc_codegen::export::export_qp;
+use fastmpc_codegen::instance::clarabel_qp::SolverStatus;
+use fastmpc_codegen::instance::export::export_qp;
 use fastmpc_codegen::reference::{
     CONVERGE_KAPPA_START, ReferenceSolver, converge, convergence_settings,
 };

@@ -9,10 +9,10 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 
-use fastmpc_codegen::export::export_qp;
-use fastmpc_codegen::model::rows_of;
-use fastmpc_codegen::params_file::{bound_name, default_params, load_params};
+use fastmpc_codegen::instance::export::export_qp;
+use fastmpc_codegen::instance::params_file::{bound_name, default_params, load_params};
 use fastmpc_codegen::reference::{ReferenceSolver, Status};
+use fastmpc_codegen::spec::model::rows_of;
 use fastmpc_codegen::{Params, Problem};
 
 #[derive(Debug, Parser)]

@@ -22,9 +22,9 @@ use nalgebra::DMatrix;
 use super::ir::*;
 use super::linalg::{self, SymMat, packed, packed_strict};
 use super::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
-use crate::model::rows_of;
-use crate::problem::{Problem, Softness, Value, Var};
 use crate::reference::{FRACTION_TO_BOUNDARY, PULL_INSIDE, SLACK_MARGIN};
+use crate::spec::model::rows_of;
+use crate::spec::problem::{Problem, Softness, Value, Var};
 
 /// Options of the description.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -852,7 +852,7 @@ impl Desc<'_> {
             public: true,
         });
         let p = self.p;
-        let target = rows_of(&crate::target::target_matrix(p));
+        let target = rows_of(&crate::instance::target::target_matrix(p));
         Program {
             name: p.name.clone(),
             nx: self.nx,

@@ -74,7 +74,10 @@ pub fn emit_problem(
     config: &Config,
 ) -> Result<Vec<EmittedFile>, Error> {
     let program = crate::builder::program(problem, options, &config.source)?;
-    let defaults = param_values(problem, &crate::params_file::default_params(problem));
+    let defaults = param_values(
+        problem,
+        &crate::instance::params_file::default_params(problem),
+    );
     emit(&program, &defaults, config)
 }
 

@@ -10,13 +10,13 @@
 //!
 //! # The algorithm (ALGORITHM.md sections 2-3, made exact)
 //!
-//! Unknowns: `z` (stage blocks, see [`crate::problem`]), `nu` (T*nx dynamics
+//! Unknowns: `z` (stage blocks, see [`crate::spec::problem`]), `nu` (T*nx dynamics
 //! rows, then the terminal rows), and one slack `s_i` per soft row.
 //! For row i with `a_i' z <= f_i` (+ `s_i` when soft):
 //! `t_i = f_i + s_i - a_i' z` (soft) or `t_i = f_i - a_i' z` (hard).
 //! Slacks are numbered by stage 0..=T, and within a stage in the order of
 //! [`crate::Problem::stage_rows`], counting soft rows only (the flat export,
-//! [`crate::export`], appends them after z in the same order).
+//! [`crate::instance::export`], appends them after z in the same order).
 //!
 //! Objective of the barrier problem:
 //! `z'Hz + g'z + sum_soft (rho1 s + rho2 s^2) - kappa sum log t - kappa sum_soft log s`,
@@ -133,8 +133,8 @@ use newton::Point;
 
 mod newton;
 
-use crate::params::{Params, StructuredQp};
-use crate::problem::{Problem, Settings, Value};
+use crate::instance::params::{Params, StructuredQp};
+use crate::spec::problem::{Problem, Settings, Value};
 
 /// Slack of a soft row above its violation at the start of a solve.
 pub const SLACK_MARGIN: f64 = 1e-3;
@@ -412,7 +412,7 @@ impl ReferenceSolver {
     /// One solve with the spec's settings: start, `settings.iterations`
     /// Newton iterations, status.
     ///
-    /// `params` must fit the problem ([`crate::params_file::check_params`]).
+    /// `params` must fit the problem ([`crate::instance::params_file::check_params`]).
     pub fn solve(&mut self, params: &Params) -> Status {
         self.solve_with(params, self.settings.iterations, self.settings.kappa)
     }
@@ -869,7 +869,11 @@ impl ReferenceSolver {
 }
 
 /// `t = f + s - a' z_k` (s only for soft rows).
-fn row_margin(row: &crate::params::NumericRow, zk: &DVectorView<f64>, s: Option<f64>) -> f64 {
+fn row_margin(
+    row: &crate::instance::params::NumericRow,
+    zk: &DVectorView<f64>,
+    s: Option<f64>,
+) -> f64 {
     row.rhs + s.unwrap_or(0.0) - row.a.dot(zk)
 }
 

@@ -24,7 +24,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::{FRACTION_TO_BOUNDARY, ReferenceSolver};
-use crate::params::StructuredQp;
+use crate::instance::params::StructuredQp;
 
 /// The residual at the current point, as the next iteration reads it.
 #[derive(Debug, Clone)]

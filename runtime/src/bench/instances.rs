@@ -9,7 +9,7 @@
 //! vehicle and its setpoint). Every solver then replays the same sequence in
 //! order, so its warm start is its own solution of the previous step.
 
-use fastmpc_codegen::export::{FlatQp, export_qp};
+use fastmpc_codegen::instance::export::{FlatQp, export_qp};
 use fastmpc_codegen::reference::ReferenceSolver;
 use fastmpc_codegen::{Params, PolytopeStage, Problem, StructuredQp};
 use nalgebra::{DMatrix, DVector};
@@ -69,7 +69,8 @@ pub fn closed_loop(id: ProblemId, problem: &Problem, steps: usize) -> Vec<Instan
             params.w.copy_from(&w_hat);
         }
         if problem.tracking {
-            params.target = fastmpc_codegen::target::target_state(problem, &setpoint, &params.w);
+            params.target =
+                fastmpc_codegen::instance::target::target_state(problem, &setpoint, &params.w);
         }
         set_region(id.family(), problem, &mut params, &setpoint);
         let _ = controller.solve(&params);

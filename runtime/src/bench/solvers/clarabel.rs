@@ -14,8 +14,8 @@
 //! is not timed.
 
 use fastmpc_codegen::Problem;
-use fastmpc_codegen::clarabel_qp::ClarabelQp;
-use fastmpc_codegen::clarabel_qp::clarabel::solver::{
+use fastmpc_codegen::instance::clarabel_qp::ClarabelQp;
+use fastmpc_codegen::instance::clarabel_qp::clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver,
 };
 

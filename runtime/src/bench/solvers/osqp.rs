@@ -9,7 +9,7 @@
 use std::borrow::Cow;
 
 use fastmpc_codegen::Problem;
-use fastmpc_codegen::export::{Csc, FlatQp, INFINITE_BOUND};
+use fastmpc_codegen::instance::export::{Csc, FlatQp, INFINITE_BOUND};
 
 use super::StepSolver;
 use crate::commands::bench::suite::instances::Instance;

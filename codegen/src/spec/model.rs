@@ -4,11 +4,11 @@
 
 use nalgebra::DMatrix;
 
-use crate::problem::DiscreteModel;
+use crate::spec::problem::DiscreteModel;
 
 /// Zero-order hold: `exp([A B; 0 0] dt) = [Ad Bd; 0 I]`.
 ///
-/// Callers keep `A dt` and `B dt` finite and moderate ([`crate::lower`] caps
+/// Callers keep `A dt` and `B dt` finite and moderate ([`crate::spec::lower`] caps
 /// their norms): nalgebra's scaling and squaring takes a number of squarings
 /// that grows with the norm, and overflows for huge ones.
 pub fn zero_order_hold(

@@ -22,7 +22,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SupportedConeT, ZeroConeT,
 };
 
-use crate::export::{Csc, FlatQp, INFINITE_BOUND};
+use crate::instance::export::{Csc, FlatQp, INFINITE_BOUND};
 
 /// A flat QP as Clarabel takes it: `min 1/2 x'Px + q'x, Ax + s = b, s in K`.
 /// Rows `l = u` go to the zero cone; each finite side of the other rows is

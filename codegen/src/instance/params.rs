@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::problem::{Problem, Softness, Value};
+use crate::spec::problem::{Problem, Softness, Value};
 
 /// One stage's polytope rows: `a * x[states] <= b`.
 #[derive(Debug, Clone, PartialEq)]
@@ -21,7 +21,7 @@ pub struct Params {
     pub x0: DVector<f64>,
     /// Disturbance estimate w, added to every predicted step.
     pub w: DVector<f64>,
-    /// Target state xS of the tracking cost (eq. 11); see [`crate::target`].
+    /// Target state xS of the tracking cost (eq. 11); see [`crate::instance::target`].
     pub target: DVector<f64>,
     /// One value per [`Problem::bound_slots`] entry.
     pub bounds: Vec<f64>,

@@ -1,7 +1,7 @@
 //! The flat QP in the form most solvers take:
 //! minimise `1/2 x'Px + q'x` subject to `l <= Ax <= u`, with `x = (z, s)`.
 //!
-//! - `z` is the decision vector of [`crate::problem`]; the soft rows' slack
+//! - `z` is the decision vector of [`crate::spec::problem`]; the soft rows' slack
 //!   variables `s` follow it, numbered as in [`crate::reference`] (by stage,
 //!   then in [`crate::Problem::stage_rows`] order, soft rows only).
 //! - `P = 2 blockdiag(H)` plus `2 rho2` on each slack (the slack's cost is
@@ -19,8 +19,8 @@
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use crate::params::{Params, StructuredQp};
-use crate::problem::{Problem, Var};
+use crate::instance::params::{Params, StructuredQp};
+use crate::spec::problem::{Problem, Var};
 
 /// What stands for an absent bound.
 pub const INFINITE_BOUND: f64 = 1e20;
@@ -143,7 +143,7 @@ impl FlatQp {
 
 /// The flat QP for a problem and its run-time parameters.
 ///
-/// `params` must fit the problem ([`crate::params_file::check_params`]).
+/// `params` must fit the problem ([`crate::instance::params_file::check_params`]).
 pub fn export_qp(problem: &Problem, params: &Params) -> FlatQp {
     let qp = StructuredQp::new(problem, params);
     let (nx, nu, t) = (problem.nx(), problem.nu(), problem.horizon);

@@ -1,7 +1,7 @@
 //! The problem spec as written in TOML: one file describes one solver.
 //!
 //! These types mirror the file one to one (serde, `deny_unknown_fields`);
-//! [`crate::lower`] validates them and turns them into a [`crate::Problem`].
+//! [`crate::spec::lower`] validates them and turns them into a [`crate::Problem`].
 //! Values that validation may need to point at are wrapped in
 //! [`toml::Spanned`], down to single matrix entries, so an error can give
 //! the exact line and column.

@@ -17,10 +17,10 @@
 //!
 //! - `x0` (nx numbers): the current state estimate x(0).
 //! - `w` (nx numbers): the disturbance estimate. For an input-rate model its
-//!   input components should be zero (see [`crate::target`]).
+//!   input components should be zero (see [`crate::instance::target`]).
 //! - `setpoint` (ny numbers) or `target` (nx numbers), not both, and only for
 //!   a problem with a tracking cost: the target state xS is
-//!   [`crate::target::target_state`]`(setpoint, w)`, or `target` itself.
+//!   [`crate::instance::target::target_state`]`(setpoint, w)`, or `target` itself.
 //! - `bounds`: the run-time box bounds by name, `lower_<variable>` and
 //!   `upper_<variable>` (e.g. `lower_p`, `upper_p_x`); see [`bound_name`].
 //! - `polytopes`: one entry per polytope group of the spec, in spec order.
@@ -57,8 +57,8 @@ use nalgebra::{DMatrix, DVector};
 use serde::Deserialize;
 
 use crate::error::Error;
-use crate::params::{Params, PolytopeStage};
-use crate::problem::{Problem, Var};
+use crate::instance::params::{Params, PolytopeStage};
+use crate::spec::problem::{Problem, Var};
 
 /// How far the default start is from the setpoint (or, regulating, from the origin).
 pub const DEFAULT_OFFSET: f64 = 1.0;
@@ -110,7 +110,7 @@ pub fn default_params(problem: &Problem) -> Params {
     let mut params = Params::zeros(problem);
     if problem.tracking {
         let setpoint = DVector::from_element(problem.ny(), DEFAULT_OFFSET);
-        params.target = crate::target::target_state(problem, &setpoint, &params.w);
+        params.target = crate::instance::target::target_state(problem, &setpoint, &params.w);
     } else {
         params.x0 =
             problem.model.c.transpose() * DVector::from_element(problem.ny(), DEFAULT_OFFSET);
@@ -241,7 +241,7 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
         }
         (Some(sp), None) => {
             let sp = vector("setpoint", sp, ny, "one per output row of C")?;
-            params.target = crate::target::target_state(problem, &sp, &params.w);
+            params.target = crate::instance::target::target_state(problem, &sp, &params.w);
         }
         (None, Some(t)) => {
             params.target = vector("target", t, nx, &format!("one per state: {state_list}"))?;
@@ -250,7 +250,7 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
             if problem.tracking {
                 // The default setpoint, against the given w.
                 let sp = DVector::from_element(ny, DEFAULT_OFFSET);
-                params.target = crate::target::target_state(problem, &sp, &params.w);
+                params.target = crate::instance::target::target_state(problem, &sp, &params.w);
             }
         }
     }

@@ -18,14 +18,14 @@ use serde_path_to_error::Segment;
 use toml::Spanned;
 
 use crate::error::{Error, SpecError};
-use crate::model::{block_diag, input_rate, stack_axes, zero_order_hold};
-use crate::problem::{
-    BoundSlot, DiscreteModel, PolytopeGroup, Problem, RowTemplate, Settings, Softness, StageSet,
-    TerminalRow, Value, Var,
-};
-use crate::spec::{
+use crate::spec::file::{
     BoundSpec, BoxSpec, CostSpec, MatrixSpec, ModelKind, ModelSpec, Names, PolytopeSpec, SoftSpec,
     SolverSpec, SpecFile, TerminalSpec, WeightEntry, WeightSpec,
+};
+use crate::spec::model::{block_diag, input_rate, stack_axes, zero_order_hold};
+use crate::spec::problem::{
+    BoundSlot, DiscreteModel, PolytopeGroup, Problem, RowTemplate, Settings, Softness, StageSet,
+    TerminalRow, Value, Var,
 };
 
 /// Longest horizon accepted.

@@ -1,0 +1,12 @@
+//! The problem spec and its validation: the TOML file as written
+//! ([`file`]), its checks and lowering ([`lower`]) into the validated
+//! [`Problem`] ([`problem`]), with the model's discretisation, input-rate
+//! augmentation and axis stacking ([`model`]).
+
+pub mod file;
+pub mod lower;
+pub mod model;
+pub mod problem;
+
+pub use lower::{load, parse};
+pub use problem::{Problem, Settings};
