@@ -11,6 +11,7 @@
 use std::path::{Path, PathBuf};
 
 use fastmpc_codegen::emit::c;
+use fastmpc_codegen::pipeline::{self, Accepted};
 
 /// Horizons of the axis model the bench adds to the shipped T = 20.
 const AXIS_HORIZONS: [usize; 3] = [10, 30, 60];
@@ -49,9 +50,9 @@ fn run() -> Result<(), String> {
 
     for spec in &specs {
         println!("cargo:rerun-if-changed={}", spec.display());
-        let problem = fastmpc_codegen::load(spec).map_err(|e| e.to_string())?;
+        let model = pipeline::load(spec, Default::default()).map_err(|e| e.to_string())?;
         for opt in C_OPT_LEVELS {
-            compile_c(&problem, spec, opt, &out)?;
+            compile_c(&model, spec, opt, &out)?;
         }
     }
     Ok(())
@@ -76,17 +77,14 @@ fn write_axis_at_horizon(spec: &Path, horizon: usize, path: &Path) -> Result<(),
     std::fs::write(path, derived).map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// Emit the C of `problem` with the prefix `<name>_o<opt>` and compile it at `-O<opt>`.
-fn compile_c(
-    problem: &fastmpc_codegen::Problem,
-    spec: &Path,
-    opt: u32,
-    out: &Path,
-) -> Result<(), String> {
-    let prefix = format!("{}_o{opt}", problem.name);
+/// Emit the C of `model` with the prefix `<name>_o<opt>` and compile it at `-O<opt>`.
+fn compile_c(model: &Accepted, spec: &Path, opt: u32, out: &Path) -> Result<(), String> {
+    let prefix = format!("{}_o{opt}", model.problem.name);
     let folder = out.join("c").join(&prefix);
     let config = c::Config::new(spec.display().to_string()).with_prefix(&prefix);
-    c::write_problem(problem, Default::default(), &config, &folder).map_err(|e| e.to_string())?;
+    model
+        .write_c_folder(&config, &folder)
+        .map_err(|e| e.to_string())?;
     cc::Build::new()
         .file(folder.join(format!("{prefix}.c")))
         .include(&folder)

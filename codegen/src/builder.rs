@@ -8,13 +8,13 @@
 //! }
 //! ```
 //! and in the crate: `include!(concat!(env!("OUT_DIR"), "/ardrone_axis.rs"));`,
-//! which defines `pub mod ardrone_axis`.
+//! which defines `pub mod ardrone_axis`. The work is [`crate::pipeline`]'s.
 
 use std::path::{Path, PathBuf};
 
-use crate::describe::{self, Options};
-use crate::emit;
+use crate::describe::Options;
 use crate::error::Error;
+use crate::pipeline;
 
 /// Generates one Rust solver module per spec into `OUT_DIR`.
 #[derive(Debug, Clone, Default)]
@@ -53,9 +53,7 @@ impl Builder {
         let out_dir = match self.out_dir {
             Some(d) => d,
             None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| {
-                Error::Params(
-                    "OUT_DIR is not set: run from a build script or call out_dir()".into(),
-                )
+                Error::Usage("OUT_DIR is not set: run from a build script or call out_dir()".into())
             })?),
         };
         let mut written = Vec::new();
@@ -63,45 +61,12 @@ impl Builder {
             if std::env::var_os("CARGO").is_some() {
                 println!("cargo:rerun-if-changed={}", spec.display());
             }
-            let problem = crate::load(spec)?;
-            let source = rust_source(&problem, self.options, &spec.display().to_string())?;
-            let path = out_dir.join(format!("{}.rs", problem.name));
-            std::fs::write(&path, source).map_err(|source| Error::Io {
-                path: path.display().to_string(),
-                source,
-            })?;
+            let accepted = pipeline::load(spec, self.options)?;
+            let source = accepted.rust_module(&spec.display().to_string())?;
+            let path = out_dir.join(format!("{}.rs", accepted.problem.name));
+            std::fs::write(&path, source).map_err(Error::io(&path))?;
             written.push(path);
         }
         Ok(written)
     }
-}
-
-/// The solver description of a validated problem; `source` names the spec in errors.
-pub fn program(
-    problem: &crate::Problem,
-    options: Options,
-    source: &str,
-) -> Result<describe::Program, Error> {
-    describe::describe(problem, options).map_err(|e| {
-        Error::Spec(crate::SpecError {
-            file: source.to_string(),
-            field: "cost.q".into(),
-            line_col: None,
-            message: e.to_string(),
-        })
-    })
-}
-
-/// The Rust module for a validated problem.
-pub fn rust_source(
-    problem: &crate::Problem,
-    options: Options,
-    source: &str,
-) -> Result<String, Error> {
-    let program = program(problem, options, source)?;
-    emit::rust::emit_module(&program, source).map_err(|e| {
-        Error::Params(format!(
-            "internal error: the emitted Rust does not parse: {e}"
-        ))
-    })
 }

@@ -6,23 +6,26 @@
 //! - [`describe`]: the one description of the solve (a [`describe::Program`])
 //!   that every emitter prints and its interpreter runs;
 //! - [`emit`]: the Rust and C emitters;
-//! - [`builder`]: the build-script doorway;
+//! - [`pipeline`]: spec -> Problem -> Program -> sources, the one path the
+//!   build-script [`Builder`], the `fastmpc-codegen` CLI, the bench and the
+//!   tests call;
 //! - [`instance`]: run-time instances of a problem (parameters, their JSON
 //!   file, the eq. 10 target, the flat QP, Clarabel on it);
 //! - [`reference`][mod@reference]: the clear, run-time sized solver every
 //!   generated one must match;
-//! - [`error`]: the errors.
+//! - [`error`]: the error kinds.
 
 pub mod builder;
 pub mod describe;
 pub mod emit;
 pub mod error;
 pub mod instance;
+pub mod pipeline;
 pub mod reference;
 pub mod spec;
 
 pub use builder::Builder;
-pub use error::{Error, SpecError};
+pub use error::{Error, ParamsError, SingularError, SpecError};
 pub use instance::{Params, PolytopeStage, StructuredQp};
 pub use spec::{Problem, Settings, load, parse};
 

@@ -441,3 +441,63 @@ fn errors_are_one_line_with_a_non_zero_exit() {
         assert!(line.contains("--help"), "{args:?}: {line}");
     }
 }
+
+/// Every doorway (the four commands and the build-script `Builder`) accepts
+/// and refuses the same specs with the same message, because one function
+/// decides (`pipeline::load`): a spec error, and a valid spec whose Newton
+/// system is structurally singular (no cost and no row on `a`), which only
+/// `generate` used to refuse. Nothing is written for a refused spec.
+#[test]
+fn every_command_refuses_a_bad_spec_with_the_same_message() {
+    let axis = std::fs::read_to_string(model("ardrone_axis")).unwrap();
+    let cases = [
+        (
+            "singular",
+            axis.replace("q = [1.0, 0.2, 0.01, 0.05]", "q = [1.0, 0.2, 0.0, 0.05]"),
+            ":20:16: field `cost.q[2]`: `a` at stage 1 has no cost and no constraint row",
+        ),
+        (
+            "horizon",
+            axis.replace("horizon = 20", "horizon = 0"),
+            ":4:11: field `horizon`: expected a horizon of 1 to 1000 stages, found 0",
+        ),
+    ];
+    for (tag, text, says) in cases {
+        assert_ne!(text, axis, "{tag}: the edit applies");
+        let spec = temp_file(&format!("refused-{tag}.toml"), &text);
+        let spec = spec.to_str().unwrap();
+        let out =
+            std::env::temp_dir().join(format!("fastmpc-cli-{}-out-{tag}", std::process::id()));
+        let out_str = out.to_str().unwrap();
+        let mut messages: Vec<(String, String)> = [
+            vec!["inspect", spec],
+            vec!["solve", spec],
+            vec!["export-qp", spec],
+            vec!["generate", spec, "--lang", "c", "--out", out_str],
+            vec!["generate", spec, "--lang", "rust", "--out", out_str],
+        ]
+        .iter()
+        .map(|args| {
+            let line = error(args);
+            let message = line.strip_prefix("fastmpc-codegen: ").unwrap().to_string();
+            (args.join(" "), message)
+        })
+        .collect();
+        let built = fastmpc_codegen::Builder::new()
+            .spec(spec)
+            .out_dir(&out)
+            .generate()
+            .expect_err("the Builder refuses it too");
+        messages.push(("Builder::generate".into(), built.to_string()));
+        let (first, expected) = &messages[0];
+        assert!(
+            expected.starts_with(spec) && expected.contains(says),
+            "{tag}: {first}: {expected}"
+        );
+        for (who, message) in &messages {
+            assert_eq!(message, expected, "{tag}: `{who}` and `{first}` differ");
+        }
+        assert!(!out.exists(), "{tag}: {out_str} written for a refused spec");
+        std::fs::remove_file(spec).ok();
+    }
+}

@@ -10,8 +10,8 @@ use std::process::{Command, Stdio};
 
 use fastmpc_codegen::describe::interp::param_values;
 use fastmpc_codegen::emit::c;
-use fastmpc_codegen::{Params, Problem};
-use fastmpc_tests::{load_model, random_params, seeded};
+use fastmpc_codegen::{Params, Problem, pipeline};
+use fastmpc_tests::{model_path, random_params, seeded};
 use nalgebra::DVector;
 use rand::Rng;
 
@@ -37,15 +37,10 @@ pub fn scratch(tag: &str) -> PathBuf {
 
 /// Emit the C folder of a shipped model into `dir/<name>/` as the CLI does.
 pub fn emit_model(name: &str, dir: &Path) -> PathBuf {
-    let problem = load_model(name);
     let folder = dir.join(name);
-    c::write_problem(
-        &problem,
-        Default::default(),
-        &c::Config::new(format!("{name}.toml")),
-        &folder,
-    )
-    .unwrap_or_else(|e| panic!("{name}: {e}"));
+    pipeline::load(model_path(name), Default::default())
+        .and_then(|model| model.write_c_folder(&c::Config::new(format!("{name}.toml")), &folder))
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
     folder
 }
 

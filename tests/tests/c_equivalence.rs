@@ -272,16 +272,19 @@ fn callgrind_counts_the_instructions_of_one_solve() {
         println!("valgrind not found: skipping the instruction count");
         return;
     }
-    let problem = load_model("ardrone_axis");
     let dir = scratch("callgrind");
     let prefix = "axis_bench";
     let folder = dir.join(prefix);
-    c::write_problem(
-        &problem,
+    fastmpc_codegen::pipeline::load(
+        fastmpc_tests::model_path("ardrone_axis"),
         Default::default(),
-        &c::Config::new("ardrone_axis.toml").with_prefix(prefix),
-        &folder,
     )
+    .and_then(|model| {
+        model.write_c_folder(
+            &c::Config::new("ardrone_axis.toml").with_prefix(prefix),
+            &folder,
+        )
+    })
     .expect("emit");
     let built = tools::make(&folder, &dir.join("build-o2"), prefix, "-O2").expect("make");
     assert!(built.library.is_file(), "{}", built.library.display());

@@ -7,7 +7,13 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use fastmpc_codegen::emit::c;
-use fastmpc_tests::{MODELS, load_model};
+use fastmpc_codegen::pipeline::{self, Accepted};
+use fastmpc_tests::{MODELS, model_path};
+
+/// A shipped model through the pipeline, as the CLI takes it.
+fn accepted(name: &str) -> Accepted {
+    pipeline::load(model_path(name), Default::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
 
 fn checked_in(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -24,13 +30,9 @@ fn refresh_command(name: &str) -> String {
 #[test]
 fn checked_in_c_is_what_the_emitter_writes() {
     for name in MODELS {
-        let problem = load_model(name);
-        let files = c::emit_problem(
-            &problem,
-            Default::default(),
-            &c::Config::new(format!("{name}.toml")),
-        )
-        .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let files = accepted(name)
+            .c_folder(&c::Config::new(format!("{name}.toml")))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
         let dir = checked_in(name);
         let refresh = refresh_command(name);
         let on_disk: BTreeSet<String> = std::fs::read_dir(&dir)
@@ -77,10 +79,9 @@ fn outside_scratch(tag: &str) -> PathBuf {
 #[test]
 fn rust_crate_is_the_builder_module_and_builds_with_libm_only() {
     let name = "ardrone_axis";
-    let problem = load_model(name);
+    let model = accepted(name);
     let source = format!("{name}.toml");
-    let files = fastmpc_codegen::emit::folder::rust_crate(&problem, Default::default(), &source)
-        .expect("the crate");
+    let files = model.rust_crate(&source).expect("the crate");
     let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
     assert_eq!(names, ["Cargo.toml", "src/lib.rs"]);
 
@@ -92,8 +93,7 @@ fn rust_crate_is_the_builder_module_and_builds_with_libm_only() {
         "the crate depends on libm only"
     );
     assert!(!manifest.contains_key("build-dependencies"));
-    let module = fastmpc_codegen::builder::rust_source(&problem, Default::default(), &source)
-        .expect("the module");
+    let module = model.rust_module(&source).expect("the module");
     assert!(
         files[1].contents.contains(&module),
         "src/lib.rs holds the builder's module"
@@ -101,7 +101,7 @@ fn rust_crate_is_the_builder_module_and_builds_with_libm_only() {
     assert!(files[1].contents.contains("#![no_std]"));
 
     let dir = outside_scratch("rust-crate");
-    c::write_files(&files, &dir).expect("write the crate");
+    pipeline::write_files(&files, &dir).expect("write the crate");
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let output = Command::new(cargo)
         .arg("check")

@@ -5,15 +5,19 @@
 
 use std::path::PathBuf;
 
-use fastmpc_codegen::builder::rust_source;
-use fastmpc_tests::load_model;
+use fastmpc_codegen::pipeline;
+use fastmpc_tests::model_path;
+
+/// The module the generated crate's build.rs writes (the same source name).
+fn axis_module() -> String {
+    pipeline::load(model_path("ardrone_axis"), Default::default())
+        .and_then(|model| model.rust_module("models/ardrone_axis.toml"))
+        .expect("generates")
+}
 
 #[test]
 fn axis_snapshot_is_fresh() {
-    let problem = load_model("ardrone_axis");
-    // The same source name the generated crate's build.rs passes.
-    let now =
-        rust_source(&problem, Default::default(), "models/ardrone_axis.toml").expect("generates");
+    let now = axis_module();
     let path =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../generated/snapshot/ardrone_axis.rs");
     if std::env::var_os("FASTMPC_BLESS").is_some() {
@@ -31,9 +35,7 @@ fn axis_snapshot_is_fresh() {
 /// The generated crate compiles exactly the snapshot's text for this model.
 #[test]
 fn generated_crate_uses_the_same_generator() {
-    let problem = load_model("ardrone_axis");
-    let text =
-        rust_source(&problem, Default::default(), "models/ardrone_axis.toml").expect("generates");
+    let text = axis_module();
     // Constants the crate exposes are the ones printed in the text.
     let flops = format!(
         "pub const FLOPS_PER_SOLVE: usize = {};",

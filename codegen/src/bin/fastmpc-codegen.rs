@@ -9,11 +9,13 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 
+use fastmpc_codegen::describe::Options;
+use fastmpc_codegen::emit::c;
 use fastmpc_codegen::instance::export::export_qp;
 use fastmpc_codegen::instance::params_file::{bound_name, default_params, load_params};
 use fastmpc_codegen::reference::{ReferenceSolver, Status};
 use fastmpc_codegen::spec::model::rows_of;
-use fastmpc_codegen::{Params, Problem};
+use fastmpc_codegen::{Params, Problem, pipeline};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -188,9 +190,7 @@ fn generate(
     prefix: Option<&str>,
     unroll_horizon: bool,
 ) -> Result<Value, String> {
-    use fastmpc_codegen::emit::c;
-    let problem = load(spec)?;
-    let options = fastmpc_codegen::describe::Options { unroll_horizon };
+    let accepted = pipeline::load(spec, Options { unroll_horizon }).map_err(|e| e.to_string())?;
     // The file name only, so the output does not depend on where it ran.
     let source = spec.file_name().map_or_else(
         || spec.display().to_string(),
@@ -202,20 +202,23 @@ fn generate(
             if let Some(prefix) = prefix {
                 config = config.with_prefix(prefix);
             }
-            c::emit_problem(&problem, options, &config)
+            accepted.c_folder(&config)
         }
-        Lang::Rust => fastmpc_codegen::emit::folder::rust_crate(&problem, options, &source),
+        Lang::Rust => accepted.rust_crate(&source),
     }
     .map_err(|e| e.to_string())?;
-    let written = c::write_files(&files, out).map_err(|e| e.to_string())?;
+    let written = pipeline::write_files(&files, out).map_err(|e| e.to_string())?;
     Ok(json!({
-        "name": problem.name,
+        "name": accepted.problem.name,
         "files": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
     }))
 }
 
+/// The problem of an accepted spec ([`pipeline::load`] decides for every command).
 fn load(spec: &Path) -> Result<Problem, String> {
-    fastmpc_codegen::load(spec).map_err(|e| e.to_string())
+    pipeline::load(spec, Options::default())
+        .map(|accepted| accepted.problem)
+        .map_err(|e| e.to_string())
 }
 
 fn read_params(problem: &Problem, file: Option<&Path>) -> Result<Params, String> {

@@ -12,13 +12,11 @@ pub mod tools;
 
 use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
 
 use minijinja::Environment;
 use serde::Serialize;
 
-use crate::describe::Options;
-use crate::describe::interp::{ParamValues, param_values};
+use crate::describe::interp::ParamValues;
 use crate::describe::ir::*;
 use crate::describe::prune::uses;
 use crate::error::Error;
@@ -66,31 +64,6 @@ impl Config {
     }
 }
 
-/// The C folder for a validated problem, in memory: describes the solver,
-/// takes the documented default parameters for the example, and prints.
-pub fn emit_problem(
-    problem: &crate::Problem,
-    options: Options,
-    config: &Config,
-) -> Result<Vec<EmittedFile>, Error> {
-    let program = crate::builder::program(problem, options, &config.source)?;
-    let defaults = param_values(
-        problem,
-        &crate::instance::params_file::default_params(problem),
-    );
-    emit(&program, &defaults, config)
-}
-
-/// [`emit_problem`], written into `dir` (created if missing). Returns the paths written.
-pub fn write_problem(
-    problem: &crate::Problem,
-    options: Options,
-    config: &Config,
-    dir: &Path,
-) -> Result<Vec<PathBuf>, Error> {
-    write_files(&emit_problem(problem, options, config)?, dir)
-}
-
 /// The C folder for `program`, in memory. `defaults` are the parameters
 /// `<prefix>_default_params` fills in (in the order of `program.params`).
 pub fn emit(
@@ -102,7 +75,7 @@ pub fn emit(
         .prefix
         .clone()
         .unwrap_or_else(|| program.name.clone());
-    check_identifier(&prefix).map_err(|e| Error::Params(format!("prefix: {e}")))?;
+    check_identifier(&prefix).map_err(|e| Error::Usage(format!("prefix: {e}")))?;
     let model = Model::new(program, defaults, config, &prefix)?;
     let env = environment()?;
     let files = [
@@ -124,16 +97,6 @@ pub fn emit(
         .collect()
 }
 
-/// [`emit`], written into `dir` (created if missing). Returns the paths written.
-pub fn emit_folder(
-    program: &Program,
-    defaults: &ParamValues,
-    config: &Config,
-    dir: &Path,
-) -> Result<Vec<PathBuf>, Error> {
-    write_files(&emit(program, defaults, config)?, dir)
-}
-
 fn render(env: &Environment<'_>, template: &str, model: &Model) -> Result<String, Error> {
     env.get_template(template)
         .and_then(|t| t.render(model))
@@ -141,7 +104,7 @@ fn render(env: &Environment<'_>, template: &str, model: &Model) -> Result<String
 }
 
 fn internal(message: String) -> Error {
-    Error::Params(format!("internal error of the C emitter: {message}"))
+    Error::Internal(format!("the C emitter: {message}"))
 }
 
 /// C keywords (C99 and later) that a field name must not be.
@@ -192,16 +155,16 @@ const C_KEYWORDS: [&str; 44] = [
     "thread_local",
 ];
 
-fn check_identifier(name: &str) -> Result<(), Error> {
+fn check_identifier(name: &str) -> Result<(), String> {
     let mut chars = name.chars();
     let valid = chars
         .next()
         .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
     if !valid || C_KEYWORDS.contains(&name) {
-        return Err(Error::Params(format!(
+        return Err(format!(
             "`{name}` cannot name a C symbol: expected letters, digits and `_`, not starting with a digit, and no C keyword"
-        )));
+        ));
     }
     Ok(())
 }
@@ -337,7 +300,7 @@ impl Model {
             .chain(p.consts.iter().map(|s| &s.name))
             .chain(p.functions.iter().map(|s| &s.name))
         {
-            check_identifier(&c_name(name))?;
+            check_identifier(&c_name(name)).map_err(internal)?;
         }
         let l = &p.layout;
         let array = |a: ArrayId| c_name(&p.arrays[a.0].name);

@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 
 use minijinja::{AutoEscape, Environment, UndefinedBehavior};
 
-use crate::describe::Options;
 use crate::error::Error;
 
 /// The skeletons, compiled in so the CLI works from any directory.
@@ -54,17 +53,13 @@ pub struct EmittedFile {
 
 /// Write emitted files under `dir`, creating directories as needed.
 pub fn write_files(files: &[EmittedFile], dir: &Path) -> Result<Vec<PathBuf>, Error> {
-    let io = |path: &Path| {
-        let path = path.display().to_string();
-        move |source| Error::Io { path, source }
-    };
     let mut written = Vec::new();
     for f in files {
         let path = dir.join(&f.name);
         if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent).map_err(io(parent))?;
+            std::fs::create_dir_all(parent).map_err(Error::io(parent))?;
         }
-        std::fs::write(&path, &f.contents).map_err(io(&path))?;
+        std::fs::write(&path, &f.contents).map_err(Error::io(&path))?;
         written.push(path);
     }
     Ok(written)
@@ -86,24 +81,17 @@ pub(crate) fn environment() -> Result<Environment<'static>, Error> {
 }
 
 pub(crate) fn template_error(template: &str, e: minijinja::Error) -> Error {
-    Error::Params(format!(
-        "internal error: template `{template}` does not render: {e:#}"
-    ))
+    Error::Internal(format!("template `{template}` does not render: {e:#}"))
 }
 
-/// A standalone Rust crate for a validated problem: `Cargo.toml` (depending
-/// on `libm` only) and `src/lib.rs` holding the module the build-script API
-/// generates ([`crate::builder::rust_source`]).
-pub fn rust_crate(
-    problem: &crate::Problem,
-    options: Options,
-    source: &str,
-) -> Result<Vec<EmittedFile>, Error> {
-    let module = crate::builder::rust_source(problem, options, source)?;
+/// A standalone Rust crate `name` holding `module` (the build-script API's
+/// module, [`crate::pipeline::Accepted::rust_module`]): `Cargo.toml`,
+/// depending on `libm` only, and `src/lib.rs`.
+pub fn rust_crate(name: &str, source: &str, module: &str) -> Result<Vec<EmittedFile>, Error> {
     let env = environment()?;
     let ctx = minijinja::context! {
-        name => &problem.name,
-        package => problem.name.replace('_', "-"),
+        name => name,
+        package => name.replace('_', "-"),
         source => source,
         version => env!("CARGO_PKG_VERSION"),
         module => module,

@@ -56,7 +56,7 @@ use std::path::Path;
 use nalgebra::{DMatrix, DVector};
 use serde::Deserialize;
 
-use crate::error::Error;
+use crate::error::{Error, ParamsError};
 use crate::instance::params::{Params, PolytopeStage};
 use crate::spec::problem::{Problem, Var};
 
@@ -153,39 +153,61 @@ fn default_polytope(rows: usize, dims: usize) -> PolytopeStage {
 /// Read a params file; errors name the file and the field.
 pub fn load_params(problem: &Problem, path: impl AsRef<Path>) -> Result<Params, Error> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    parse_params(problem, &text, &path.display().to_string())
+    let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
+    Ok(parse_params(problem, &text, &path.display().to_string())?)
 }
 
 /// Parse params file text; `file` names it in errors.
-pub fn parse_params(problem: &Problem, text: &str, file: &str) -> Result<Params, Error> {
+pub fn parse_params(problem: &Problem, text: &str, file: &str) -> Result<Params, ParamsError> {
     let de = &mut serde_json::Deserializer::from_str(text);
     let parsed: ParamsFile = serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
         let inner = e.inner();
         let message = inner.to_string();
-        // serde_json appends the position; it goes in front instead.
+        // serde_json appends the position; it goes into `line_col` instead.
         let suffix = format!(" at line {} column {}", inner.line(), inner.column());
         let message = message.strip_suffix(&suffix).unwrap_or(&message);
         let field = if path.is_empty() || path == "." || path == "?" {
             String::new()
         } else {
-            format!(" field `{path}`:")
+            path
         };
-        Error::Params(format!(
-            "{file}:{}:{}:{field} {message}",
-            inner.line(),
-            inner.column()
-        ))
+        ParamsError {
+            file: file.to_string(),
+            field,
+            line_col: Some((inner.line(), inner.column())),
+            message: message.to_string(),
+        }
     })?;
-    params_from_file(problem, &parsed)
-        .map_err(|(field, message)| Error::Params(format!("{file}: field `{field}`: {message}")))
+    params_from_file(problem, &parsed).map_err(|e| e.in_file(file))
 }
 
-type FieldError = (String, String);
+/// A field of the parameters and what is wrong with it; the caller adds the file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldError {
+    /// Dotted field path, as in the params file.
+    pub field: String,
+    pub message: String,
+}
+
+impl FieldError {
+    fn new(field: impl Into<String>, message: impl Into<String>) -> FieldError {
+        FieldError {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// The error, located in `file` (no line and column: the file parsed).
+    pub fn in_file(self, file: &str) -> ParamsError {
+        ParamsError {
+            file: file.to_string(),
+            field: self.field,
+            line_col: None,
+            message: self.message,
+        }
+    }
+}
 
 /// `1 number`, `4 numbers`; `1 entry`, `2 entries`.
 fn count(n: usize, noun: &str) -> String {
@@ -204,7 +226,7 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
     let vector =
         |field: &str, v: &[f64], n: usize, what: &str| -> Result<DVector<f64>, FieldError> {
             if v.len() != n {
-                return Err((
+                return Err(FieldError::new(
                     field.to_string(),
                     format!(
                         "expected {} ({what}), found {}",
@@ -223,9 +245,9 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
     }
     match (&f.setpoint, &f.target) {
         (Some(_), Some(_)) => {
-            return Err((
-                "target".into(),
-                "give either `setpoint` or `target`, not both".into(),
+            return Err(FieldError::new(
+                "target",
+                "give either `setpoint` or `target`, not both",
             ));
         }
         (Some(_), None) | (None, Some(_)) if !problem.tracking => {
@@ -234,9 +256,9 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
             } else {
                 "target"
             };
-            return Err((
-                field.into(),
-                "the problem has no tracking cost (cost.tracking = false), so it takes no setpoint or target".into(),
+            return Err(FieldError::new(
+                field,
+                "the problem has no tracking cost (cost.tracking = false), so it takes no setpoint or target",
             ));
         }
         (Some(sp), None) => {
@@ -265,7 +287,7 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
             } else {
                 format!("expected one of {}", names.join(", "))
             };
-            return Err((
+            return Err(FieldError::new(
                 format!("bounds.{name}"),
                 format!("unknown bound; {expected}"),
             ));
@@ -282,7 +304,7 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
             .position(|s| s.upper && s.var == slot.var)
             && params.bounds[lo] > params.bounds[hi]
         {
-            return Err((
+            return Err(FieldError::new(
                 format!("bounds.{}", names[lo]),
                 format!(
                     "{} = {} is above {} = {}",
@@ -294,8 +316,8 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
 
     if let Some(groups) = &f.polytopes {
         if groups.len() != problem.polytopes.len() {
-            return Err((
-                "polytopes".into(),
+            return Err(FieldError::new(
+                "polytopes",
                 format!(
                     "expected {} (one per polytope group of the spec), found {}",
                     count(problem.polytopes.len(), "entry"),
@@ -315,7 +337,7 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
             let stage =
                 |field: &str, a: &[Vec<f64>], b: &[f64]| -> Result<PolytopeStage, FieldError> {
                     if a.len() != rows {
-                        return Err((
+                        return Err(FieldError::new(
                             format!("{field}.a"),
                             format!(
                                 "expected {rows} rows (the spec's `rows`), found {}",
@@ -324,7 +346,7 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
                         ));
                     }
                     if let Some(i) = a.iter().position(|r| r.len() != dims) {
-                        return Err((
+                        return Err(FieldError::new(
                             format!("{field}.a[{i}]"),
                             format!(
                                 "expected {dims} coefficients (on {group_states}), found {}",
@@ -333,7 +355,7 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
                         ));
                     }
                     if b.len() != rows {
-                        return Err((
+                        return Err(FieldError::new(
                             format!("{field}.b"),
                             format!("expected {rows} offsets, found {}", b.len()),
                         ));
@@ -355,7 +377,7 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
                     stages: Some(stages),
                 } => {
                     if stages.len() != problem.horizon {
-                        return Err((
+                        return Err(FieldError::new(
                             format!("{field}.stages"),
                             format!(
                                 "expected {} entries (stages k = 1..={}), found {}",
@@ -372,27 +394,26 @@ pub fn params_from_file(problem: &Problem, f: &ParamsFile) -> Result<Params, Fie
                         .collect::<Result<_, _>>()?
                 }
                 _ => {
-                    return Err((
+                    return Err(FieldError::new(
                         field,
-                        "expected either `a` and `b` (every stage) or `stages` (one `{a, b}` per stage)".into(),
+                        "expected either `a` and `b` (every stage) or `stages` (one `{a, b}` per stage)",
                     ));
                 }
             };
         }
     }
-    check_params(problem, &params).map_err(|m| (String::new(), m))?;
+    check_params(problem, &params)?;
     Ok(params)
 }
 
-/// Whether `params` fits `problem` (sizes, finite numbers); the message
-/// names the field.
-pub fn check_params(problem: &Problem, params: &Params) -> Result<(), String> {
+/// Whether `params` fits `problem`: sizes, and finite numbers everywhere.
+pub fn check_params(problem: &Problem, params: &Params) -> Result<(), FieldError> {
     let (nx, t) = (problem.nx(), problem.horizon);
-    fn finite<'a>(name: &str, mut v: impl Iterator<Item = &'a f64>) -> Result<(), String> {
+    fn finite<'a>(field: &str, mut v: impl Iterator<Item = &'a f64>) -> Result<(), FieldError> {
         if v.all(|x| x.is_finite()) {
             Ok(())
         } else {
-            Err(format!("`{name}`: expected finite numbers"))
+            Err(FieldError::new(field, "expected finite numbers"))
         }
     }
     for (name, v) in [
@@ -401,48 +422,55 @@ pub fn check_params(problem: &Problem, params: &Params) -> Result<(), String> {
         ("target", &params.target),
     ] {
         if v.len() != nx {
-            return Err(format!(
-                "`{name}`: expected {nx} numbers, found {}",
-                v.len()
+            return Err(FieldError::new(
+                name,
+                format!("expected {}, found {}", count(nx, "number"), v.len()),
             ));
         }
         finite(name, v.iter())?;
     }
     if params.bounds.len() != problem.bound_slots.len() {
-        return Err(format!(
-            "`bounds`: expected {} values, found {}",
-            problem.bound_slots.len(),
-            params.bounds.len()
+        return Err(FieldError::new(
+            "bounds",
+            format!(
+                "expected {} (one per run-time bound), found {}",
+                count(problem.bound_slots.len(), "value"),
+                params.bounds.len()
+            ),
         ));
     }
     finite("bounds", params.bounds.iter())?;
     if params.polytopes.len() != problem.polytopes.len() {
-        return Err(format!(
-            "`polytopes`: expected {} groups, found {}",
-            problem.polytopes.len(),
-            params.polytopes.len()
+        return Err(FieldError::new(
+            "polytopes",
+            format!(
+                "expected {} (one per polytope group of the spec), found {}",
+                count(problem.polytopes.len(), "group"),
+                params.polytopes.len()
+            ),
         ));
     }
     for (g, (stages, group)) in params.polytopes.iter().zip(&problem.polytopes).enumerate() {
         if stages.len() != t {
-            return Err(format!(
-                "`polytopes[{g}]`: expected {t} stages, found {}",
-                stages.len()
+            return Err(FieldError::new(
+                format!("polytopes[{g}].stages"),
+                format!("expected {t} stages (k = 1..={t}), found {}", stages.len()),
             ));
         }
         for (k, s) in stages.iter().enumerate() {
+            let field = format!("polytopes[{g}].stages[{k}]");
             if s.a.shape() != (group.rows, group.states.len()) || s.b.len() != group.rows {
-                return Err(format!(
-                    "`polytopes[{g}].stages[{k}]`: expected a {}x{} `a` and {} offsets",
-                    group.rows,
-                    group.states.len(),
-                    group.rows
+                return Err(FieldError::new(
+                    field,
+                    format!(
+                        "expected a {}x{} `a` and {} offsets",
+                        group.rows,
+                        group.states.len(),
+                        group.rows
+                    ),
                 ));
             }
-            finite(
-                &format!("polytopes[{g}].stages[{k}]"),
-                s.a.iter().chain(s.b.iter()),
-            )?;
+            finite(&field, s.a.iter().chain(s.b.iter()))?;
         }
     }
     Ok(())

@@ -75,6 +75,21 @@ pub fn parse(text: &str, file: &str) -> Result<Problem, SpecError> {
     source.lower(&spec)
 }
 
+/// Line and column of entry `index` of the weight `cost.<key>` (`q`, `qf` or
+/// `r`) in valid spec text: the diagonal entry, or the row of a full matrix.
+/// `None` when the weight is not written (`qf` defaults to `q`).
+pub fn weight_location(text: &str, key: &str, index: usize) -> Option<(usize, usize)> {
+    let source = Source { text, file: "" };
+    let spec = source.deserialize().ok()?;
+    let weight = match key {
+        "q" => Some(&spec.cost.q),
+        "qf" => spec.cost.qf.as_ref(),
+        "r" => Some(&spec.cost.r),
+        _ => None,
+    }?;
+    source.location(&weight.get_ref().get(index)?.span())
+}
+
 /// The spec's text and name: turns spans into line:column for errors.
 struct Source<'a> {
     text: &'a str,

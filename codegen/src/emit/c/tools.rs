@@ -45,7 +45,7 @@ pub fn callgrind_instructions_per_solve(
     solves: u32,
 ) -> Result<f64, Error> {
     if solves == 0 {
-        return Err(Error::Params(
+        return Err(Error::Usage(
             "callgrind: expected at least one solve".into(),
         ));
     }
@@ -58,15 +58,13 @@ pub fn callgrind_instructions_per_solve(
         .arg(&built.example)
         .arg(solves.to_string());
     run(&mut command, "valgrind")?;
-    let text = std::fs::read_to_string(&out).map_err(|source| Error::Io {
-        path: out.display().to_string(),
-        source,
-    })?;
-    let total = callgrind_total(&text).ok_or_else(|| {
-        Error::Params(format!(
+    let text = std::fs::read_to_string(&out).map_err(Error::io(&out))?;
+    let total = callgrind_total(&text).ok_or_else(|| Error::Tool {
+        tool: "valgrind".into(),
+        message: format!(
             "{}: no `summary:` or `totals:` line of instructions",
             out.display()
-        ))
+        ),
     })?;
     Ok(total as f64 / f64::from(solves))
 }
@@ -89,25 +87,25 @@ fn callgrind_total(text: &str) -> Option<u64> {
 }
 
 fn absolute(path: &Path) -> Result<PathBuf, Error> {
-    std::path::absolute(path).map_err(|source| Error::Io {
-        path: path.display().to_string(),
-        source,
-    })
+    std::path::absolute(path).map_err(Error::io(path))
 }
 
 fn run(command: &mut Command, what: &str) -> Result<(), Error> {
-    let output = command.output().map_err(|source| Error::Io {
-        path: what.to_string(),
-        source,
+    let output = command.output().map_err(|e| Error::Tool {
+        tool: what.to_string(),
+        message: format!("cannot run it: {e}"),
     })?;
     if output.status.success() {
         return Ok(());
     }
-    Err(Error::Params(format!(
-        "{what} failed ({}): {}",
-        output.status,
-        String::from_utf8_lossy(&output.stderr).trim()
-    )))
+    Err(Error::Tool {
+        tool: what.to_string(),
+        message: format!(
+            "failed ({}): {}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr).trim()
+        ),
+    })
 }
 
 #[cfg(test)]
