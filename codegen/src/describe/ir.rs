@@ -167,6 +167,38 @@ impl ParamShape {
             ParamShape::Staged { dims, .. } => dims.iter().product(),
         }
     }
+
+    /// Number of `f64` in all (every stage of a staged parameter).
+    pub fn total_len(&self) -> usize {
+        match self {
+            ParamShape::Staged { stages, .. } => stages * self.inner_len(),
+            _ => self.inner_len(),
+        }
+    }
+}
+
+/// What a parameter is, so a consumer never guesses it from the name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamKind {
+    /// The measured state x(0).
+    X0,
+    /// The disturbance estimate w, added to every predicted step.
+    Disturbance,
+    /// The target state xS of the tracking cost.
+    Target,
+    /// A run-time box bound: entry `slot` of `Problem::bound_slots`.
+    Bound { slot: usize, upper: bool },
+    /// The coefficients `a_i` of polytope group `group`, per stage.
+    PolytopeCoefficients { group: usize },
+    /// The offsets `b_i` of polytope group `group`, per stage.
+    PolytopeOffsets { group: usize },
+}
+
+impl ParamKind {
+    /// A run-time box bound (one `f64` field each, listed by `BOUND_NAMES`).
+    pub fn is_bound(self) -> bool {
+        matches!(self, ParamKind::Bound { .. })
+    }
 }
 
 /// A field of the parameters struct.
@@ -175,6 +207,7 @@ pub struct Param {
     pub name: String,
     pub doc: String,
     pub shape: ParamShape,
+    pub kind: ParamKind,
 }
 
 /// A workspace scalar field.

@@ -504,25 +504,36 @@ fn trace_once(
         finite: t.scalar("status_finite", "1 when the solution is finite"),
         iterations: t.scalar("status_iterations", "Newton iterations done"),
     };
-    let x0 = t.param("x0", "current state x(0)", ParamShape::Vector(nx));
+    let x0 = t.param(
+        ParamKind::X0,
+        "x0",
+        "current state x(0)",
+        ParamShape::Vector(nx),
+    );
     let w = t.param(
+        ParamKind::Disturbance,
         "w",
         "disturbance estimate w added to every predicted step",
         ParamShape::Vector(nx),
     );
     let target = t.param(
+        ParamKind::Target,
         "target",
         "target state xS of the tracking cost (eq. 10, 11)",
         ParamShape::Vector(nx),
     );
     let mut bounds = Vec::new();
-    for slot in &problem.bound_slots {
+    for (index, slot) in problem.bound_slots.iter().enumerate() {
         let name = format!(
             "{}_{}",
             if slot.upper { "upper" } else { "lower" },
             var_name(problem, slot.var)
         );
         bounds.push(t.param(
+            ParamKind::Bound {
+                slot: index,
+                upper: slot.upper,
+            },
             &name,
             &format!("run-time {}", slot.label),
             ParamShape::Scalar,
@@ -537,6 +548,7 @@ fn trace_once(
             .map(|&i| problem.state_names[i].clone())
             .collect();
         poly_a.push(t.param(
+            ParamKind::PolytopeCoefficients { group: g },
             &format!("polytope{g}_a"),
             &format!(
                 "per stage k = 1..=T (index k-1): {} rows of coefficients on ({})",
@@ -549,6 +561,7 @@ fn trace_once(
             },
         ));
         poly_b.push(t.param(
+            ParamKind::PolytopeOffsets { group: g },
             &format!("polytope{g}_b"),
             &format!(
                 "per stage k = 1..=T (index k-1): offsets b_i of a_i' ({}) <= b_i",

@@ -170,11 +170,12 @@ impl Tracer {
         ScalarId(self.scalars.len() - 1)
     }
 
-    pub fn param(&mut self, name: &str, doc: &str, shape: ParamShape) -> ParamId {
+    pub fn param(&mut self, kind: ParamKind, name: &str, doc: &str, shape: ParamShape) -> ParamId {
         self.params.push(Param {
             name: name.into(),
             doc: doc.into(),
             shape,
+            kind,
         });
         ParamId(self.params.len() - 1)
     }

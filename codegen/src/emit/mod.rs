@@ -1,5 +1,6 @@
 //! Emitters: print one [`crate::describe::Program`] as source code.
 
+pub mod api;
 pub mod c;
 pub mod folder;
 pub mod regs;

@@ -1,0 +1,149 @@
+//! The generated API's constants and their docs: one table for both
+//! emitters, so the Rust module (`pub const NX: usize`) and the C header
+//! (`#define <PREFIX>_NX`) expose the same numbers under the same names.
+//! The docs differ only where they name a language's own symbols.
+
+use crate::describe::ir::Program;
+
+/// A constant's value, and how C spells it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Value {
+    /// A small count: `usize` in Rust, a plain integer in C.
+    Count(usize),
+    /// A count that may be large: `usize` in Rust, `unsigned long` (`UL`) in C.
+    Large(usize),
+    /// `f64` in Rust, a `double` constant in C.
+    Real(f64),
+}
+
+/// Where the Rust module declares a constant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Group {
+    /// Sizes and settings, at the top of the module.
+    Sizes,
+    /// Beside `Params`, whose fields it counts.
+    Params,
+}
+
+/// One constant of the generated API.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Constant {
+    /// Its name, without the C prefix.
+    pub name: &'static str,
+    pub value: Value,
+    pub group: Group,
+    /// Its doc comment in the Rust module; `None`: C only.
+    pub rust_doc: Option<&'static str>,
+    /// Its comment in the C header; `None`: Rust only.
+    pub c_doc: Option<&'static str>,
+}
+
+/// The constants of `p`'s API, in the order both emitters print them.
+pub fn constants(p: &Program) -> Vec<Constant> {
+    use Group::*;
+    use Value::*;
+    let both = |name, value, group, rust, c| Constant {
+        name,
+        value,
+        group,
+        rust_doc: Some(rust),
+        c_doc: Some(c),
+    };
+    let c_only = |name, value, c| Constant {
+        name,
+        value,
+        group: Sizes,
+        rust_doc: None,
+        c_doc: Some(c),
+    };
+    let same = |name, value, doc| both(name, value, Sizes, doc, doc);
+    let l = &p.layout;
+    let bounds = p.params.iter().filter(|par| par.kind.is_bound()).count();
+    let param_values = p.params.iter().map(|par| par.shape.total_len()).sum();
+    let slack_width = l.slack.map_or(0, |a| p.arrays[a.0].width);
+    vec![
+        same(
+            "NX",
+            Count(p.nx),
+            "States (stacked axes, input-rate form included).",
+        ),
+        same(
+            "NU",
+            Count(p.nu),
+            "Decisions per stage (input changes in input-rate form).",
+        ),
+        both(
+            "NY",
+            Count(p.ny),
+            Sizes,
+            "Outputs (rows of `C`).",
+            "Outputs (rows of C).",
+        ),
+        same("HORIZON", Count(p.horizon), "Prediction horizon T."),
+        both(
+            "N_TERMINAL",
+            Count(p.n_terminal),
+            Sizes,
+            "Terminal equalities `EF x(T) = eF`.",
+            "Terminal equalities EF x(T) = eF.",
+        ),
+        both(
+            "ITERATIONS",
+            Count(p.iterations),
+            Sizes,
+            "Newton iterations of `solve`.",
+            "Newton iterations of the solve function.",
+        ),
+        both(
+            "MAX_ITERATIONS",
+            Count(p.max_iterations),
+            Sizes,
+            "Most Newton iterations `solve_with_iterations` runs.",
+            "Most Newton iterations the solve_iterations function runs.",
+        ),
+        same("KAPPA", Real(p.kappa), "Barrier weight."),
+        both(
+            "GAP_BOUND",
+            Real(p.gap_bound),
+            Sizes,
+            "`kappa * p`: bound on the suboptimality of the barrier solution.",
+            "kappa * p: bound on the suboptimality of the barrier solution.",
+        ),
+        same(
+            "FLOPS_PER_ITERATION",
+            Large(p.flops(l.iterate)),
+            "Floating-point operations of one Newton iteration (one line-search trial).",
+        ),
+        both(
+            "FLOPS_PER_SOLVE",
+            Large(p.flops(l.solve)),
+            Sizes,
+            "Floating-point operations of one `solve` with `ITERATIONS` iterations.",
+            "Floating-point operations of one solve with ITERATIONS iterations.",
+        ),
+        both(
+            "WORKSPACE_BYTES",
+            Large(p.workspace_bytes()),
+            Sizes,
+            "Size of the workspace (`Solver`) in bytes.",
+            "Size of the workspace struct in bytes (doubles only, no padding).",
+        ),
+        both(
+            "N_BOUNDS",
+            Count(bounds),
+            Params,
+            "Run-time box bounds, as fields of `Params`.",
+            "Run-time box bounds in the params.",
+        ),
+        c_only(
+            "N_PARAM_VALUES",
+            Count(param_values),
+            "Doubles in the params, in the order of the params_from_values function.",
+        ),
+        c_only(
+            "SLACK_WIDTH",
+            Count(slack_width),
+            "Columns of the slacks accessor per stage (soft rows of the widest stage).",
+        ),
+    ]
+}

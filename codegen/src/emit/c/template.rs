@@ -1,0 +1,368 @@
+//! The template data of the C folder: the names, sizes, constants, fields
+//! and printed kernel bodies the skeletons in `templates/c/` are filled with.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use super::body::function_body;
+use super::{Config, STRICT_FLAGS, c_double, c_name, check_identifier, comment_text, internal};
+use crate::describe::interp::ParamValues;
+use crate::describe::ir::*;
+use crate::emit::api;
+use crate::error::Error;
+
+/// What every template of the folder is rendered with.
+#[derive(Serialize)]
+pub(super) struct Model {
+    name: String,
+    prefix: String,
+    upper: String,
+    source: String,
+    /// ` --prefix <prefix>` when it is not the spec's name (for the regeneration command).
+    prefix_option: String,
+    version: &'static str,
+    strict_flags: String,
+    macros: Vec<Macro>,
+    consts: Vec<ConstC>,
+    soft_rows: String,
+    params: Vec<Field>,
+    bounds: Vec<String>,
+    default_params: String,
+    params_from_values: String,
+    params_to_values: String,
+    arrays: Vec<Field>,
+    scalars: Vec<Field>,
+    private_functions: Vec<FunctionC>,
+    public_functions: Vec<FunctionC>,
+    solve_doc: String,
+    solve_body: String,
+    layout: LayoutC,
+    target: Option<TargetC>,
+}
+
+#[derive(Serialize)]
+struct Macro {
+    name: String,
+    value: String,
+    doc: String,
+}
+
+#[derive(Serialize)]
+struct ConstC {
+    name: String,
+    doc: String,
+    rows: usize,
+    cols: usize,
+    init: String,
+}
+
+/// A struct field: `double name[d0][d1]...;` (no dims: a scalar).
+#[derive(Serialize)]
+struct Field {
+    name: String,
+    doc: String,
+    dims: Vec<usize>,
+}
+
+#[derive(Serialize)]
+struct FunctionC {
+    name: String,
+    doc: String,
+    body: String,
+}
+
+#[derive(Serialize)]
+struct LayoutC {
+    x: String,
+    du: String,
+    nu: String,
+    nu_terminal: Option<String>,
+    slack: Option<String>,
+    slack_width: usize,
+    status_primal: String,
+    status_dual: String,
+    status_start: String,
+    status_capped: String,
+    status_finite: String,
+    status_iterations: String,
+}
+
+#[derive(Serialize)]
+struct TargetC {
+    name: String,
+}
+
+impl Model {
+    pub(super) fn new(
+        p: &Program,
+        defaults: &ParamValues,
+        config: &Config,
+        prefix: &str,
+    ) -> Result<Model, Error> {
+        let upper = prefix.to_ascii_uppercase();
+        for name in p
+            .arrays
+            .iter()
+            .map(|a| &a.name)
+            .chain(p.scalars.iter().map(|s| &s.name))
+            .chain(p.params.iter().map(|s| &s.name))
+            .chain(p.consts.iter().map(|s| &s.name))
+            .chain(p.functions.iter().map(|s| &s.name))
+        {
+            check_identifier(&c_name(name)).map_err(internal)?;
+        }
+        let l = &p.layout;
+        let array = |a: ArrayId| c_name(&p.arrays[a.0].name);
+        let scalar = |s: ScalarId| c_name(&p.scalars[s.0].name);
+        let slack_width = l.slack.map_or(0, |a| p.arrays[a.0].width);
+        let bounds: Vec<String> = p
+            .params
+            .iter()
+            .filter(|par| par.kind.is_bound())
+            .map(|par| c_name(&par.name))
+            .collect();
+        let macros = api::constants(p)
+            .into_iter()
+            .filter_map(|c| {
+                let doc = c.c_doc?;
+                let value = match c.value {
+                    api::Value::Count(n) => Ok(n.to_string()),
+                    api::Value::Large(n) => Ok(format!("{n}UL")),
+                    api::Value::Real(x) => c_double(x),
+                };
+                Some(value.map(|value| Macro {
+                    name: format!("{upper}_{}", c.name),
+                    value,
+                    doc: doc.into(),
+                }))
+            })
+            .collect::<Result<Vec<_>, Error>>()?;
+        let consts = p
+            .consts
+            .iter()
+            .map(|c| {
+                let cols = c.rows.first().map_or(0, |r| r.len());
+                if c.rows.is_empty() || cols == 0 {
+                    return Err(internal(format!("constant `{}` is empty", c.name)));
+                }
+                let rows = c
+                    .rows
+                    .iter()
+                    .map(|r| {
+                        let es = r
+                            .iter()
+                            .map(|&x| c_double(x))
+                            .collect::<Result<Vec<_>, _>>()?;
+                        Ok(format!("{{{}}}", es.join(", ")))
+                    })
+                    .collect::<Result<Vec<_>, Error>>()?;
+                Ok(ConstC {
+                    name: format!("{prefix}_{}", c.name),
+                    doc: comment_text(&c.doc),
+                    rows: c.rows.len(),
+                    cols,
+                    init: rows.join(",\n    "),
+                })
+            })
+            .collect::<Result<Vec<_>, Error>>()?;
+        let field = |name: &str, doc: &str, dims: Vec<usize>| -> Result<Field, Error> {
+            if dims.contains(&0) {
+                return Err(internal(format!("`{name}` has a zero-length dimension")));
+            }
+            Ok(Field {
+                name: c_name(name),
+                doc: comment_text(doc),
+                dims,
+            })
+        };
+        let params = p
+            .params
+            .iter()
+            .map(|par| field(&par.name, &par.doc, param_dims(&par.shape)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let arrays = p
+            .arrays
+            .iter()
+            .map(|a| field(&a.name, &a.doc, vec![a.stages, a.width]))
+            .collect::<Result<Vec<_>, _>>()?;
+        let scalars = p
+            .scalars
+            .iter()
+            .map(|s| field(&s.name, &s.doc, vec![]))
+            .collect::<Result<Vec<_>, _>>()?;
+
+        let mut public_functions = Vec::new();
+        let mut private_functions = Vec::new();
+        for (i, f) in p.functions.iter().enumerate() {
+            if FunctionId(i) == l.solve {
+                continue;
+            }
+            let fc = FunctionC {
+                name: format!("{prefix}_{}", f.name),
+                doc: comment_text(&f.doc),
+                body: function_body(p, prefix, &f.body, false)?,
+            };
+            if f.public {
+                public_functions.push(fc);
+            } else {
+                private_functions.push(fc);
+            }
+        }
+        let solve = p.function(l.solve);
+        let target = p
+            .consts
+            .iter()
+            .find(|c| c.name == "TARGET_MATRIX")
+            .map(|c| TargetC {
+                name: format!("{prefix}_{}", c.name),
+            });
+        if let Some(c) = p.consts.iter().find(|c| c.name == "TARGET_MATRIX")
+            && (c.rows.len() != p.nx || c.rows[0].len() != p.nx + p.ny)
+        {
+            return Err(internal("TARGET_MATRIX is not NX x (NX + NY)".into()));
+        }
+        Ok(Model {
+            name: p.name.clone(),
+            prefix: prefix.to_string(),
+            upper,
+            source: config.source.clone(),
+            prefix_option: if prefix == p.name {
+                String::new()
+            } else {
+                format!(" --prefix {prefix}")
+            },
+            version: env!("CARGO_PKG_VERSION"),
+            strict_flags: STRICT_FLAGS.join(" "),
+            macros,
+            consts,
+            soft_rows: l
+                .soft_rows
+                .iter()
+                .map(|n| format!("{n}u"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            bounds,
+            default_params: default_initializer(p, defaults)?,
+            params_from_values: params_copy(p, true),
+            params_to_values: params_copy(p, false),
+            params,
+            arrays,
+            scalars,
+            private_functions,
+            public_functions,
+            solve_doc: comment_text(&solve.doc),
+            solve_body: function_body(p, prefix, &solve.body, true)?,
+            layout: LayoutC {
+                x: array(l.x),
+                du: array(l.du),
+                nu: array(l.nu),
+                nu_terminal: l.nu_terminal.map(array),
+                slack: l.slack.map(array),
+                slack_width,
+                status_primal: scalar(l.status_primal),
+                status_dual: scalar(l.status_dual),
+                status_start: scalar(l.status_start),
+                status_capped: scalar(l.status_capped),
+                status_finite: scalar(l.status_finite),
+                status_iterations: scalar(l.status_iterations),
+            },
+            target,
+        })
+    }
+}
+
+/// The body of `params_from_values` (`from`) or `params_to_values`: every
+/// field element in declaration order, last index fastest.
+fn params_copy(p: &Program, from: bool) -> String {
+    let mut out = String::from("    int n = 0;\n");
+    for par in &p.params {
+        let dims = param_dims(&par.shape);
+        let index: String = (0..dims.len()).map(|i| format!("[i{i}]")).collect();
+        let field = format!("p->{}{index}", c_name(&par.name));
+        let copy = if from {
+            format!("{field} = values[n++];")
+        } else {
+            format!("values[n++] = {field};")
+        };
+        let depth = dims.len();
+        for (i, d) in dims.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                "{}for (int i{i} = 0; i{i} < {d}; ++i{i}) {{",
+                "    ".repeat(i + 1)
+            );
+        }
+        let _ = writeln!(out, "{}{copy}", "    ".repeat(depth + 1));
+        for i in (0..depth).rev() {
+            let _ = writeln!(out, "{}}}", "    ".repeat(i + 1));
+        }
+    }
+    out
+}
+
+fn param_dims(shape: &ParamShape) -> Vec<usize> {
+    match shape {
+        ParamShape::Scalar => vec![],
+        ParamShape::Vector(n) => vec![*n],
+        ParamShape::Staged { stages, dims } => {
+            let mut d = vec![*stages];
+            d.extend(dims);
+            d
+        }
+    }
+}
+
+/// A fully braced initializer of the params struct (`-Wmissing-braces`).
+fn default_initializer(p: &Program, defaults: &ParamValues) -> Result<String, Error> {
+    if defaults.len() != p.params.len() {
+        return Err(internal(format!(
+            "{} default parameter values for {} fields",
+            defaults.len(),
+            p.params.len()
+        )));
+    }
+    let mut fields = Vec::new();
+    for (par, values) in p.params.iter().zip(defaults) {
+        let dims = param_dims(&par.shape);
+        if values.len() != dims.iter().product::<usize>() {
+            return Err(internal(format!(
+                "default of `{}` has {} values for shape {dims:?}",
+                par.name,
+                values.len()
+            )));
+        }
+        let name = c_name(&par.name);
+        if dims.len() >= 2 {
+            // One line per stage (or first index).
+            let inner: usize = dims[1..].iter().product();
+            let rows = values
+                .chunks(inner)
+                .map(|c| braced(c, &dims[1..]))
+                .collect::<Result<Vec<_>, _>>()?;
+            fields.push(format!(
+                "    {{ /* {name} */
+        {}
+    }},",
+                rows.join(",\n        ")
+            ));
+        } else {
+            fields.push(format!("    {}, /* {name} */", braced(values, &dims)?));
+        }
+    }
+    Ok(format!("{{\n{}\n}}", fields.join("\n")))
+}
+
+fn braced(values: &[f64], dims: &[usize]) -> Result<String, Error> {
+    match dims.split_first() {
+        None => c_double(values[0]),
+        Some((_, rest)) => {
+            let inner: usize = rest.iter().product();
+            let parts = values
+                .chunks(inner)
+                .map(|c| braced(c, rest))
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(format!("{{{}}}", parts.join(", ")))
+        }
+    }
+}
