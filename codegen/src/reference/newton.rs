@@ -24,8 +24,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::{FRACTION_TO_BOUNDARY, ReferenceSolver};
-use crate::params::StructuredQp;
-use crate::problem::Factorization;
+use crate::instance::params::StructuredQp;
+use crate::spec::problem::Factorization;
 
 /// The residual at the current point, as the next iteration reads it.
 #[derive(Debug, Clone)]

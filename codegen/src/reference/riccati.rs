@@ -243,8 +243,8 @@ impl ReferenceSolver {
 #[cfg(test)]
 mod tests {
     use super::super::{Direction, ReferenceSolver};
-    use crate::params::{Params, StructuredQp};
-    use crate::problem::{Factorization, Settings};
+    use crate::instance::params::{Params, StructuredQp};
+    use crate::spec::problem::{Factorization, Settings};
     use crate::test_models::model;
 
     fn with(f: Factorization, s: Settings) -> Settings {

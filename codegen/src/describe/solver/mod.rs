@@ -26,8 +26,8 @@ use nalgebra::DMatrix;
 use super::ir::*;
 use super::linalg::{self, SymMat, packed, packed_strict};
 use super::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
-use crate::model::rows_of;
-use crate::problem::{Factorization, Problem, Softness, Value, Var};
+use crate::spec::model::rows_of;
+use crate::spec::problem::{Factorization, Problem, Softness, Value, Var};
 
 mod factor;
 mod line_search;
@@ -506,7 +506,7 @@ impl Desc<'_> {
             public: true,
         });
         let p = self.p;
-        let target = rows_of(&crate::target::target_matrix(p));
+        let target = rows_of(&crate::instance::target::target_matrix(p));
         Program {
             name: p.name.clone(),
             nx: self.nx,

@@ -10,8 +10,8 @@
 use crate::describe::ir::*;
 use crate::describe::linalg::{self};
 use crate::describe::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
-use crate::problem::Value;
 use crate::reference::{PULL_INSIDE, SLACK_MARGIN};
+use crate::spec::problem::Value;
 
 use super::{Desc, mat};
 

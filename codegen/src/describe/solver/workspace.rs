@@ -5,7 +5,7 @@
 use super::{Row, var_name};
 use crate::describe::ir::*;
 use crate::describe::trace::Tracer;
-use crate::problem::Problem;
+use crate::spec::problem::Problem;
 
 pub(super) struct Arrays {
     pub(super) x: ArrayId,
@@ -454,25 +454,36 @@ pub(super) fn allocate(
             "1 when every iteration's factorisation gave a direction",
         ),
     };
-    let x0 = t.param("x0", "current state x(0)", ParamShape::Vector(nx));
+    let x0 = t.param(
+        ParamKind::X0,
+        "x0",
+        "current state x(0)",
+        ParamShape::Vector(nx),
+    );
     let w = t.param(
+        ParamKind::Disturbance,
         "w",
         "disturbance estimate w added to every predicted step",
         ParamShape::Vector(nx),
     );
     let target = t.param(
+        ParamKind::Target,
         "target",
         "target state xS of the tracking cost (eq. 10, 11)",
         ParamShape::Vector(nx),
     );
     let mut bounds = Vec::new();
-    for slot in &problem.bound_slots {
+    for (index, slot) in problem.bound_slots.iter().enumerate() {
         let name = format!(
             "{}_{}",
             if slot.upper { "upper" } else { "lower" },
             var_name(problem, slot.var)
         );
         bounds.push(t.param(
+            ParamKind::Bound {
+                slot: index,
+                upper: slot.upper,
+            },
             &name,
             &format!("run-time {}", slot.label),
             ParamShape::Scalar,
@@ -487,6 +498,7 @@ pub(super) fn allocate(
             .map(|&i| problem.state_names[i].clone())
             .collect();
         poly_a.push(t.param(
+            ParamKind::PolytopeCoefficients { group: g },
             &format!("polytope{g}_a"),
             &format!(
                 "per stage k = 1..=T (index k-1): {} rows of coefficients on ({})",
@@ -499,6 +511,7 @@ pub(super) fn allocate(
             },
         ));
         poly_b.push(t.param(
+            ParamKind::PolytopeOffsets { group: g },
             &format!("polytope{g}_b"),
             &format!(
                 "per stage k = 1..=T (index k-1): offsets b_i of a_i' ({}) <= b_i",

@@ -21,7 +21,7 @@ use crate::describe::linalg::{self, SymMat, packed};
 use crate::describe::trace::{Stage, Sym};
 
 use super::super::{Desc, Singular, mat, pos};
-use crate::problem::Factorization;
+use crate::spec::problem::Factorization;
 
 /// A pivot's reciprocal known when generating to be not positive and finite.
 fn structurally_singular(inv_d: Sym) -> bool {

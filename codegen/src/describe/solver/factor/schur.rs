@@ -37,7 +37,7 @@ impl Desc<'_> {
                 self.singular.push(Singular {
                     variable,
                     stage: k,
-                    factorization: crate::problem::Factorization::Schur,
+                    factorization: crate::spec::problem::Factorization::Schur,
                 });
             }
         }

@@ -18,14 +18,14 @@ use serde_path_to_error::Segment;
 use toml::Spanned;
 
 use crate::error::{Error, SpecError};
-use crate::model::{block_diag, input_rate, stack_axes, zero_order_hold};
-use crate::problem::{
-    BoundSlot, DiscreteModel, Factorization, PolytopeGroup, Problem, RowTemplate, Settings,
-    Softness, StageSet, TerminalRow, Value, Var,
-};
-use crate::spec::{
+use crate::spec::file::{
     BoundSpec, BoxSpec, CostSpec, MatrixSpec, ModelKind, ModelSpec, Names, PolytopeSpec, SoftSpec,
     SolverSpec, SpecFile, TerminalSpec, WeightEntry, WeightSpec,
+};
+use crate::spec::model::{block_diag, input_rate, stack_axes, zero_order_hold};
+use crate::spec::problem::{
+    BoundSlot, DiscreteModel, PolytopeGroup, Problem, RowTemplate, Settings, Softness, StageSet,
+    TerminalRow, Value, Var,
 };
 
 /// Longest horizon accepted.
@@ -72,14 +72,22 @@ pub fn load(path: impl AsRef<Path>) -> Result<Problem, Error> {
 pub fn parse(text: &str, file: &str) -> Result<Problem, SpecError> {
     let source = Source { text, file };
     let spec = source.deserialize()?;
-    let mut problem = source.lower(&spec)?;
-    // Which factorisation applies, and for `auto` which is cheaper, is known
-    // once the solver is described: decide it here, so every command (and
-    // the reference solver) uses the one the generated code uses.
-    let program = crate::describe::describe(&problem, crate::describe::Options::default())
-        .map_err(|e| source.describe_error(&spec, &problem, e))?;
-    problem.settings.factorization = program.factorization;
-    Ok(problem)
+    source.lower(&spec)
+}
+
+/// Line and column of entry `index` of the weight `cost.<key>` (`q`, `qf` or
+/// `r`) in valid spec text: the diagonal entry, or the row of a full matrix.
+/// `None` when the weight is not written (`qf` defaults to `q`).
+pub fn weight_location(text: &str, key: &str, index: usize) -> Option<(usize, usize)> {
+    let source = Source { text, file: "" };
+    let spec = source.deserialize().ok()?;
+    let weight = match key {
+        "q" => Some(&spec.cost.q),
+        "qf" => spec.cost.qf.as_ref(),
+        "r" => Some(&spec.cost.r),
+        _ => None,
+    }?;
+    source.location(&weight.get_ref().get(index)?.span())
 }
 
 /// The spec's text and name: turns spans into line:column for errors.
@@ -199,34 +207,6 @@ impl Source<'_> {
         SpecError {
             line_col: self.location(&span),
             ..self.error(field, message)
-        }
-    }
-
-    /// A problem with no description: the field to change.
-    fn describe_error(
-        &self,
-        spec: &SpecFile,
-        problem: &Problem,
-        e: crate::describe::DescribeError,
-    ) -> SpecError {
-        use crate::describe::DescribeError;
-        let message = e.to_string();
-        match e {
-            DescribeError::Singular(s) => match s.factorization {
-                Factorization::Riccati
-                    if problem.state_names.contains(&s.variable)
-                        && !problem.terminal.is_empty() =>
-                {
-                    self.error("terminal", message)
-                }
-                Factorization::Riccati => self.error("cost.r", message),
-                _ => self.error_at(
-                    "solver.factorization",
-                    spec.solver.factorization.span(),
-                    message,
-                ),
-            },
-            DescribeError::NoFixedPoint { .. } => self.error("", message),
         }
     }
 
