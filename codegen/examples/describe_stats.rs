@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 
 use fastmpc_codegen::describe::ir::{Count, Op, Program, Stmt};
 use fastmpc_codegen::describe::{self, interp::Machine};
-use fastmpc_codegen::problem::Factorization;
+use fastmpc_codegen::spec::problem::Factorization;
 
 /// Flops and divisions of `body` by section, loops multiplied out.
 fn tally(

@@ -444,9 +444,7 @@ macro_rules! rust_model {
                             values.extend(s.multipliers().iter().flatten());
                             values.extend(s.terminal_multipliers());
                             values.extend(s.slacks().iter().flatten());
-                            let code = i32::from(status.line_search_capped)
-                                | 2 * i32::from(!status.finite)
-                                | 4 * i32::from(!status.is_good());
+                            let code = status.code as i32;
                             Some(Answer::Solve(Outcome {
                                 iterations: status.iterations,
                                 code,

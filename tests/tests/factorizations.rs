@@ -4,9 +4,9 @@
 //! the same Newton step, which equals a dense LU solve of the KKT system.
 
 use fastmpc_codegen::describe::{self, Options, interp};
-use fastmpc_codegen::export::export_qp;
-use fastmpc_codegen::problem::{Factorization, Settings};
+use fastmpc_codegen::instance::export::export_qp;
 use fastmpc_codegen::reference::ReferenceSolver;
+use fastmpc_codegen::spec::problem::{Factorization, Settings};
 use fastmpc_codegen::{Problem, StructuredQp};
 use fastmpc_tests::{dense_newton_step, load_model, random_params, seeded};
 use nalgebra::DVector;

@@ -248,6 +248,8 @@ pub struct Program {
     pub max_iterations: usize,
     pub kappa: f64,
     pub gap_bound: f64,
+    /// Largest `||r_p||` of a returned point with a good status.
+    pub primal_tolerance: f64,
     /// How the Newton system is factored (Schur or Riccati, never auto).
     pub factorization: crate::spec::problem::Factorization,
     pub arrays: Vec<Array>,
@@ -274,6 +276,8 @@ pub struct Layout {
     /// Soft rows per stage (for reading `slack`).
     pub soft_rows: Vec<usize>,
     pub solve: FunctionId,
+    /// Checks the parameters before any arithmetic (`solve` runs it first).
+    pub check: FunctionId,
     pub start: FunctionId,
     pub iterate: FunctionId,
     pub finish: FunctionId,
@@ -287,6 +291,8 @@ pub struct Layout {
     pub status_finite: ScalarId,
     /// 1 when every iteration's factorisation gave a direction.
     pub status_factored: ScalarId,
+    /// The solve's [`crate::spec::problem::StatusCode`], as its value.
+    pub status_code: ScalarId,
     pub status_iterations: ScalarId,
 }
 

@@ -524,12 +524,7 @@ impl Tracer {
         otherwise: impl FnOnce(&mut Tracer),
     ) {
         let (a, k, b) = cond(self);
-        let (a, b) = (a.atom(), b.atom());
-        let cond = match k {
-            CondKind::Lt => Cond::Lt(a, b),
-            CondKind::Le => Cond::Le(a, b),
-            CondKind::Gt => Cond::Gt(a, b),
-        };
+        let cond = k.with(a.atom(), b.atom());
         self.open();
         then(self);
         let then = self.close();
@@ -543,11 +538,16 @@ impl Tracer {
         });
     }
 
-    /// `if !(q > 0) { flag = 0 }` in place: a check that only clears a
-    /// scalar flag, so what the scope has loaded stays valid (no new scope).
+    /// `if !(q > 0) { flag = 0 }` in place (NaN clears it too).
     pub fn clear_unless_positive(&mut self, q: Sym, flag: ScalarId) {
+        self.clear_unless(q, CondKind::Gt, Sym::ZERO, flag);
+    }
+
+    /// `if !(a op b) { flag = 0 }` in place: a check that only clears a
+    /// scalar flag, so what the scope has loaded stays valid (no new scope).
+    pub fn clear_unless(&mut self, a: Sym, op: CondKind, b: Sym, flag: ScalarId) {
         self.push(Stmt::If {
-            cond: Cond::Gt(q.atom(), Atom::Num(0.0)),
+            cond: op.with(a.atom(), b.atom()),
             then: Vec::new(),
             otherwise: vec![Stmt::SetScalar(flag, Atom::Num(0.0))],
         });
@@ -578,6 +578,16 @@ pub enum CondKind {
     Lt,
     Le,
     Gt,
+}
+
+impl CondKind {
+    fn with(self, a: Atom, b: Atom) -> Cond {
+        match self {
+            CondKind::Lt => Cond::Lt(a, b),
+            CondKind::Le => Cond::Le(a, b),
+            CondKind::Gt => Cond::Gt(a, b),
+        }
+    }
 }
 
 /// The stage a kernel is traced for: one concrete stage, or a loop variable.

@@ -109,6 +109,13 @@ pub fn constants(p: &Program) -> Vec<Constant> {
             "`kappa * p`: bound on the suboptimality of the barrier solution.",
             "kappa * p: bound on the suboptimality of the barrier solution.",
         ),
+        both(
+            "PRIMAL_TOLERANCE",
+            Real(p.primal_tolerance),
+            Sizes,
+            "Largest `||r_p||` of a returned point whose status is `Ok` (else `PrimalResidual`).",
+            "Largest ||r_p|| of a returned point whose status is OK (else PRIMAL_RESIDUAL).",
+        ),
         same(
             "FLOPS_PER_ITERATION",
             Large(p.flops(l.iterate)),

@@ -13,6 +13,13 @@ use crate::describe::prune::uses;
 pub struct Registers {
     pub of: HashMap<TempId, usize>,
     pub count: usize,
+    /// Per register: whether it is assigned more than once (several
+    /// temporaries, or one defined inside a loop), so it must be `mut`.
+    pub reassigned: Vec<bool>,
+    /// Temporaries alone in their register and defined at the top level of
+    /// the body: declared where they are defined (`let r = ...;`), since a
+    /// declaration up front would be a needless late initialisation.
+    pub inline: std::collections::HashSet<TempId>,
 }
 
 struct Ranges {
@@ -23,6 +30,11 @@ struct Ranges {
     loops: Vec<usize>,
     /// Uses inside a loop of a temporary defined before it: extended at the loop's end.
     pending: Vec<Vec<TempId>>,
+    /// Temporaries defined inside a loop.
+    in_loop: std::collections::HashSet<TempId>,
+    /// Temporaries defined at the top level of the body.
+    top: std::collections::HashSet<TempId>,
+    depth: usize,
 }
 
 impl Ranges {
@@ -43,7 +55,14 @@ impl Ranges {
             if let Stmt::Let(t, _) = s {
                 self.def.insert(*t, p);
                 self.last.entry(*t).or_insert(p);
+                if !self.loops.is_empty() {
+                    self.in_loop.insert(*t);
+                }
+                if self.depth == 0 {
+                    self.top.insert(*t);
+                }
             }
+            self.depth += 1;
             match s {
                 Stmt::For { body, .. } | Stmt::Repeat { body, .. } => {
                     self.loops.push(p);
@@ -70,6 +89,7 @@ impl Ranges {
                 }
                 _ => {}
             }
+            self.depth -= 1;
         }
     }
 }
@@ -82,6 +102,9 @@ pub fn allocate(body: &[Stmt]) -> Registers {
         last: HashMap::new(),
         loops: Vec::new(),
         pending: Vec::new(),
+        in_loop: std::collections::HashSet::new(),
+        top: std::collections::HashSet::new(),
+        depth: 0,
     };
     r.visit(body);
     let mut defs: Vec<(usize, TempId)> = r.def.iter().map(|(&t, &p)| (p, t)).collect();
@@ -91,6 +114,8 @@ pub fn allocate(body: &[Stmt]) -> Registers {
     // (last use, register) of the temporaries holding a register
     let mut active: Vec<(usize, usize)> = Vec::new();
     let mut count = 0;
+    let mut temps_of: Vec<usize> = Vec::new();
+    let mut reassigned: Vec<bool> = Vec::new();
     for (p, t) in defs {
         active.retain(|&(last, reg)| {
             if last <= p {
@@ -103,10 +128,24 @@ pub fn allocate(body: &[Stmt]) -> Registers {
         free.sort_unstable_by(|a, b| b.cmp(a));
         let reg = free.pop().unwrap_or_else(|| {
             count += 1;
+            temps_of.push(0);
+            reassigned.push(false);
             count - 1
         });
+        temps_of[reg] += 1;
+        reassigned[reg] |= temps_of[reg] > 1 || r.in_loop.contains(&t);
         of.insert(t, reg);
         active.push((r.last[&t], reg));
     }
-    Registers { of, count }
+    let inline = of
+        .iter()
+        .filter(|(t, reg)| !reassigned[**reg] && r.top.contains(t))
+        .map(|(t, _)| *t)
+        .collect();
+    Registers {
+        of,
+        count,
+        reassigned,
+        inline,
+    }
 }

@@ -13,6 +13,7 @@ use quote::{format_ident, quote};
 
 use super::api;
 use crate::describe::ir::*;
+use crate::spec::problem::StatusCode;
 
 /// Source of the module `pub mod <name> { ... }` for `program`.
 pub fn emit_module(program: &Program, source: &str) -> Result<String, syn::Error> {
@@ -64,6 +65,8 @@ struct Ctx<'a> {
     comments: &'a RefCell<Vec<String>>,
     /// Registers of the function being emitted.
     regs: RefCell<HashMap<TempId, usize>>,
+    /// Its temporaries declared where they are defined.
+    inline: RefCell<std::collections::HashSet<TempId>>,
 }
 
 impl Ctx<'_> {
@@ -81,11 +84,20 @@ impl Ctx<'_> {
     /// A function body with its register declarations.
     fn function_body(&self, body: &[Stmt]) -> TokenStream {
         let regs = super::regs::allocate(body);
+        let inline_regs: std::collections::HashSet<usize> =
+            regs.inline.iter().map(|t| regs.of[t]).collect();
         *self.regs.borrow_mut() = regs.of;
-        let decls = (0..regs.count).map(|i| {
-            let r = format_ident!("r{}", i);
-            quote!(let mut #r: f64;)
-        });
+        *self.inline.borrow_mut() = regs.inline;
+        let decls = (0..regs.count)
+            .filter(|i| !inline_regs.contains(i))
+            .map(|i| {
+                let r = format_ident!("r{}", i);
+                if regs.reassigned[i] {
+                    quote!(let mut #r: f64;)
+                } else {
+                    quote!(let #r: f64;)
+                }
+            });
         let b = self.body(body);
         quote!(#(#decls)* #b)
     }
@@ -209,7 +221,12 @@ impl Ctx<'_> {
                     Atom::Temp(x) => Some(self.regs.borrow()[x]),
                     Atom::Num(_) => None,
                 };
+                let declare = self.inline.borrow().contains(t);
                 let t = self.temp(*t);
+                if declare {
+                    let e = self.op(op);
+                    return quote!(let #t = #e;);
+                }
                 // `r = r + b` as `r += b` (+ and * commute exactly in IEEE arithmetic)
                 let compound = match op {
                     Op::Add(a, b) if reg(a) == Some(dest) => Some((quote!(+=), *b)),
@@ -322,6 +339,7 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
         p,
         comments,
         regs: RefCell::new(HashMap::new()),
+        inline: RefCell::new(std::collections::HashSet::new()),
     };
     let name = format_ident!("{}", p.name);
     let (sizes, param_consts): (Vec<_>, Vec<_>) = api::constants(p)
@@ -388,23 +406,25 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
     });
 
     let l = &p.layout;
-    let fns = [l.start, l.iterate, l.finish].into_iter().map(|f| {
-        let fun = p.function(f);
-        let id = format_ident!("{}", fun.name);
-        let doc = format!(" {}", fun.doc);
-        let body = cx.function_body(&fun.body);
-        let p_name = if uses_params(p, &fun.body) {
-            format_ident!("p")
-        } else {
-            format_ident!("_p")
-        };
-        quote!(
-            #[doc = #doc]
-            #[doc = ""]
-            #[doc = " Public for step-by-step use and testing; `solve` runs the whole step."]
-            pub fn #id(&mut self, #p_name: &Params) { #body }
-        )
-    });
+    let fns = [l.check, l.start, l.iterate, l.finish]
+        .into_iter()
+        .map(|f| {
+            let fun = p.function(f);
+            let id = format_ident!("{}", fun.name);
+            let doc = format!(" {}", fun.doc);
+            let body = cx.function_body(&fun.body);
+            let p_name = if uses_params(p, &fun.body) {
+                format_ident!("p")
+            } else {
+                format_ident!("_p")
+            };
+            quote!(
+                #[doc = #doc]
+                #[doc = ""]
+                #[doc = " Public for step-by-step use and testing; `solve` runs the whole step."]
+                pub fn #id(&mut self, #p_name: &Params) { #body }
+            )
+        });
     let solve_body = cx.function_body(&p.function(l.solve).body);
     let sc = |s: ScalarId| cx.scalar(s);
     let (s_primal, s_dual, s_start, s_capped, s_finite, s_iters) = (
@@ -415,6 +435,18 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
         sc(l.status_finite),
         sc(l.status_iterations),
     );
+    let (s_factored, s_code) = (sc(l.status_factored), sc(l.status_code));
+    let code_variants = StatusCode::ALL.iter().map(|c| {
+        let id = format_ident!("{}", c.rust_name());
+        let doc = format!(" {}", c.doc());
+        let v = Literal::u8_unsuffixed(*c as u8);
+        quote!(#[doc = #doc] #id = #v,)
+    });
+    let code_arms = StatusCode::ALL.iter().map(|c| {
+        let id = format_ident!("{}", c.rust_name());
+        let v = Literal::u8_unsuffixed(*c as u8);
+        quote!(#v => StatusCode::#id,)
+    });
     let x = format_ident!("{}", p.arrays[l.x.0].name);
     let du = format_ident!("{}", p.arrays[l.du.0].name);
     let nu_arr = format_ident!("{}", p.arrays[l.nu.0].name);
@@ -482,13 +514,29 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
                 pub gap_bound: f64,
                 /// Whether the solution (z, s, nu) is finite.
                 pub finite: bool,
+                /// Whether every iteration's factorisation gave a direction
+                /// (a pivot that is not positive gives none: that iteration did not move).
+                pub factored: bool,
+                /// How the solve ended.
+                pub code: StatusCode,
+            }
+
+            /// How a solve ended: the most serious that applies.
+            #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+            #[repr(u8)]
+            pub enum StatusCode { #(#code_variants)* }
+
+            impl StatusCode {
+                /// The code the workspace stores as a number.
+                fn from_value(v: f64) -> StatusCode {
+                    match v as u8 { #(#code_arms)* _ => StatusCode::NotFinite }
+                }
             }
 
             impl Status {
-                /// Finite, and the residual did not grow over the solve.
+                /// The solve ended well (`StatusCode::Ok`).
                 pub fn is_good(&self) -> bool {
-                    let end = libm::sqrt(self.primal_residual * self.primal_residual + self.dual_residual * self.dual_residual);
-                    self.finite && end <= self.start_residual
+                    matches!(self.code, StatusCode::Ok)
                 }
             }
 
@@ -533,6 +581,8 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
                         line_search_capped: self.#s_capped > 0.5,
                         gap_bound: GAP_BOUND,
                         finite: self.#s_finite > 0.5,
+                        factored: self.#s_factored > 0.5,
+                        code: StatusCode::from_value(self.#s_code),
                     }
                 }
 

@@ -135,7 +135,7 @@ mod newton;
 mod riccati;
 
 use crate::instance::params::{Params, StructuredQp};
-use crate::spec::problem::{Factorization, Problem, Settings, Value};
+use crate::spec::problem::{Factorization, Problem, Settings, StatusCode, Value};
 
 /// Slack of a soft row above its violation at the start of a solve.
 pub const SLACK_MARGIN: f64 = 1e-3;
@@ -162,6 +162,11 @@ pub struct Status {
     pub gap_bound: f64,
     /// Whether z, the slacks and nu are all finite.
     pub finite: bool,
+    /// Whether every iteration's factorisation gave a direction (a pivot
+    /// that is not positive gives none: that iteration did not move).
+    pub factored: bool,
+    /// How the solve ended (see [`StatusCode`]).
+    pub code: StatusCode,
 }
 
 impl Status {
@@ -170,9 +175,9 @@ impl Status {
         self.primal_residual.hypot(self.dual_residual)
     }
 
-    /// Finite, and the residual did not grow over the solve.
+    /// The solve ended well: [`StatusCode::Ok`].
     pub fn is_good(&self) -> bool {
-        self.finite && self.residual() <= self.start_residual
+        self.code == StatusCode::Ok
     }
 }
 
@@ -270,6 +275,12 @@ pub struct ReferenceSolver {
     iterations: usize,
     capped: bool,
     start_residual: f64,
+    /// `||r||^2` at the start of the solve.
+    start2: f64,
+    /// Whether an iteration of this solve moved the point.
+    moved: bool,
+    /// Whether every iteration of this solve could factor its system.
+    factored: bool,
 }
 
 impl ReferenceSolver {
@@ -375,6 +386,9 @@ impl ReferenceSolver {
             iterations: 0,
             capped: false,
             start_residual: 0.0,
+            start2: 0.0,
+            moved: false,
+            factored: true,
         }
     }
 
@@ -420,14 +434,97 @@ impl ReferenceSolver {
     }
 
     /// One solve with a given number of iterations and kappa.
+    ///
+    /// Parameters [`ReferenceSolver::check_params`] refuses give
+    /// [`StatusCode::InvalidParams`] and change nothing; a solve that ends
+    /// [`StatusCode::Stalled`] or [`StatusCode::NotFinite`] forgets the warm
+    /// start, so the next one starts cold.
     pub fn solve_with(&mut self, params: &Params, iterations: usize, kappa: f64) -> Status {
+        if !self.check_params(params) {
+            return Status {
+                iterations: 0,
+                primal_residual: 0.0,
+                dual_residual: 0.0,
+                start_residual: 0.0,
+                line_search_capped: false,
+                gap_bound: self.settings.kappa * self.problem.barrier_terms() as f64,
+                finite: true,
+                factored: true,
+                code: StatusCode::InvalidParams,
+            };
+        }
         self.kappa = kappa;
         let qp = StructuredQp::new(&self.problem, params);
         self.start_on(params, &qp);
         for _ in 0..iterations {
             self.iterate(&qp);
         }
-        self.status(&qp)
+        self.finish(&qp)
+    }
+
+    /// The status at the end of a solve, as the generated `finish` reports
+    /// it: after [`StatusCode::Stalled`] or [`StatusCode::NotFinite`] the
+    /// warm start is forgotten.
+    pub fn finish(&mut self, qp: &StructuredQp) -> Status {
+        let status = self.status(qp);
+        if status.code.forgets_warm_start() {
+            self.has_solution = false;
+        }
+        status
+    }
+
+    /// Whether `params` can be solved for (the rules of the generated
+    /// `check_params`, `describe/solver/check.rs`): every value finite, the
+    /// largest hard lower bound of each variable with a run-time side below
+    /// its smallest hard upper bound, and every soft box with both sides at
+    /// run time with lower <= upper.
+    pub fn check_params(&self, params: &Params) -> bool {
+        let finite = params
+            .x0
+            .iter()
+            .chain(params.w.iter())
+            .chain(params.target.iter())
+            .chain(params.bounds.iter())
+            .chain(
+                params
+                    .polytopes
+                    .iter()
+                    .flatten()
+                    .flat_map(|st| st.a.iter().chain(st.b.iter())),
+            )
+            .all(|v| v.is_finite());
+        if !finite {
+            return false;
+        }
+        let value = |v: Value| match v {
+            Value::Fixed(c) => c,
+            Value::Bound { slot, negate } => {
+                if negate {
+                    -params.bounds[slot]
+                } else {
+                    params.bounds[slot]
+                }
+            }
+            Value::Polytope { .. } => f64::NAN,
+        };
+        let hard_ok = self
+            .problem
+            .hard_boxes_with_runtime_sides()
+            .into_iter()
+            .all(|(_, lowers, uppers)| {
+                let lower = lowers.iter().map(|&v| -value(v)).reduce(max_as_emitted);
+                let upper = uppers.iter().map(|&v| value(v)).reduce(min_as_emitted);
+                match (lower, upper) {
+                    (Some(l), Some(u)) => u - l > 0.0,
+                    _ => true,
+                }
+            });
+        hard_ok
+            && self
+                .problem
+                .soft_runtime_bound_pairs()
+                .into_iter()
+                .all(|(lo, hi)| params.bounds[lo] <= params.bounds[hi])
     }
 
     /// Set up the starting point of a solve (cold or warm, pulled inside,
@@ -457,8 +554,11 @@ impl ReferenceSolver {
         self.has_solution = true;
         self.iterations = 0;
         self.capped = false;
+        self.moved = false;
+        self.factored = true;
         let point = self.point(qp);
         self.start_residual = point.norm();
+        self.start2 = point.res2;
         self.point = Some(point);
     }
 
@@ -555,6 +655,7 @@ impl ReferenceSolver {
         self.iterations += 1;
         let Some(dir) = self.step_at(qp, &point) else {
             self.capped = true;
+            self.factored = false;
             self.point = Some(point);
             return info;
         };
@@ -567,6 +668,7 @@ impl ReferenceSolver {
         info.to_boundary = search.to_boundary;
         match search.trial {
             Some(trial) => {
+                self.moved = true;
                 self.z += &dir.dz * step;
                 self.s += &dir.ds * step;
                 self.nu += &dir.dnu * step;
@@ -650,11 +752,12 @@ impl ReferenceSolver {
     pub fn status(&self, qp: &StructuredQp) -> Status {
         // The residual kept from the last line search (as the generated
         // solvers report it), else formed at the point.
-        let (primal_residual, dual_residual) = match &self.point {
-            Some(p) => p.norms(),
+        let ((primal_residual, dual_residual), (res2, rp2)) = match &self.point {
+            Some(p) => (p.norms(), (p.res2, p.rp2)),
             None => {
                 let r = self.residuals(qp);
-                (r.primal_norm(), r.dual_norm())
+                let (p2, d2) = (r.primal_norm().powi(2), r.dual_norm().powi(2));
+                ((r.primal_norm(), r.dual_norm()), (p2 + d2, p2))
             }
         };
         let finite = self
@@ -671,7 +774,32 @@ impl ReferenceSolver {
             line_search_capped: self.capped,
             gap_bound: self.kappa * self.problem.barrier_terms() as f64,
             finite,
+            factored: self.factored,
+            code: self.code(res2, rp2, finite),
         }
+    }
+
+    /// The status code from the squared residual norms at the returned
+    /// point: each test in rising order of seriousness overrides the one
+    /// before (the generated `finish` makes the same tests).
+    fn code(&self, res2: f64, rp2: f64, finite: bool) -> StatusCode {
+        let tol = self.settings.primal_tolerance;
+        let mut code = StatusCode::Ok;
+        if res2 > self.start2 {
+            code = StatusCode::ResidualGrew;
+        }
+        if rp2 > tol * tol {
+            code = StatusCode::PrimalResidual;
+        }
+        if !self.moved {
+            code = StatusCode::Stalled;
+        }
+        // NaN unless the solution and both residual norms are finite
+        let z = (0.0 * res2 + 0.0 * self.start2) + (1.0 - f64::from(u8::from(finite)));
+        if z.is_nan() || z > 0.0 {
+            code = StatusCode::NotFinite;
+        }
+        code
     }
 
     /// Run Newton at the current kappa from the current point until the
@@ -868,6 +996,16 @@ impl ReferenceSolver {
             })
             .collect()
     }
+}
+
+/// `max` as the generated code writes it (`if a > b { a } else { b }`).
+fn max_as_emitted(a: f64, b: f64) -> f64 {
+    crate::describe::interp::max(a, b)
+}
+
+/// `min` as the generated code writes it.
+fn min_as_emitted(a: f64, b: f64) -> f64 {
+    crate::describe::interp::min(a, b)
 }
 
 /// `settings` with `auto` resolved as the solver description resolves it

@@ -43,8 +43,8 @@ pub(super) struct Point {
     /// `r_p`: the dynamics blocks, then the terminal rows.
     pub rp: DVector<f64>,
     /// `||r_p||^2` and `||(r_d, r_s, r_p)||^2`.
-    rp2: f64,
-    res2: f64,
+    pub rp2: f64,
+    pub res2: f64,
 }
 
 impl Point {

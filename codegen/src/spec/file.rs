@@ -224,6 +224,7 @@ pub struct SolverSpec {
     pub max_backtracks: Spanned<usize>,
     pub warm_start: bool,
     pub factorization: Spanned<crate::spec::problem::Factorization>,
+    pub primal_tolerance: Spanned<f64>,
 }
 
 impl Default for SolverSpec {
@@ -237,6 +238,7 @@ impl Default for SolverSpec {
             max_backtracks: Spanned::new(0..0, d.max_backtracks),
             warm_start: d.warm_start,
             factorization: Spanned::new(0..0, d.factorization),
+            primal_tolerance: Spanned::new(0..0, d.primal_tolerance),
         }
     }
 }

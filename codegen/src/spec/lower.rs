@@ -36,7 +36,9 @@ const MAX_AXES: usize = 16;
 const MAX_VARIABLES: usize = 256;
 /// Most rows of one polytope group per stage.
 const MAX_POLYTOPE_ROWS: usize = 100;
-const MAX_ITERATIONS: usize = 100;
+/// Most Newton iterations per solve: the spec's `solver.iterations`, and the cap of
+/// the generated solvers' run-time iteration count (`MAX_ITERATIONS`).
+pub const MAX_ITERATIONS: usize = 100;
 const MAX_BACKTRACKS: usize = 200;
 /// Zero-order hold: `||A dt||` and `||B dt||` (induced 1-norms) at most
 /// these, so `exp([A B; 0 0] dt)` stays finite and its scaling and squaring short.
@@ -1189,6 +1191,7 @@ impl Source<'_> {
             max_backtracks: *s.max_backtracks.get_ref(),
             warm_start: s.warm_start,
             factorization: *s.factorization.get_ref(),
+            primal_tolerance: *s.primal_tolerance.get_ref(),
         };
         let checks = [
             (
@@ -1207,6 +1210,15 @@ impl Source<'_> {
                 format!(
                     "expected a positive, finite barrier weight, found {}",
                     settings.kappa
+                ),
+            ),
+            (
+                settings.primal_tolerance.is_finite() && settings.primal_tolerance > 0.0,
+                "solver.primal_tolerance",
+                s.primal_tolerance.span(),
+                format!(
+                    "expected a positive, finite tolerance, found {}",
+                    settings.primal_tolerance
                 ),
             ),
             (

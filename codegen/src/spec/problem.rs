@@ -26,6 +26,109 @@ pub struct Settings {
     pub warm_start: bool,
     /// How the Newton system is factored.
     pub factorization: Factorization,
+    /// Largest `||r_p||` (dynamics and terminal rows) of a returned point
+    /// whose status is good; above it the status is `PrimalResidual`.
+    pub primal_tolerance: f64,
+}
+
+/// How a solve ended (the generated solvers report the same codes). One
+/// code per solve, the most serious that applies, in this order: a solve
+/// with invalid parameters does nothing; then a solution that is not
+/// finite, a solve in which no iteration moved, a primal residual above
+/// `Settings::primal_tolerance`, a residual that grew. After `NotFinite` or
+/// `Stalled` the next solve starts cold by itself.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum StatusCode {
+    /// Finite, moved, primal residual within tolerance, residual not grown.
+    Ok = 0,
+    /// The residual norm at the returned point is above the start's.
+    ResidualGrew = 1,
+    /// `||r_p||` at the returned point is above the tolerance: the plan does
+    /// not satisfy the dynamics or the terminal rows (e.g. a terminal
+    /// equality the input bounds cannot reach).
+    PrimalResidual = 2,
+    /// No iteration moved the point (every step 0): the solve returned its start.
+    Stalled = 3,
+    /// The solution or its residual is not finite.
+    NotFinite = 4,
+    /// A parameter is not finite, or run-time bounds cross (a hard box with
+    /// no interior, a soft box with lower > upper): nothing was computed and
+    /// the warm start is kept.
+    InvalidParams = 5,
+}
+
+impl StatusCode {
+    /// Every code, by value.
+    pub const ALL: [StatusCode; 6] = [
+        StatusCode::Ok,
+        StatusCode::ResidualGrew,
+        StatusCode::PrimalResidual,
+        StatusCode::Stalled,
+        StatusCode::NotFinite,
+        StatusCode::InvalidParams,
+    ];
+
+    /// The name in the C API (`<PREFIX>_STATUS_<NAME>`).
+    pub fn c_name(self) -> &'static str {
+        match self {
+            StatusCode::Ok => "OK",
+            StatusCode::ResidualGrew => "RESIDUAL_GREW",
+            StatusCode::PrimalResidual => "PRIMAL_RESIDUAL",
+            StatusCode::Stalled => "STALLED",
+            StatusCode::NotFinite => "NOT_FINITE",
+            StatusCode::InvalidParams => "INVALID_PARAMS",
+        }
+    }
+
+    /// The Rust variant name.
+    pub fn rust_name(self) -> &'static str {
+        match self {
+            StatusCode::Ok => "Ok",
+            StatusCode::ResidualGrew => "ResidualGrew",
+            StatusCode::PrimalResidual => "PrimalResidual",
+            StatusCode::Stalled => "Stalled",
+            StatusCode::NotFinite => "NotFinite",
+            StatusCode::InvalidParams => "InvalidParams",
+        }
+    }
+
+    /// What the code means, for the emitted docs.
+    pub fn doc(self) -> &'static str {
+        match self {
+            StatusCode::Ok => {
+                "Finite, moved, primal residual within tolerance, residual not grown."
+            }
+            StatusCode::ResidualGrew => {
+                "The residual norm at the returned point is above the start's."
+            }
+            StatusCode::PrimalResidual => {
+                "||r_p|| (dynamics and terminal rows) at the returned point is above PRIMAL_TOLERANCE (solver.primal_tolerance)."
+            }
+            StatusCode::Stalled => {
+                "No iteration moved the point: the solve returned its start (the next solve starts cold)."
+            }
+            StatusCode::NotFinite => {
+                "The solution or its residual is not finite (the next solve starts cold)."
+            }
+            StatusCode::InvalidParams => {
+                "A parameter is not finite or run-time bounds cross: nothing computed, the warm start kept."
+            }
+        }
+    }
+
+    /// The code of a value (as the workspace stores it).
+    pub fn from_value(v: f64) -> StatusCode {
+        Self::ALL
+            .into_iter()
+            .find(|c| *c as u8 as f64 == v)
+            .unwrap_or(StatusCode::NotFinite)
+    }
+
+    /// Whether the next solve starts cold after this one.
+    pub fn forgets_warm_start(self) -> bool {
+        matches!(self, StatusCode::Stalled | StatusCode::NotFinite)
+    }
 }
 
 /// How the Newton system `[Phi C'; C 0]` is factored (ALGORITHM.md sections 2
@@ -65,6 +168,7 @@ impl Default for Settings {
             max_backtracks: 30,
             warm_start: true,
             factorization: Factorization::Auto,
+            primal_tolerance: 1e-6,
         }
     }
 }
@@ -281,6 +385,52 @@ impl Problem {
     /// `eF`.
     pub fn ef_rhs(&self) -> DVector<f64> {
         DVector::from_iterator(self.terminal.len(), self.terminal.iter().map(|t| t.value))
+    }
+
+    /// The variables whose hard boxes have a run-time side: each with the
+    /// right-hand sides of its hard lower rows (`-v <= rhs`) and upper rows
+    /// (`v <= rhs`), the rules of a solve's parameter check.
+    pub fn hard_boxes_with_runtime_sides(&self) -> Vec<(Var, Vec<Value>, Vec<Value>)> {
+        let mut out: Vec<(Var, Vec<Value>, Vec<Value>)> = Vec::new();
+        for r in self.rows.iter().filter(|r| r.soft.is_none()) {
+            let [(var, Value::Fixed(c))] = r.terms.as_slice() else {
+                continue;
+            };
+            let i = match out.iter().position(|e| e.0 == *var) {
+                Some(i) => i,
+                None => {
+                    out.push((*var, Vec::new(), Vec::new()));
+                    out.len() - 1
+                }
+            };
+            if *c == 1.0 {
+                out[i].2.push(r.rhs);
+            } else if *c == -1.0 {
+                out[i].1.push(r.rhs);
+            }
+        }
+        out.retain(|(_, l, u)| l.iter().chain(u).any(|v| matches!(v, Value::Bound { .. })));
+        out
+    }
+
+    /// Soft boxes with both sides at run time: their (lower, upper) slots.
+    pub fn soft_runtime_bound_pairs(&self) -> Vec<(usize, usize)> {
+        let soft_slot = |slot: usize| {
+            self.rows.iter().any(|r| {
+                r.soft.is_some() && matches!(r.rhs, Value::Bound { slot: s, .. } if s == slot)
+            })
+        };
+        let slots = &self.bound_slots;
+        (0..slots.len().saturating_sub(1))
+            .filter(|&i| {
+                !slots[i].upper
+                    && slots[i + 1].upper
+                    && slots[i].var == slots[i + 1].var
+                    && soft_slot(i)
+                    && soft_slot(i + 1)
+            })
+            .map(|i| (i, i + 1))
+            .collect()
     }
 
     /// Index of a variable within stage `k`'s block.

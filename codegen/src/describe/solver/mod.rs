@@ -27,8 +27,9 @@ use super::ir::*;
 use super::linalg::{self, SymMat, packed, packed_strict};
 use super::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
 use crate::spec::model::rows_of;
-use crate::spec::problem::{Factorization, Problem, Softness, Value, Var};
+use crate::spec::problem::{Factorization, Problem, Softness, StatusCode, Value, Var};
 
+mod check;
 mod factor;
 mod line_search;
 mod newton_system;
@@ -492,16 +493,45 @@ impl Desc<'_> {
         let start = self.start_fn();
         let iterate = self.iterate_fn();
         let finish = self.finish_fn();
-        let mut functions = vec![start, iterate, finish];
-        let (fs, fi, ff) = (FunctionId(0), FunctionId(1), FunctionId(2));
-        // solve = start, the Newton iterations, finish
-        self.t.call(fs);
-        let max = 100;
-        self.t.repeat(Count::Iterations { max }, |t| t.call(fi));
-        self.t.call(ff);
+        let check = self.check_fn();
+        let mut functions = vec![start, iterate, finish, check];
+        let (fs, fi, ff, fc) = (FunctionId(0), FunctionId(1), FunctionId(2), FunctionId(3));
+        // solve = check the parameters; start, the Newton iterations, finish
+        self.t.call(fc);
+        let max = crate::spec::lower::MAX_ITERATIONS;
+        let s = &self.s;
+        let (ok, code, iterations, primal, dual, start_n, capped, factored, finite) = (
+            s.params_ok,
+            s.code,
+            s.iterations,
+            s.primal,
+            s.dual,
+            s.start,
+            s.capped,
+            s.status_factored,
+            s.finite,
+        );
+        self.t.if_then(
+            |t| (t.load_scalar(ok), CondKind::Gt, Sym::C(0.5)),
+            |t| {
+                t.call(fs);
+                t.repeat(Count::Iterations { max }, |t| t.call(fi));
+                t.call(ff);
+            },
+            |t| {
+                t.comment("invalid parameters: nothing computed, the warm start kept");
+                for z in [iterations, primal, dual, start_n, capped] {
+                    t.set_scalar(z, Sym::ZERO);
+                }
+                for one in [factored, finite] {
+                    t.set_scalar(one, Sym::ONE);
+                }
+                t.set_scalar(code, Sym::C(StatusCode::InvalidParams as u8 as f64));
+            },
+        );
         functions.push(Function {
             name: "solve".into(),
-            doc: "One MPC step: start (warm or cold), the Newton iterations, the status.".into(),
+            doc: "One MPC step: check the parameters, then start (warm or cold), the Newton iterations, the status.".into(),
             body: self.t.take_body(),
             public: true,
         });
@@ -518,6 +548,7 @@ impl Desc<'_> {
             max_iterations: max,
             kappa: p.settings.kappa,
             gap_bound: p.settings.kappa * p.barrier_terms() as f64,
+            primal_tolerance: p.settings.primal_tolerance,
             factorization: self.factorization,
             arrays: self.t.arrays.clone(),
             scalars: self.t.scalars.clone(),
@@ -556,7 +587,8 @@ impl Desc<'_> {
                     .iter()
                     .map(|r| r.iter().filter(|x| x.soft.is_some()).count())
                     .collect(),
-                solve: FunctionId(3),
+                solve: FunctionId(4),
+                check: fc,
                 start: fs,
                 iterate: fi,
                 finish: ff,
@@ -567,6 +599,7 @@ impl Desc<'_> {
                 status_capped: self.s.capped,
                 status_finite: self.s.finite,
                 status_factored: self.s.status_factored,
+                status_code: self.s.code,
                 status_iterations: self.s.iterations,
             },
         }

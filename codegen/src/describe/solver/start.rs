@@ -157,6 +157,7 @@ impl Desc<'_> {
         }
         self.t.set_scalar(self.s.capped, Sym::ZERO);
         self.t.set_scalar(self.s.status_factored, Sym::ONE);
+        self.t.set_scalar(self.s.moved, Sym::ZERO);
         self.t.set_scalar(self.s.iterations, Sym::ZERO);
         self.t.set_scalar(self.s.res2, Sym::ZERO);
         self.t.set_scalar(self.s.rp2, Sym::ZERO);
@@ -167,9 +168,10 @@ impl Desc<'_> {
             false,
             &mut |d, st| d.point_residual(st, false),
         );
-        let (res2, start) = (self.s.res2, self.s.start);
+        let (res2, start, start2) = (self.s.res2, self.s.start, self.s.start2);
         self.t.block("status: residual norm at the start", |t| {
             let r = t.load_scalar(res2);
+            t.set_scalar(start2, r);
             let n = t.sqrt(r);
             t.set_scalar(start, n);
         });

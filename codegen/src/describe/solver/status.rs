@@ -8,6 +8,7 @@ use crate::describe::ir::*;
 use crate::describe::trace::{CondKind, Stage, Sym, Tracer};
 
 use super::Desc;
+use crate::spec::problem::StatusCode;
 
 impl Desc<'_> {
     pub(super) fn finish_fn(&mut self) -> Function {
@@ -39,11 +40,66 @@ impl Desc<'_> {
             |t| t.set_scalar(finite, Sym::ONE),
             |_| {},
         );
+        self.status_code();
         Function {
             name: "finish".into(),
             doc: "The status of a solve: residual norms at the returned point and whether it is finite.".into(),
             body: self.t.take_body(),
             public: true,
+        }
+    }
+
+    /// The status code: each test in rising order of seriousness overrides
+    /// the one before (see `StatusCode`); after `Stalled` or `NotFinite` the
+    /// warm start is forgotten, so the next solve starts cold.
+    fn status_code(&mut self) {
+        let s = &self.s;
+        let (code, res2, start2, rp2, moved, finite, warm) =
+            (s.code, s.res2, s.start2, s.rp2, s.moved, s.finite, s.warm);
+        let tol = self.p.settings.primal_tolerance;
+        let set = |t: &mut Tracer, c: StatusCode| t.set_scalar(code, Sym::C(c as u8 as f64));
+        self.t
+            .comment("the status code, the most serious that applies");
+        set(&mut self.t, StatusCode::Ok);
+        self.t.if_then(
+            |t| (t.load_scalar(res2), CondKind::Gt, t.load_scalar(start2)),
+            |t| set(t, StatusCode::ResidualGrew),
+            |_| {},
+        );
+        self.t.if_then(
+            |t| (t.load_scalar(rp2), CondKind::Gt, Sym::C(tol * tol)),
+            |t| set(t, StatusCode::PrimalResidual),
+            |_| {},
+        );
+        self.t.if_then(
+            |t| (t.load_scalar(moved), CondKind::Lt, Sym::C(0.5)),
+            |t| set(t, StatusCode::Stalled),
+            |_| {},
+        );
+        // finite: the solution (z, s, nu) and both residual norms
+        self.t.if_then(
+            |t| {
+                let a = t.load_scalar(res2);
+                let b = t.load_scalar(start2);
+                let za = t.mul_unfolded(a, Sym::ZERO);
+                let zb = t.mul_unfolded(b, Sym::ZERO);
+                let z = t.add(za, zb);
+                let f = t.load_scalar(finite);
+                let nf = t.sub(Sym::ONE, f);
+                (t.add(z, nf), CondKind::Le, Sym::ZERO)
+            },
+            |_| {},
+            |t| set(t, StatusCode::NotFinite),
+        );
+        if self.p.settings.warm_start {
+            self.t.if_then(
+                |t| (t.load_scalar(code), CondKind::Gt, Sym::C(2.5)),
+                |t| {
+                    t.comment("stalled or not finite: the next solve starts cold");
+                    t.set_scalar(warm, Sym::ZERO);
+                },
+                |_| {},
+            );
         }
     }
 

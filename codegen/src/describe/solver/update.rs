@@ -22,6 +22,7 @@ impl Desc<'_> {
             &mut |d, st| d.update_stage(st),
         );
         let (step, n2, res2, rp2) = (self.s.step, self.s.n2, self.s.res2, self.s.rp2);
+        self.t.set_scalar(self.s.moved, Sym::ONE);
         self.t.block("residual norms at the new point", |t| {
             let s = t.load_scalar(step);
             let f = t.sub(Sym::ONE, s);

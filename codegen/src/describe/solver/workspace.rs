@@ -82,6 +82,10 @@ pub(super) struct Scalars {
     pub(super) iterations: ScalarId,
     pub(super) factored: ScalarId,
     pub(super) status_factored: ScalarId,
+    pub(super) moved: ScalarId,
+    pub(super) params_ok: ScalarId,
+    pub(super) start2: ScalarId,
+    pub(super) code: ScalarId,
 }
 
 pub(super) struct Params {
@@ -452,6 +456,16 @@ pub(super) fn allocate(
         status_factored: t.scalar(
             "status_factored",
             "1 when every iteration's factorisation gave a direction",
+        ),
+        moved: t.scalar("moved", "1 once an iteration of this solve moved the point"),
+        params_ok: t.scalar(
+            "params_ok",
+            "1 when the parameters are finite and the run-time bounds do not cross",
+        ),
+        start2: t.scalar("start2", "||r||^2 at the starting point"),
+        code: t.scalar(
+            "status_code",
+            "the solve's status code (StatusCode as a number)",
         ),
     };
     let x0 = t.param(

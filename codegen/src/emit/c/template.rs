@@ -11,6 +11,7 @@ use crate::describe::interp::ParamValues;
 use crate::describe::ir::*;
 use crate::emit::api;
 use crate::error::Error;
+use crate::spec::problem::StatusCode;
 
 /// What every template of the folder is rendered with.
 #[derive(Serialize)]
@@ -38,6 +39,7 @@ pub(super) struct Model {
     solve_doc: String,
     solve_body: String,
     layout: LayoutC,
+    status_codes: Vec<StatusCodeC>,
     target: Option<TargetC>,
 }
 
@@ -86,6 +88,16 @@ struct LayoutC {
     status_capped: String,
     status_finite: String,
     status_iterations: String,
+    status_factored: String,
+    status_code: String,
+}
+
+/// One status code: `<PREFIX>_STATUS_<NAME> = value`.
+#[derive(Serialize)]
+struct StatusCodeC {
+    name: String,
+    value: u8,
+    doc: String,
 }
 
 #[derive(Serialize)]
@@ -266,7 +278,17 @@ impl Model {
                 status_capped: scalar(l.status_capped),
                 status_finite: scalar(l.status_finite),
                 status_iterations: scalar(l.status_iterations),
+                status_factored: scalar(l.status_factored),
+                status_code: scalar(l.status_code),
             },
+            status_codes: StatusCode::ALL
+                .iter()
+                .map(|c| StatusCodeC {
+                    name: c.c_name().to_string(),
+                    value: *c as u8,
+                    doc: c.doc().to_string(),
+                })
+                .collect(),
             target,
         })
     }
