@@ -452,9 +452,18 @@ fn every_command_refuses_a_bad_spec_with_the_same_message() {
     let axis = std::fs::read_to_string(model("ardrone_axis")).unwrap();
     let cases = [
         (
+            // The Schur complement asked for, where only Riccati applies.
             "singular",
-            axis.replace("q = [1.0, 0.2, 0.01, 0.05]", "q = [1.0, 0.2, 0.0, 0.05]"),
+            axis.replace("q = [1.0, 0.2, 0.01, 0.05]", "q = [1.0, 0.2, 0.0, 0.05]")
+                .replace("[solver]", "[solver]\nfactorization = \"schur\""),
             ":20:16: field `cost.q[2]`: `a` at stage 1 has no cost and no constraint row",
+        ),
+        (
+            // Two terminal rows one input step cannot reach independently.
+            "unreachable",
+            axis.replace("horizon = 20", "horizon = 1")
+                .replace("[solver]", "[[terminal]]\non = \"p\"\nvalue = 0.0\n\n[solver]"),
+            "field `terminal[1].on`: p(T) cannot be reached within the horizon (1)",
         ),
         (
             "horizon",

@@ -1168,10 +1168,10 @@ impl Source<'_> {
                         on,
                         spec.on.span(),
                         format!(
-                            "{name}(T) cannot be reached in {horizon} steps independently of the \
-                             terminal rows before it (the inputs do not move it), so the Newton \
-                             system is singular; expected terminal equalities the inputs can \
-                             reach within the horizon"
+                            "{name}(T) cannot be reached within the horizon ({horizon}) \
+                             independently of the terminal rows before it (the inputs do not \
+                             move it), so the Newton system is singular; expected terminal \
+                             equalities the inputs can reach within the horizon"
                         ),
                     ));
                 }
