@@ -461,8 +461,10 @@ fn every_command_refuses_a_bad_spec_with_the_same_message() {
         (
             // Two terminal rows one input step cannot reach independently.
             "unreachable",
-            axis.replace("horizon = 20", "horizon = 1")
-                .replace("[solver]", "[[terminal]]\non = \"p\"\nvalue = 0.0\n\n[solver]"),
+            axis.replace("horizon = 20", "horizon = 1").replace(
+                "[solver]",
+                "[[terminal]]\non = \"p\"\nvalue = 0.0\n\n[solver]",
+            ),
             "field `terminal[1].on`: p(T) cannot be reached within the horizon (1)",
         ),
         (

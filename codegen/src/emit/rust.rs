@@ -534,9 +534,10 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
             }
 
             impl Status {
-                /// The solve ended well (`StatusCode::Ok`).
+                /// The first input may be applied: `Ok`, or `PrimalResidual`
+                /// (a fixed-iteration solve not converged yet, still its best move).
                 pub fn is_good(&self) -> bool {
-                    matches!(self.code, StatusCode::Ok)
+                    matches!(self.code, StatusCode::Ok | StatusCode::PrimalResidual)
                 }
             }
 

@@ -175,9 +175,10 @@ impl Status {
         self.primal_residual.hypot(self.dual_residual)
     }
 
-    /// The solve ended well: [`StatusCode::Ok`].
+    /// The first input may be applied ([`StatusCode::is_usable`]: `Ok`, or
+    /// `PrimalResidual`, a fixed-iteration solve not converged yet).
     pub fn is_good(&self) -> bool {
-        self.code == StatusCode::Ok
+        self.code.is_usable()
     }
 }
 
@@ -785,11 +786,11 @@ impl ReferenceSolver {
     fn code(&self, res2: f64, rp2: f64, finite: bool) -> StatusCode {
         let tol = self.settings.primal_tolerance;
         let mut code = StatusCode::Ok;
-        if res2 > self.start2 {
-            code = StatusCode::ResidualGrew;
-        }
         if rp2 > tol * tol {
             code = StatusCode::PrimalResidual;
+        }
+        if res2 > self.start2 {
+            code = StatusCode::ResidualGrew;
         }
         if !self.moved {
             code = StatusCode::Stalled;

@@ -34,20 +34,22 @@ pub struct Settings {
 /// How a solve ended (the generated solvers report the same codes). One
 /// code per solve, the most serious that applies, in this order: a solve
 /// with invalid parameters does nothing; then a solution that is not
-/// finite, a solve in which no iteration moved, a primal residual above
-/// `Settings::primal_tolerance`, a residual that grew. After `NotFinite` or
-/// `Stalled` the next solve starts cold by itself.
+/// finite, a solve in which no iteration moved, a residual that grew, a
+/// primal residual above `Settings::primal_tolerance`. After `NotFinite` or
+/// `Stalled` the next solve starts cold by itself. The first input of an
+/// `Ok` or `PrimalResidual` solve is usable ([`StatusCode::is_usable`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u8)]
 pub enum StatusCode {
-    /// Finite, moved, primal residual within tolerance, residual not grown.
+    /// Finite, moved, residual not grown, primal residual within tolerance.
     Ok = 0,
-    /// The residual norm at the returned point is above the start's.
-    ResidualGrew = 1,
     /// `||r_p||` at the returned point is above the tolerance: the plan does
-    /// not satisfy the dynamics or the terminal rows (e.g. a terminal
-    /// equality the input bounds cannot reach).
-    PrimalResidual = 2,
+    /// not yet satisfy the dynamics or the terminal rows (a fixed number of
+    /// Newton iterations that took short steps, or a terminal equality the
+    /// input bounds cannot reach). Its first input is the solve's best move.
+    PrimalResidual = 1,
+    /// The residual norm at the returned point is above the start's.
+    ResidualGrew = 2,
     /// No iteration moved the point (every step 0): the solve returned its start.
     Stalled = 3,
     /// The solution or its residual is not finite.
@@ -62,8 +64,8 @@ impl StatusCode {
     /// Every code, by value.
     pub const ALL: [StatusCode; 6] = [
         StatusCode::Ok,
-        StatusCode::ResidualGrew,
         StatusCode::PrimalResidual,
+        StatusCode::ResidualGrew,
         StatusCode::Stalled,
         StatusCode::NotFinite,
         StatusCode::InvalidParams,
@@ -123,6 +125,12 @@ impl StatusCode {
             .into_iter()
             .find(|c| *c as u8 as f64 == v)
             .unwrap_or(StatusCode::NotFinite)
+    }
+
+    /// Whether the solve's first input may be applied: `Ok`, or
+    /// `PrimalResidual` (not converged yet, still the solve's best move).
+    pub fn is_usable(self) -> bool {
+        matches!(self, StatusCode::Ok | StatusCode::PrimalResidual)
     }
 
     /// Whether the next solve starts cold after this one.

@@ -46,12 +46,14 @@ extern "C" {
 #define ARDRONE_AXIS_KAPPA 0.01
 /* kappa * p: bound on the suboptimality of the barrier solution. */
 #define ARDRONE_AXIS_GAP_BOUND 2.0
+/* Largest ||r_p|| of a returned point whose status is OK (else PRIMAL_RESIDUAL). */
+#define ARDRONE_AXIS_PRIMAL_TOLERANCE 1e-6
 /* Floating-point operations of one Newton iteration (one line-search trial). */
-#define ARDRONE_AXIS_FLOPS_PER_ITERATION 10787UL
+#define ARDRONE_AXIS_FLOPS_PER_ITERATION 10928UL
 /* Floating-point operations of one solve with ITERATIONS iterations. */
-#define ARDRONE_AXIS_FLOPS_PER_SOLVE 68804UL
+#define ARDRONE_AXIS_FLOPS_PER_SOLVE 69683UL
 /* Size of the workspace struct in bytes (doubles only, no padding). */
-#define ARDRONE_AXIS_WORKSPACE_BYTES 26840UL
+#define ARDRONE_AXIS_WORKSPACE_BYTES 26888UL
 /* Run-time box bounds in the params. */
 #define ARDRONE_AXIS_N_BOUNDS 2
 /* Doubles in the params, in the order of the params_from_values function. */
@@ -199,18 +201,34 @@ typedef struct {
     double status_finite;
     /* Newton iterations done. */
     double status_iterations;
+    /* 1 while every pivot of this iteration's factorisation is positive and finite. */
+    double factored;
+    /* 1 when every iteration's factorisation gave a direction. */
+    double status_factored;
+    /* 1 once an iteration of this solve moved the point. */
+    double moved;
+    /* 1 when the parameters are finite and the run-time bounds do not cross. */
+    double params_ok;
+    /* ||r||^2 at the starting point. */
+    double start2;
+    /* the solve's status code (StatusCode as a number). */
+    double status_code;
 } ardrone_axis_workspace;
 
-/* Outcome codes, bit flags in ardrone_axis_status.code (0 is OK). */
+/* How a solve ended, in ardrone_axis_status.code: the most serious that applies. */
 typedef enum {
-    /* Finite, no line search capped, and the residual did not grow. */
-    ARDRONE_AXIS_OK = 0,
-    /* A line search hit its cap of backtracking steps. */
-    ARDRONE_AXIS_LINE_SEARCH_CAPPED = 1,
-    /* The solution (z, s, nu) is not finite. */
-    ARDRONE_AXIS_NOT_FINITE = 2,
-    /* ||r|| at the end is larger than at the start of the solve. */
-    ARDRONE_AXIS_RESIDUAL_GREW = 4
+    /* Finite, moved, primal residual within tolerance, residual not grown. */
+    ARDRONE_AXIS_STATUS_OK = 0,
+    /* ||r_p|| (dynamics and terminal rows) at the returned point is above PRIMAL_TOLERANCE (solver.primal_tolerance). */
+    ARDRONE_AXIS_STATUS_PRIMAL_RESIDUAL = 1,
+    /* The residual norm at the returned point is above the start's. */
+    ARDRONE_AXIS_STATUS_RESIDUAL_GREW = 2,
+    /* No iteration moved the point: the solve returned its start (the next solve starts cold). */
+    ARDRONE_AXIS_STATUS_STALLED = 3,
+    /* The solution or its residual is not finite (the next solve starts cold). */
+    ARDRONE_AXIS_STATUS_NOT_FINITE = 4,
+    /* A parameter is not finite or run-time bounds cross: nothing computed, the warm start kept. */
+    ARDRONE_AXIS_STATUS_INVALID_PARAMS = 5
 } ardrone_axis_status_code;
 
 /* How a solve went. */
@@ -229,7 +247,9 @@ typedef struct {
     double gap_bound;
     /* 1 when the solution (z, s, nu) is finite, else 0. */
     int finite;
-    /* ARDRONE_AXIS_OK, or the OR of the other ardrone_axis_status_code flags. */
+    /* 1 when every iteration's factorisation gave a direction, else 0. */
+    int factored;
+    /* One of the ARDRONE_AXIS_STATUS_* codes (ardrone_axis_status_code). */
     int code;
 } ardrone_axis_status;
 
@@ -280,11 +300,16 @@ void ardrone_axis_start(ardrone_axis_workspace *ws, const ardrone_axis_params *p
 void ardrone_axis_iterate(ardrone_axis_workspace *ws, const ardrone_axis_params *p);
 /* The status of a solve: residual norms at the returned point and whether it is finite. */
 void ardrone_axis_finish(ardrone_axis_workspace *ws, const ardrone_axis_params *p);
+/* Whether the parameters can be solved for: all finite, run-time bounds not crossed (`solve` runs it first and does nothing else when they cannot). */
+void ardrone_axis_check_params(ardrone_axis_workspace *ws, const ardrone_axis_params *p);
 
 /* The status of the last solve (after ardrone_axis_finish). */
 ardrone_axis_status ardrone_axis_last_status(const ardrone_axis_workspace *ws);
 
-/* Finite, and the residual did not grow over the solve. */
+/*
+ * 1 when the first input may be applied (code ARDRONE_AXIS_STATUS_OK, or
+ * ARDRONE_AXIS_STATUS_PRIMAL_RESIDUAL: not converged yet, still the best move), else 0.
+ */
 int ardrone_axis_status_is_good(const ardrone_axis_status *s);
 
 /* The first decision du(0), to apply now. */

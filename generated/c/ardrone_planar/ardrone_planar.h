@@ -46,12 +46,14 @@ extern "C" {
 #define ARDRONE_PLANAR_KAPPA 0.01
 /* kappa * p: bound on the suboptimality of the barrier solution. */
 #define ARDRONE_PLANAR_GAP_BOUND 4.0
+/* Largest ||r_p|| of a returned point whose status is OK (else PRIMAL_RESIDUAL). */
+#define ARDRONE_PLANAR_PRIMAL_TOLERANCE 1e-6
 /* Floating-point operations of one Newton iteration (one line-search trial). */
-#define ARDRONE_PLANAR_FLOPS_PER_ITERATION 36749UL
+#define ARDRONE_PLANAR_FLOPS_PER_ITERATION 36652UL
 /* Floating-point operations of one solve with ITERATIONS iterations. */
-#define ARDRONE_PLANAR_FLOPS_PER_SOLVE 229352UL
+#define ARDRONE_PLANAR_FLOPS_PER_SOLVE 229303UL
 /* Size of the workspace struct in bytes (doubles only, no padding). */
-#define ARDRONE_PLANAR_WORKSPACE_BYTES 77008UL
+#define ARDRONE_PLANAR_WORKSPACE_BYTES 44208UL
 /* Run-time box bounds in the params. */
 #define ARDRONE_PLANAR_N_BOUNDS 0
 /* Doubles in the params, in the order of the params_from_values function. */
@@ -135,44 +137,28 @@ typedef struct {
     double dual_linear[21][10];
     /* 2H dz + C'dnu (its change along the step). */
     double ddual_linear[21][10];
-    /* reduced dual residual rt_d (soft slacks eliminated). */
-    double dual_reduced[21][10];
-    /* unit lower factor of Phi_k = L D L', packed strict lower. */
-    double phi_l[21][45];
-    /* 1 / D of Phi_k = L D L'. */
-    double phi_inv_d[21][10];
     /* r_p of the dynamics rows, one block per step. */
     double primal_residual[20][8];
     /* r_p of the terminal rows. */
     double primal_residual_terminal[1][2];
-    /* E_k Phi_k^-1 E_k' (packed lower). */
-    double y_ee[21][36];
-    /* D_k Phi_k^-1 E_k' = Y(k-1, k). */
-    double y_de[21][64];
-    /* E_k Phi_k^-1 rt_d. */
-    double e_v[21][8];
-    /* D_T Phi_T^-1 EF' = Y(T-1, F). */
-    double y_df[1][16];
-    /* EF Phi_T^-1 EF' = Y(F, F) (packed lower). */
-    double y_ff[1][3];
-    /* EF Phi_T^-1 rt_d. */
-    double f_v[1][2];
-    /* unit lower factor of each diagonal block of Y, packed strict lower. */
-    double y_l[20][28];
-    /* 1 / D of each diagonal block of Y. */
-    double y_inv_d[20][8];
-    /* G_j' = L_(j-1)^-1 Y(j-1, j): the off-diagonal blocks of the factor. */
-    double y_g[20][64];
-    /* D^-1 L^-1 beta, block by block. */
-    double y_hat[20][8];
-    /* G_F' = L_(T-1)^-1 Y(T-1, F). */
-    double y_g_terminal[1][16];
-    /* unit lower factor of the terminal block. */
-    double y_l_terminal[1][1];
-    /* D^-1 L^-1 beta of the terminal block. */
-    double y_hat_terminal[1][2];
     /* g of the tracking cost: -2 Q xS and -2 Qf xS (eq. 11). */
     double linear_cost[2][8];
+    /* P_k of the Riccati recursion, k = 1..=T (packed lower). */
+    double ric_p[21][36];
+    /* p_k of the Riccati recursion, k = 1..=T. */
+    double ric_pv[21][8];
+    /* feedback gains K_k = -Re_k^-1 (St_k + B' P_(k+1) A), k = 1..T (nu x nx, row-major). */
+    double ric_k[21][16];
+    /* feed-forward kk_k = -Re_k^-1 (rt_k + B' (P_(k+1) c_k + p_(k+1))). */
+    double ric_kk[21][2];
+    /* Pi_k = (A + B K_k)' Pi_(k+1), Pi_T = EF' (nx x n_terminal, row-major). */
+    double ric_pi[21][16];
+    /* Z_k = -Re_k^-1 B' Pi_(k+1): du's sensitivity to the terminal multipliers (nu x n_terminal). */
+    double ric_z[21][4];
+    /* Gamma = sum_k Pi_(k+1)' B Re_k^-1 B' Pi_(k+1) (packed lower). */
+    double ric_gamma[1][3];
+    /* EF dx(T) with the terminal multipliers at 0. */
+    double ric_ed0[1][2];
     /* 1 when the workspace holds a solution to warm-start from. */
     double warm;
     /* shrinks the decrease phase may still make. */
@@ -203,18 +189,34 @@ typedef struct {
     double status_finite;
     /* Newton iterations done. */
     double status_iterations;
+    /* 1 while every pivot of this iteration's factorisation is positive and finite. */
+    double factored;
+    /* 1 when every iteration's factorisation gave a direction. */
+    double status_factored;
+    /* 1 once an iteration of this solve moved the point. */
+    double moved;
+    /* 1 when the parameters are finite and the run-time bounds do not cross. */
+    double params_ok;
+    /* ||r||^2 at the starting point. */
+    double start2;
+    /* the solve's status code (StatusCode as a number). */
+    double status_code;
 } ardrone_planar_workspace;
 
-/* Outcome codes, bit flags in ardrone_planar_status.code (0 is OK). */
+/* How a solve ended, in ardrone_planar_status.code: the most serious that applies. */
 typedef enum {
-    /* Finite, no line search capped, and the residual did not grow. */
-    ARDRONE_PLANAR_OK = 0,
-    /* A line search hit its cap of backtracking steps. */
-    ARDRONE_PLANAR_LINE_SEARCH_CAPPED = 1,
-    /* The solution (z, s, nu) is not finite. */
-    ARDRONE_PLANAR_NOT_FINITE = 2,
-    /* ||r|| at the end is larger than at the start of the solve. */
-    ARDRONE_PLANAR_RESIDUAL_GREW = 4
+    /* Finite, moved, primal residual within tolerance, residual not grown. */
+    ARDRONE_PLANAR_STATUS_OK = 0,
+    /* ||r_p|| (dynamics and terminal rows) at the returned point is above PRIMAL_TOLERANCE (solver.primal_tolerance). */
+    ARDRONE_PLANAR_STATUS_PRIMAL_RESIDUAL = 1,
+    /* The residual norm at the returned point is above the start's. */
+    ARDRONE_PLANAR_STATUS_RESIDUAL_GREW = 2,
+    /* No iteration moved the point: the solve returned its start (the next solve starts cold). */
+    ARDRONE_PLANAR_STATUS_STALLED = 3,
+    /* The solution or its residual is not finite (the next solve starts cold). */
+    ARDRONE_PLANAR_STATUS_NOT_FINITE = 4,
+    /* A parameter is not finite or run-time bounds cross: nothing computed, the warm start kept. */
+    ARDRONE_PLANAR_STATUS_INVALID_PARAMS = 5
 } ardrone_planar_status_code;
 
 /* How a solve went. */
@@ -233,7 +235,9 @@ typedef struct {
     double gap_bound;
     /* 1 when the solution (z, s, nu) is finite, else 0. */
     int finite;
-    /* ARDRONE_PLANAR_OK, or the OR of the other ardrone_planar_status_code flags. */
+    /* 1 when every iteration's factorisation gave a direction, else 0. */
+    int factored;
+    /* One of the ARDRONE_PLANAR_STATUS_* codes (ardrone_planar_status_code). */
     int code;
 } ardrone_planar_status;
 
@@ -284,11 +288,16 @@ void ardrone_planar_start(ardrone_planar_workspace *ws, const ardrone_planar_par
 void ardrone_planar_iterate(ardrone_planar_workspace *ws, const ardrone_planar_params *p);
 /* The status of a solve: residual norms at the returned point and whether it is finite. */
 void ardrone_planar_finish(ardrone_planar_workspace *ws, const ardrone_planar_params *p);
+/* Whether the parameters can be solved for: all finite, run-time bounds not crossed (`solve` runs it first and does nothing else when they cannot). */
+void ardrone_planar_check_params(ardrone_planar_workspace *ws, const ardrone_planar_params *p);
 
 /* The status of the last solve (after ardrone_planar_finish). */
 ardrone_planar_status ardrone_planar_last_status(const ardrone_planar_workspace *ws);
 
-/* Finite, and the residual did not grow over the solve. */
+/*
+ * 1 when the first input may be applied (code ARDRONE_PLANAR_STATUS_OK, or
+ * ARDRONE_PLANAR_STATUS_PRIMAL_RESIDUAL: not converged yet, still the best move), else 0.
+ */
 int ardrone_planar_status_is_good(const ardrone_planar_status *s);
 
 /* The first decision du(0), to apply now. */

@@ -46,12 +46,14 @@ extern "C" {
 #define MASSES_KAPPA 0.01
 /* kappa * p: bound on the suboptimality of the barrier solution. */
 #define MASSES_GAP_BOUND 9.0
+/* Largest ||r_p|| of a returned point whose status is OK (else PRIMAL_RESIDUAL). */
+#define MASSES_PRIMAL_TOLERANCE 1e-6
 /* Floating-point operations of one Newton iteration (one line-search trial). */
-#define MASSES_FLOPS_PER_ITERATION 260986UL
+#define MASSES_FLOPS_PER_ITERATION 261796UL
 /* Floating-point operations of one solve with ITERATIONS iterations. */
-#define MASSES_FLOPS_PER_SOLVE 1343827UL
+#define MASSES_FLOPS_PER_SOLVE 1347954UL
 /* Size of the workspace struct in bytes (doubles only, no padding). */
-#define MASSES_WORKSPACE_BYTES 182472UL
+#define MASSES_WORKSPACE_BYTES 182520UL
 /* Run-time box bounds in the params. */
 #define MASSES_N_BOUNDS 0
 /* Doubles in the params, in the order of the params_from_values function. */
@@ -165,18 +167,34 @@ typedef struct {
     double status_finite;
     /* Newton iterations done. */
     double status_iterations;
+    /* 1 while every pivot of this iteration's factorisation is positive and finite. */
+    double factored;
+    /* 1 when every iteration's factorisation gave a direction. */
+    double status_factored;
+    /* 1 once an iteration of this solve moved the point. */
+    double moved;
+    /* 1 when the parameters are finite and the run-time bounds do not cross. */
+    double params_ok;
+    /* ||r||^2 at the starting point. */
+    double start2;
+    /* the solve's status code (StatusCode as a number). */
+    double status_code;
 } masses_workspace;
 
-/* Outcome codes, bit flags in masses_status.code (0 is OK). */
+/* How a solve ended, in masses_status.code: the most serious that applies. */
 typedef enum {
-    /* Finite, no line search capped, and the residual did not grow. */
-    MASSES_OK = 0,
-    /* A line search hit its cap of backtracking steps. */
-    MASSES_LINE_SEARCH_CAPPED = 1,
-    /* The solution (z, s, nu) is not finite. */
-    MASSES_NOT_FINITE = 2,
-    /* ||r|| at the end is larger than at the start of the solve. */
-    MASSES_RESIDUAL_GREW = 4
+    /* Finite, moved, primal residual within tolerance, residual not grown. */
+    MASSES_STATUS_OK = 0,
+    /* ||r_p|| (dynamics and terminal rows) at the returned point is above PRIMAL_TOLERANCE (solver.primal_tolerance). */
+    MASSES_STATUS_PRIMAL_RESIDUAL = 1,
+    /* The residual norm at the returned point is above the start's. */
+    MASSES_STATUS_RESIDUAL_GREW = 2,
+    /* No iteration moved the point: the solve returned its start (the next solve starts cold). */
+    MASSES_STATUS_STALLED = 3,
+    /* The solution or its residual is not finite (the next solve starts cold). */
+    MASSES_STATUS_NOT_FINITE = 4,
+    /* A parameter is not finite or run-time bounds cross: nothing computed, the warm start kept. */
+    MASSES_STATUS_INVALID_PARAMS = 5
 } masses_status_code;
 
 /* How a solve went. */
@@ -195,7 +213,9 @@ typedef struct {
     double gap_bound;
     /* 1 when the solution (z, s, nu) is finite, else 0. */
     int finite;
-    /* MASSES_OK, or the OR of the other masses_status_code flags. */
+    /* 1 when every iteration's factorisation gave a direction, else 0. */
+    int factored;
+    /* One of the MASSES_STATUS_* codes (masses_status_code). */
     int code;
 } masses_status;
 
@@ -246,11 +266,16 @@ void masses_start(masses_workspace *ws, const masses_params *p);
 void masses_iterate(masses_workspace *ws, const masses_params *p);
 /* The status of a solve: residual norms at the returned point and whether it is finite. */
 void masses_finish(masses_workspace *ws, const masses_params *p);
+/* Whether the parameters can be solved for: all finite, run-time bounds not crossed (`solve` runs it first and does nothing else when they cannot). */
+void masses_check_params(masses_workspace *ws, const masses_params *p);
 
 /* The status of the last solve (after masses_finish). */
 masses_status masses_last_status(const masses_workspace *ws);
 
-/* Finite, and the residual did not grow over the solve. */
+/*
+ * 1 when the first input may be applied (code MASSES_STATUS_OK, or
+ * MASSES_STATUS_PRIMAL_RESIDUAL: not converged yet, still the best move), else 0.
+ */
 int masses_status_is_good(const masses_status *s);
 
 /* The first decision du(0), to apply now. */

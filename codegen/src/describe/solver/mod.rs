@@ -56,18 +56,27 @@ pub const MAX_PASSES: usize = 64;
 
 /// Describe the solver for `problem` with the factorisation its settings
 /// name; `auto` takes the one whose Newton iteration costs fewer flops
-/// among those that apply (Schur on a tie).
+/// among those that apply (Schur on a tie), counted on the looped
+/// description, so the choice does not depend on `options`.
 pub fn describe(problem: &Problem, options: Options) -> Result<Program, DescribeError> {
     match problem.settings.factorization {
         Factorization::Auto => {
-            let riccati = describe_with(problem, options, Factorization::Riccati);
-            match describe_with(problem, options, Factorization::Schur) {
+            let looped = Options {
+                unroll_horizon: false,
+            };
+            let riccati = describe_with(problem, looped, Factorization::Riccati);
+            let chosen = match describe_with(problem, looped, Factorization::Schur) {
                 Ok(schur) => match riccati {
-                    Ok(r) if r.flops(r.layout.iterate) < schur.flops(schur.layout.iterate) => Ok(r),
-                    _ => Ok(schur),
+                    Ok(r) if r.flops(r.layout.iterate) < schur.flops(schur.layout.iterate) => r,
+                    _ => schur,
                 },
-                Err(DescribeError::Singular(_)) => riccati,
-                Err(e) => Err(e),
+                Err(DescribeError::Singular(_)) => riccati?,
+                Err(e) => return Err(e),
+            };
+            if options == looped {
+                Ok(chosen)
+            } else {
+                describe_with(problem, options, chosen.factorization)
             }
         }
         f => describe_with(problem, options, f),

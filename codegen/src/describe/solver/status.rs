@@ -62,13 +62,13 @@ impl Desc<'_> {
             .comment("the status code, the most serious that applies");
         set(&mut self.t, StatusCode::Ok);
         self.t.if_then(
-            |t| (t.load_scalar(res2), CondKind::Gt, t.load_scalar(start2)),
-            |t| set(t, StatusCode::ResidualGrew),
+            |t| (t.load_scalar(rp2), CondKind::Gt, Sym::C(tol * tol)),
+            |t| set(t, StatusCode::PrimalResidual),
             |_| {},
         );
         self.t.if_then(
-            |t| (t.load_scalar(rp2), CondKind::Gt, Sym::C(tol * tol)),
-            |t| set(t, StatusCode::PrimalResidual),
+            |t| (t.load_scalar(res2), CondKind::Gt, t.load_scalar(start2)),
+            |t| set(t, StatusCode::ResidualGrew),
             |_| {},
         );
         self.t.if_then(
