@@ -21,12 +21,14 @@ pub mod ardrone_axis {
     pub const KAPPA: f64 = 0.01f64;
     /// `kappa * p`: bound on the suboptimality of the barrier solution.
     pub const GAP_BOUND: f64 = 2f64;
+    /// Largest `||r_p||` of a returned point whose status is `Ok` (else `PrimalResidual`).
+    pub const PRIMAL_TOLERANCE: f64 = 0.000001f64;
     /// Floating-point operations of one Newton iteration (one line-search trial).
-    pub const FLOPS_PER_ITERATION: usize = 10787;
+    pub const FLOPS_PER_ITERATION: usize = 10928;
     /// Floating-point operations of one `solve` with `ITERATIONS` iterations.
-    pub const FLOPS_PER_SOLVE: usize = 68804;
+    pub const FLOPS_PER_SOLVE: usize = 69683;
     /// Size of the workspace (`Solver`) in bytes.
-    pub const WORKSPACE_BYTES: usize = 26840;
+    pub const WORKSPACE_BYTES: usize = 26888;
     /// Soft rows of each stage 0..=T (the columns of `Solver::slacks` in use).
     pub const SOFT_ROWS: [usize; HORIZON + 1] = [
         0, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4,
@@ -133,15 +135,48 @@ pub mod ardrone_axis {
         pub gap_bound: f64,
         /// Whether the solution (z, s, nu) is finite.
         pub finite: bool,
+        /// Whether every iteration's factorisation gave a direction
+        /// (a pivot that is not positive gives none: that iteration did not move).
+        pub factored: bool,
+        /// How the solve ended.
+        pub code: StatusCode,
+    }
+    /// How a solve ended: the most serious that applies.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    #[repr(u8)]
+    pub enum StatusCode {
+        /// Finite, moved, primal residual within tolerance, residual not grown.
+        Ok = 0,
+        /// ||r_p|| (dynamics and terminal rows) at the returned point is above PRIMAL_TOLERANCE (solver.primal_tolerance).
+        PrimalResidual = 1,
+        /// The residual norm at the returned point is above the start's.
+        ResidualGrew = 2,
+        /// No iteration moved the point: the solve returned its start (the next solve starts cold).
+        Stalled = 3,
+        /// The solution or its residual is not finite (the next solve starts cold).
+        NotFinite = 4,
+        /// A parameter is not finite or run-time bounds cross: nothing computed, the warm start kept.
+        InvalidParams = 5,
+    }
+    impl StatusCode {
+        /// The code the workspace stores as a number.
+        fn from_value(v: f64) -> StatusCode {
+            match v as u8 {
+                0 => StatusCode::Ok,
+                1 => StatusCode::PrimalResidual,
+                2 => StatusCode::ResidualGrew,
+                3 => StatusCode::Stalled,
+                4 => StatusCode::NotFinite,
+                5 => StatusCode::InvalidParams,
+                _ => StatusCode::NotFinite,
+            }
+        }
     }
     impl Status {
-        /// Finite, and the residual did not grow over the solve.
+        /// The first input may be applied: `Ok`, or `PrimalResidual`
+        /// (a fixed-iteration solve not converged yet, still its best move).
         pub fn is_good(&self) -> bool {
-            let end = libm::sqrt(
-                self.primal_residual * self.primal_residual
-                    + self.dual_residual * self.dual_residual,
-            );
-            self.finite && end <= self.start_residual
+            matches!(self.code, StatusCode::Ok | StatusCode::PrimalResidual)
         }
     }
     /// The solver's workspace, holding the warm start between solves.
@@ -255,6 +290,18 @@ pub mod ardrone_axis {
         status_finite: f64,
         /// Newton iterations done.
         status_iterations: f64,
+        /// 1 while every pivot of this iteration's factorisation is positive and finite.
+        factored: f64,
+        /// 1 when every iteration's factorisation gave a direction.
+        status_factored: f64,
+        /// 1 once an iteration of this solve moved the point.
+        moved: f64,
+        /// 1 when the parameters are finite and the run-time bounds do not cross.
+        params_ok: f64,
+        /// ||r||^2 at the starting point.
+        start2: f64,
+        /// the solve's status code (StatusCode as a number).
+        status_code: f64,
     }
     impl Default for Solver {
         fn default() -> Self {
@@ -319,6 +366,12 @@ pub mod ardrone_axis {
                 status_capped: 0.0,
                 status_finite: 0.0,
                 status_iterations: 0.0,
+                factored: 0.0,
+                status_factored: 0.0,
+                moved: 0.0,
+                params_ok: 0.0,
+                start2: 0.0,
+                status_code: 0.0,
             }
         }
         /// Forget the warm start.
@@ -337,12 +390,111 @@ pub mod ardrone_axis {
             p: &Params,
             iterations: usize,
         ) -> Status {
-            self.start(p);
-            for _ in 0..iterations.min(MAX_ITERATIONS) {
-                self.iterate(p);
+            self.check_params(p);
+            let r0 = self.params_ok;
+            if r0 > 0.5f64 {
+                self.start(p);
+                for _ in 0..iterations.min(MAX_ITERATIONS) {
+                    self.iterate(p);
+                }
+                self.finish(p);
+            } else {
+                // invalid parameters: nothing computed, the warm start kept
+                self.status_iterations = 0f64;
+                self.status_primal = 0f64;
+                self.status_dual = 0f64;
+                self.status_start = 0f64;
+                self.status_capped = 0f64;
+                self.status_factored = 1f64;
+                self.status_finite = 1f64;
+                self.status_code = 5f64;
             }
-            self.finish(p);
             self.status()
+        }
+        /// Whether the parameters can be solved for: all finite, run-time bounds not crossed (`solve` runs it first and does nothing else when they cannot).
+        ///
+        /// Public for step-by-step use and testing; `solve` runs the whole step.
+        pub fn check_params(&mut self, p: &Params) {
+            let mut r0: f64;
+            let mut r1: f64;
+            self.params_ok = 1f64;
+            self.finite_sum = 0f64;
+            // x0 finite: 0 * v summed is 0, NaN otherwise
+            {
+                r0 = self.finite_sum;
+                r1 = p.x0[0];
+                r1 *= 0f64;
+                r0 += r1;
+                r1 = p.x0[1];
+                r1 *= 0f64;
+                r0 += r1;
+                r1 = p.x0[2];
+                r1 *= 0f64;
+                r0 += r1;
+                r1 = p.x0[3];
+                r1 *= 0f64;
+                r0 += r1;
+                self.finite_sum = r0;
+            }
+            // w finite: 0 * v summed is 0, NaN otherwise
+            {
+                r0 = self.finite_sum;
+                r1 = p.w[0];
+                r1 *= 0f64;
+                r0 += r1;
+                r1 = p.w[1];
+                r1 *= 0f64;
+                r0 += r1;
+                r1 = p.w[2];
+                r1 *= 0f64;
+                r0 += r1;
+                r1 = p.w[3];
+                r1 *= 0f64;
+                r0 += r1;
+                self.finite_sum = r0;
+            }
+            // target finite: 0 * v summed is 0, NaN otherwise
+            {
+                r0 = self.finite_sum;
+                r1 = p.target[0];
+                r1 *= 0f64;
+                r0 += r1;
+                r1 = p.target[1];
+                r1 *= 0f64;
+                r0 += r1;
+                r1 = p.target[2];
+                r1 *= 0f64;
+                r0 += r1;
+                r1 = p.target[3];
+                r1 *= 0f64;
+                r0 += r1;
+                self.finite_sum = r0;
+            }
+            // lower_p finite: 0 * v summed is 0, NaN otherwise
+            {
+                r0 = self.finite_sum;
+                r1 = p.lower_p;
+                r1 *= 0f64;
+                r0 += r1;
+                self.finite_sum = r0;
+            }
+            // upper_p finite: 0 * v summed is 0, NaN otherwise
+            {
+                r0 = self.finite_sum;
+                r1 = p.upper_p;
+                r1 *= 0f64;
+                r0 += r1;
+                self.finite_sum = r0;
+            }
+            r0 = self.finite_sum;
+            if r0 <= 0f64 {} else {
+                self.params_ok = 0f64;
+            }
+            r0 = p.lower_p;
+            r1 = p.upper_p;
+            if r0 <= r1 {} else {
+                self.params_ok = 0f64;
+            }
         }
         /// Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (reference.rs, ALGORITHM.md section 2).
         ///
@@ -583,6 +735,8 @@ pub mod ardrone_axis {
                 self.slack[20][3] = r0;
             }
             self.status_capped = 0f64;
+            self.status_factored = 1f64;
+            self.moved = 0f64;
             self.status_iterations = 0f64;
             self.residual2 = 0f64;
             self.primal2 = 0f64;
@@ -1022,6 +1176,7 @@ pub mod ardrone_axis {
             // status: residual norm at the start
             {
                 r0 = self.residual2;
+                self.start2 = r0;
                 r0 = libm::sqrt(r0);
                 self.status_start = r0;
             }
@@ -1073,6 +1228,7 @@ pub mod ardrone_axis {
             let mut r40: f64;
             let mut r41: f64;
             let mut r42: f64;
+            self.factored = 1f64;
             // soft rows eliminated, Phi_k = L D L', the stage's pieces of Y and beta: stage 0
             {
                 r0 = self.dual_residual[0][4];
@@ -1189,28 +1345,40 @@ pub mod ardrone_axis {
                 r6 += r8;
                 r7 = 2f64 + r9;
                 r7 += r10;
-                r7 = 1f64 / r7;
-                r5 = 1f64 / r5;
-                r6 = 1f64 / r6;
-                self.phi_inv_d[1][0] = r7;
-                self.phi_inv_d[1][1] = r5;
+                r8 = 1f64 / r7;
+                r7 = if r7 < r8 { r7 } else { r8 };
+                if r7 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                r7 = 1f64 / r5;
+                r5 = if r5 < r7 { r5 } else { r7 };
+                if r5 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                r5 = 1f64 / r6;
+                r6 = if r6 < r5 { r6 } else { r5 };
+                if r6 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                self.phi_inv_d[1][0] = r8;
+                self.phi_inv_d[1][1] = r7;
                 self.phi_inv_d[1][2] = 50f64;
-                self.phi_inv_d[1][3] = r6;
+                self.phi_inv_d[1][3] = r5;
                 self.phi_inv_d[1][4] = 1f64;
-                r0 *= r7;
-                r1 *= r5;
+                r0 *= r8;
+                r1 *= r7;
                 r2 *= 50f64;
-                r3 *= r6;
-                r8 = -r7;
-                r9 = r5 * -0.04994451539912821f64;
-                r10 = r5 * -0.9967476357536651f64;
-                r11 = r5 * 0.12411367687559531f64;
-                r12 = r6 * -0.0006658152104613921f64;
-                r13 = r6 * -0.039028370956019146f64;
-                r14 = r6 * -1.489364122507144f64;
-                r15 = -r6;
+                r3 *= r5;
+                r6 = -r8;
+                r9 = r7 * -0.04994451539912821f64;
+                r10 = r7 * -0.9967476357536651f64;
+                r11 = r7 * 0.12411367687559531f64;
+                r12 = r5 * -0.0006658152104613921f64;
+                r13 = r5 * -0.039028370956019146f64;
+                r14 = r5 * -1.489364122507144f64;
+                r15 = -r5;
                 r16 = -0.04994451539912821f64 * r9;
-                r16 += r7;
+                r16 += r8;
                 r16 += 0.00006478947329388136f64;
                 r17 = -0.0006658152104613921f64 * r12;
                 r16 += r17;
@@ -1243,7 +1411,7 @@ pub mod ardrone_axis {
                 r22 = 0.0006658152104613921f64 - r12;
                 r23 = 0.039028370956019146f64 - r13;
                 r24 = 1.489364122507144f64 - r14;
-                r25 = r6 + 1f64;
+                r25 = r5 + 1f64;
                 self.y_ee[1][0] = r16;
                 self.y_ee[1][1] = r17;
                 self.y_ee[1][2] = r18;
@@ -1282,7 +1450,7 @@ pub mod ardrone_axis {
                 self.e_v[1][1] = r17;
                 self.e_v[1][2] = r18;
                 self.e_v[1][3] = r4;
-                self.y_de[1][0] = r8;
+                self.y_de[1][0] = r6;
                 self.y_de[1][4] = r9;
                 self.y_de[1][5] = r10;
                 self.y_de[1][6] = r11;
@@ -1293,9 +1461,9 @@ pub mod ardrone_axis {
                 self.y_de[1][13] = r13;
                 self.y_de[1][14] = r14;
                 self.y_de[1][15] = r15;
-                r4 = 0.0000004433098944817478f64 + r7;
-                r5 += 0.0015232137394806389f64;
-                r6 += 1f64;
+                r4 = 0.0000004433098944817478f64 + r8;
+                r6 = 0.0015232137394806389f64 + r7;
+                r5 += 1f64;
                 r7 = self.primal_residual[0][0];
                 r8 = self.e_v[0][0];
                 r7 -= r8;
@@ -1313,13 +1481,21 @@ pub mod ardrone_axis {
                 r7 -= r8;
                 r3 = r7 - r3;
                 r7 = 1f64 / r4;
+                r8 = if r4 < r7 { r4 } else { r7 };
+                if r8 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 r8 = 0.000025985683022047168f64 * r7;
                 r9 = 0.0009916412866807405f64 * r7;
                 r10 = 0.0006658152104613921f64 * r7;
                 r11 = r8 * r4;
                 r12 = r8 * r11;
-                r5 -= r12;
-                r12 = 1f64 / r5;
+                r6 -= r12;
+                r12 = 1f64 / r6;
+                r13 = if r6 < r12 { r6 } else { r12 };
+                if r13 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 r13 = r9 * r11;
                 r13 = 0.05812745546179476f64 - r13;
                 r13 *= r12;
@@ -1327,53 +1503,61 @@ pub mod ardrone_axis {
                 r11 = 0.039028370956019146f64 - r11;
                 r11 *= r12;
                 r14 = r9 * r4;
-                r15 = r13 * r5;
+                r15 = r13 * r6;
                 r16 = r9 * r14;
                 r16 = 52.218205489411474f64 - r16;
                 r17 = r13 * r15;
                 r16 -= r17;
                 r17 = 1f64 / r16;
+                r18 = if r16 < r17 { r16 } else { r17 };
+                if r18 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 r14 *= r10;
                 r14 = 1.489364122507144f64 - r14;
                 r15 *= r11;
                 r14 -= r15;
                 r14 *= r17;
                 r4 *= r10;
-                r5 *= r11;
+                r6 *= r11;
                 r15 = r14 * r16;
                 r4 *= r10;
-                r4 = r6 - r4;
-                r5 *= r11;
+                r4 = r5 - r4;
+                r5 = r11 * r6;
                 r4 -= r5;
                 r5 = r14 * r15;
                 r4 -= r5;
-                r4 = 1f64 / r4;
+                r5 = 1f64 / r4;
+                r4 = if r4 < r5 { r4 } else { r5 };
+                if r4 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 self.y_inv_d[0][0] = r7;
                 self.y_inv_d[0][1] = r12;
                 self.y_l[0][0] = r8;
                 self.y_inv_d[0][2] = r17;
                 self.y_l[0][1] = r9;
                 self.y_l[0][2] = r13;
-                self.y_inv_d[0][3] = r4;
+                self.y_inv_d[0][3] = r5;
                 self.y_l[0][3] = r10;
                 self.y_l[0][4] = r11;
                 self.y_l[0][5] = r14;
-                r5 = r8 * r0;
-                r1 -= r5;
-                r5 = r9 * r0;
-                r2 -= r5;
-                r5 = r13 * r1;
-                r2 -= r5;
-                r5 = r10 * r0;
-                r3 -= r5;
-                r5 = r11 * r1;
-                r3 -= r5;
-                r5 = r14 * r2;
-                r3 -= r5;
+                r4 = r8 * r0;
+                r1 -= r4;
+                r4 = r9 * r0;
+                r2 -= r4;
+                r4 = r13 * r1;
+                r2 -= r4;
+                r4 = r10 * r0;
+                r3 -= r4;
+                r4 = r11 * r1;
+                r3 -= r4;
+                r4 = r14 * r2;
+                r3 -= r4;
                 r0 *= r7;
                 r1 *= r12;
                 r2 *= r17;
-                r3 *= r4;
+                r3 *= r5;
                 self.y_hat[0][0] = r0;
                 self.y_hat[0][1] = r1;
                 self.y_hat[0][2] = r2;
@@ -1471,28 +1655,40 @@ pub mod ardrone_axis {
                 r6 += r8;
                 r7 = 2f64 + r9;
                 r7 += r10;
-                r7 = 1f64 / r7;
-                r5 = 1f64 / r5;
-                r6 = 1f64 / r6;
-                self.phi_inv_d[k + 1][0] = r7;
-                self.phi_inv_d[k + 1][1] = r5;
+                r8 = 1f64 / r7;
+                r7 = if r7 < r8 { r7 } else { r8 };
+                if r7 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                r7 = 1f64 / r5;
+                r5 = if r5 < r7 { r5 } else { r7 };
+                if r5 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                r5 = 1f64 / r6;
+                r6 = if r6 < r5 { r6 } else { r5 };
+                if r6 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                self.phi_inv_d[k + 1][0] = r8;
+                self.phi_inv_d[k + 1][1] = r7;
                 self.phi_inv_d[k + 1][2] = 50f64;
-                self.phi_inv_d[k + 1][3] = r6;
+                self.phi_inv_d[k + 1][3] = r5;
                 self.phi_inv_d[k + 1][4] = 1f64;
-                r0 *= r7;
-                r1 *= r5;
+                r0 *= r8;
+                r1 *= r7;
                 r2 *= 50f64;
-                r3 *= r6;
-                r8 = -r7;
-                r9 = r5 * -0.04994451539912821f64;
-                r10 = r5 * -0.9967476357536651f64;
-                r11 = r5 * 0.12411367687559531f64;
-                r12 = r6 * -0.0006658152104613921f64;
-                r13 = r6 * -0.039028370956019146f64;
-                r14 = r6 * -1.489364122507144f64;
-                r15 = -r6;
+                r3 *= r5;
+                r6 = -r8;
+                r9 = r7 * -0.04994451539912821f64;
+                r10 = r7 * -0.9967476357536651f64;
+                r11 = r7 * 0.12411367687559531f64;
+                r12 = r5 * -0.0006658152104613921f64;
+                r13 = r5 * -0.039028370956019146f64;
+                r14 = r5 * -1.489364122507144f64;
+                r15 = -r5;
                 r16 = -0.04994451539912821f64 * r9;
-                r16 += r7;
+                r16 += r8;
                 r16 += 0.00006478947329388136f64;
                 r17 = -0.0006658152104613921f64 * r12;
                 r16 += r17;
@@ -1525,7 +1721,7 @@ pub mod ardrone_axis {
                 r22 = 0.0006658152104613921f64 - r12;
                 r23 = 0.039028370956019146f64 - r13;
                 r24 = 1.489364122507144f64 - r14;
-                r25 = r6 + 1f64;
+                r25 = r5 + 1f64;
                 self.y_ee[k + 1][0] = r16;
                 self.y_ee[k + 1][1] = r17;
                 self.y_ee[k + 1][2] = r18;
@@ -1564,7 +1760,7 @@ pub mod ardrone_axis {
                 self.e_v[k + 1][1] = r17;
                 self.e_v[k + 1][2] = r18;
                 self.e_v[k + 1][3] = r4;
-                self.y_de[k + 1][0] = r8;
+                self.y_de[k + 1][0] = r6;
                 self.y_de[k + 1][4] = r9;
                 self.y_de[k + 1][5] = r10;
                 self.y_de[k + 1][6] = r11;
@@ -1576,7 +1772,7 @@ pub mod ardrone_axis {
                 self.y_de[k + 1][14] = r14;
                 self.y_de[k + 1][15] = r15;
                 r4 = self.y_ee[k][0];
-                r8 = self.y_ee[k][1];
+                r6 = self.y_ee[k][1];
                 r9 = self.y_ee[k][2];
                 r10 = self.y_ee[k][3];
                 r11 = self.y_ee[k][4];
@@ -1585,10 +1781,10 @@ pub mod ardrone_axis {
                 r14 = self.y_ee[k][7];
                 r15 = self.y_ee[k][8];
                 r16 = self.y_ee[k][9];
-                r4 += r7;
-                r5 += r9;
-                r7 = r12 + 50f64;
-                r6 += r16;
+                r4 += r8;
+                r7 += r9;
+                r8 = r12 + 50f64;
+                r5 += r16;
                 r9 = self.primal_residual[k][0];
                 r12 = self.e_v[k][0];
                 r9 -= r12;
@@ -1710,15 +1906,15 @@ pub mod ardrone_axis {
                 r36 = r35 * r39;
                 r23 *= r35;
                 r4 -= r19;
-                r8 -= r40;
-                r5 -= r41;
+                r6 -= r40;
+                r7 -= r41;
                 r10 -= r20;
                 r11 -= r33;
-                r7 -= r21;
+                r8 -= r21;
                 r13 -= r22;
                 r14 -= r34;
                 r15 -= r36;
-                r6 -= r23;
+                r5 -= r23;
                 r19 = r28 * r24;
                 r9 *= r25;
                 r9 += r19;
@@ -1742,13 +1938,21 @@ pub mod ardrone_axis {
                 r2 -= r16;
                 r3 -= r17;
                 r9 = 1f64 / r4;
-                r8 *= r9;
+                r12 = if r4 < r9 { r4 } else { r9 };
+                if r12 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                r6 *= r9;
                 r10 *= r9;
                 r12 = r13 * r9;
-                r13 = r8 * r4;
-                r16 = r8 * r13;
-                r5 -= r16;
-                r16 = 1f64 / r5;
+                r13 = r6 * r4;
+                r16 = r6 * r13;
+                r7 -= r16;
+                r16 = 1f64 / r7;
+                r17 = if r7 < r16 { r7 } else { r16 };
+                if r17 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 r17 = r10 * r13;
                 r11 -= r17;
                 r11 *= r16;
@@ -1756,53 +1960,61 @@ pub mod ardrone_axis {
                 r13 = r14 - r13;
                 r13 *= r16;
                 r14 = r10 * r4;
-                r17 = r11 * r5;
+                r17 = r11 * r7;
                 r18 = r10 * r14;
-                r7 -= r18;
+                r8 -= r18;
                 r18 = r11 * r17;
-                r7 -= r18;
-                r18 = 1f64 / r7;
+                r8 -= r18;
+                r18 = 1f64 / r8;
+                r19 = if r8 < r18 { r8 } else { r18 };
+                if r19 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 r14 *= r12;
                 r14 = r15 - r14;
                 r15 = r13 * r17;
                 r14 -= r15;
                 r14 *= r18;
                 r4 *= r12;
-                r5 *= r13;
-                r7 *= r14;
+                r7 *= r13;
+                r8 *= r14;
                 r4 *= r12;
-                r4 = r6 - r4;
-                r5 *= r13;
+                r4 = r5 - r4;
+                r5 = r13 * r7;
                 r4 -= r5;
-                r5 = r14 * r7;
+                r5 = r14 * r8;
                 r4 -= r5;
-                r4 = 1f64 / r4;
+                r5 = 1f64 / r4;
+                r4 = if r4 < r5 { r4 } else { r5 };
+                if r4 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 self.y_inv_d[k][0] = r9;
                 self.y_inv_d[k][1] = r16;
-                self.y_l[k][0] = r8;
+                self.y_l[k][0] = r6;
                 self.y_inv_d[k][2] = r18;
                 self.y_l[k][1] = r10;
                 self.y_l[k][2] = r11;
-                self.y_inv_d[k][3] = r4;
+                self.y_inv_d[k][3] = r5;
                 self.y_l[k][3] = r12;
                 self.y_l[k][4] = r13;
                 self.y_l[k][5] = r14;
-                r5 = r8 * r0;
-                r1 -= r5;
-                r5 = r10 * r0;
-                r2 -= r5;
-                r5 = r11 * r1;
-                r2 -= r5;
-                r5 = r12 * r0;
-                r3 -= r5;
-                r5 = r13 * r1;
-                r3 -= r5;
-                r5 = r14 * r2;
-                r3 -= r5;
+                r4 = r6 * r0;
+                r1 -= r4;
+                r4 = r10 * r0;
+                r2 -= r4;
+                r4 = r11 * r1;
+                r2 -= r4;
+                r4 = r12 * r0;
+                r3 -= r4;
+                r4 = r13 * r1;
+                r3 -= r4;
+                r4 = r14 * r2;
+                r3 -= r4;
                 r0 *= r9;
                 r1 *= r16;
                 r2 *= r18;
-                r3 *= r4;
+                r3 *= r5;
                 self.y_hat[k][0] = r0;
                 self.y_hat[k][1] = r1;
                 self.y_hat[k][2] = r2;
@@ -1898,21 +2110,33 @@ pub mod ardrone_axis {
                 r5 += r7;
                 r6 = 2f64 + r8;
                 r6 += r9;
-                r6 = 1f64 / r6;
-                r4 = 1f64 / r4;
-                r5 = 1f64 / r5;
-                self.phi_inv_d[20][0] = r6;
-                self.phi_inv_d[20][1] = r4;
+                r7 = 1f64 / r6;
+                r6 = if r6 < r7 { r6 } else { r7 };
+                if r6 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                r6 = 1f64 / r4;
+                r4 = if r4 < r6 { r4 } else { r6 };
+                if r4 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                r4 = 1f64 / r5;
+                r5 = if r5 < r4 { r5 } else { r4 };
+                if r5 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                self.phi_inv_d[20][0] = r7;
+                self.phi_inv_d[20][1] = r6;
                 self.phi_inv_d[20][2] = 50f64;
-                self.phi_inv_d[20][3] = r5;
-                r0 *= r6;
-                r1 *= r4;
+                self.phi_inv_d[20][3] = r4;
+                r0 *= r7;
+                r1 *= r6;
                 r2 *= 50f64;
-                r3 *= r5;
-                self.y_df[0][1] = r4;
-                self.y_ff[0][0] = r4;
+                r3 *= r4;
+                self.y_df[0][1] = r6;
+                self.y_ff[0][0] = r6;
                 self.f_v[0][0] = r1;
-                r7 = self.y_ee[19][0];
+                r5 = self.y_ee[19][0];
                 r8 = self.y_ee[19][1];
                 r9 = self.y_ee[19][2];
                 r10 = self.y_ee[19][3];
@@ -1922,10 +2146,10 @@ pub mod ardrone_axis {
                 r14 = self.y_ee[19][7];
                 r15 = self.y_ee[19][8];
                 r16 = self.y_ee[19][9];
-                r6 += r7;
-                r4 += r9;
+                r5 += r7;
+                r6 += r9;
                 r7 = r12 + 50f64;
-                r5 += r16;
+                r4 += r16;
                 r9 = self.primal_residual[19][0];
                 r12 = self.e_v[19][0];
                 r9 -= r12;
@@ -2046,16 +2270,16 @@ pub mod ardrone_axis {
                 r34 = r35 * r38;
                 r36 = r35 * r39;
                 r23 *= r35;
-                r6 -= r19;
+                r5 -= r19;
                 r8 -= r40;
-                r4 -= r41;
+                r6 -= r41;
                 r10 -= r20;
                 r11 -= r33;
                 r7 -= r21;
                 r13 -= r22;
                 r14 -= r34;
                 r15 -= r36;
-                r5 -= r23;
+                r4 -= r23;
                 r19 = r28 * r24;
                 r9 *= r25;
                 r9 += r19;
@@ -2078,68 +2302,84 @@ pub mod ardrone_axis {
                 r1 -= r12;
                 r2 -= r16;
                 r3 -= r17;
-                r9 = 1f64 / r6;
+                r9 = 1f64 / r5;
+                r12 = if r5 < r9 { r5 } else { r9 };
+                if r12 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 r8 *= r9;
                 r10 *= r9;
                 r12 = r13 * r9;
-                r13 = r8 * r6;
+                r13 = r8 * r5;
                 r16 = r8 * r13;
-                r4 -= r16;
-                r16 = 1f64 / r4;
+                r6 -= r16;
+                r16 = 1f64 / r6;
+                r17 = if r6 < r16 { r6 } else { r16 };
+                if r17 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 r17 = r10 * r13;
                 r11 -= r17;
                 r11 *= r16;
                 r13 *= r12;
                 r13 = r14 - r13;
                 r13 *= r16;
-                r14 = r10 * r6;
-                r17 = r11 * r4;
+                r14 = r10 * r5;
+                r17 = r11 * r6;
                 r18 = r10 * r14;
                 r7 -= r18;
                 r18 = r11 * r17;
                 r7 -= r18;
                 r18 = 1f64 / r7;
+                r19 = if r7 < r18 { r7 } else { r18 };
+                if r19 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 r14 *= r12;
                 r14 = r15 - r14;
                 r15 = r13 * r17;
                 r14 -= r15;
                 r14 *= r18;
-                r6 *= r12;
-                r4 *= r13;
+                r5 *= r12;
+                r6 *= r13;
                 r7 *= r14;
-                r6 *= r12;
-                r5 -= r6;
-                r4 *= r13;
-                r4 = r5 - r4;
+                r5 *= r12;
+                r4 -= r5;
+                r5 = r13 * r6;
+                r4 -= r5;
                 r5 = r14 * r7;
                 r4 -= r5;
-                r4 = 1f64 / r4;
+                r5 = 1f64 / r4;
+                r4 = if r4 < r5 { r4 } else { r5 };
+                if r4 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
                 self.y_inv_d[19][0] = r9;
                 self.y_inv_d[19][1] = r16;
                 self.y_l[19][0] = r8;
                 self.y_inv_d[19][2] = r18;
                 self.y_l[19][1] = r10;
                 self.y_l[19][2] = r11;
-                self.y_inv_d[19][3] = r4;
+                self.y_inv_d[19][3] = r5;
                 self.y_l[19][3] = r12;
                 self.y_l[19][4] = r13;
                 self.y_l[19][5] = r14;
-                r5 = r8 * r0;
-                r1 -= r5;
-                r5 = r10 * r0;
-                r2 -= r5;
-                r5 = r11 * r1;
-                r2 -= r5;
-                r5 = r12 * r0;
-                r3 -= r5;
-                r5 = r13 * r1;
-                r3 -= r5;
-                r5 = r14 * r2;
-                r3 -= r5;
+                r4 = r8 * r0;
+                r1 -= r4;
+                r4 = r10 * r0;
+                r2 -= r4;
+                r4 = r11 * r1;
+                r2 -= r4;
+                r4 = r12 * r0;
+                r3 -= r4;
+                r4 = r13 * r1;
+                r3 -= r4;
+                r4 = r14 * r2;
+                r3 -= r4;
                 r0 *= r9;
                 r1 *= r16;
                 r2 *= r18;
-                r3 *= r4;
+                r3 *= r5;
                 self.y_hat[19][0] = r0;
                 self.y_hat[19][1] = r1;
                 self.y_hat[19][2] = r2;
@@ -2185,8 +2425,12 @@ pub mod ardrone_axis {
                 r3 *= r10;
                 r2 += r3;
                 r1 -= r2;
-                r0 = 1f64 / r0;
-                r0 *= r1;
+                r2 = 1f64 / r0;
+                r0 = if r0 < r2 { r0 } else { r2 };
+                if r0 > 0f64 {} else {
+                    self.factored = 0f64;
+                }
+                r0 = r2 * r1;
                 self.y_hat_terminal[0][0] = r0;
             }
             // terminal multipliers: L_F' dnu_F = y-hat_F
@@ -2683,619 +2927,627 @@ pub mod ardrone_axis {
                 r0 = if r0 > r1 { r0 } else { r1 };
                 self.gamma = r0;
             }
-            // line search, phase 1: shrink until strictly feasible (step * gamma < 1), at most 30 times; then 0.99 of the way to the nearest boundary
-            self.step = 1f64;
-            self.accepted = 0f64;
-            for _ in 0..30 {
-                r0 = self.step;
-                r1 = self.gamma;
-                r0 *= r1;
-                if r0 < 1f64 {
-                    self.accepted = 1f64;
-                    break;
-                }
-                r0 = self.step;
-                r0 *= 0.9f64;
-                self.step = r0;
-            }
-            r0 = self.accepted;
-            if r0 < 0.5f64 {
-                r0 = self.gamma;
-                r0 = 0.99f64 / r0;
-                self.step = r0;
-                self.status_capped = 1f64;
-            }
-            // line search, phase 2: shrink until ||r|| decreases by (1 - 0.01 step), at most 30 times; the residual at the last step tried is the one at the new point
-            r0 = self.step;
-            if r0 > 0f64 {
+            r0 = self.factored;
+            if r0 > 0.5f64 {
+                // line search, phase 1: shrink until strictly feasible (step * gamma < 1), at most 30 times; then 0.99 of the way to the nearest boundary
+                self.step = 1f64;
                 self.accepted = 0f64;
-                self.backtracks_left = 30f64;
-                for _ in 0..31 {
+                for _ in 0..30 {
                     r0 = self.step;
-                    r0 = 1f64 - r0;
-                    r0 *= r0;
-                    r1 = self.primal2;
+                    r1 = self.gamma;
                     r0 *= r1;
-                    self.trial2 = r0;
-                    // residual at the trial step: stage 0
-                    {
-                        r0 = self.step;
-                        r1 = self.dual_linear[0][4];
-                        r2 = self.ddual_linear[0][4];
-                        r0 *= r2;
-                        r0 += r1;
-                        self.dual_linear_trial[0][4] = r0;
-                        r1 = r0 * r0;
-                        self.dual_residual[0][4] = r0;
-                        r0 = self.trial2;
-                        r0 += r1;
-                        self.trial2 = r0;
-                    }
-                    // residual at the trial step: stages 1..20
-                    for k in 1..20 {
-                        r0 = self.step;
-                        r1 = self.dual_linear[k][0];
-                        r2 = self.ddual_linear[k][0];
-                        r2 *= r0;
-                        r1 += r2;
-                        r2 = self.dual_linear[k][1];
-                        r3 = self.ddual_linear[k][1];
-                        r3 *= r0;
-                        r2 += r3;
-                        r3 = self.dual_linear[k][2];
-                        r4 = self.ddual_linear[k][2];
-                        r4 *= r0;
-                        r3 += r4;
-                        r4 = self.dual_linear[k][3];
-                        r5 = self.ddual_linear[k][3];
-                        r5 *= r0;
-                        r4 += r5;
-                        r5 = self.dual_linear[k][4];
-                        r6 = self.ddual_linear[k][4];
-                        r6 *= r0;
-                        r5 += r6;
-                        self.dual_linear_trial[k][0] = r1;
-                        self.dual_linear_trial[k][1] = r2;
-                        self.dual_linear_trial[k][2] = r3;
-                        self.dual_linear_trial[k][3] = r4;
-                        self.dual_linear_trial[k][4] = r5;
-                        r6 = self.row_slack[k][0];
-                        r7 = self.drow_slack[k][0];
-                        r8 = self.slack[k][0];
-                        r9 = self.dslack[k][0];
-                        r9 *= r0;
-                        r8 += r9;
-                        r7 *= r0;
-                        r6 += r7;
-                        self.row_slack_trial[k][0] = r6;
-                        r6 = 1f64 / r6;
-                        self.row_inv_slack[k][0] = r6;
-                        r6 *= 0.01f64;
-                        r2 -= r6;
-                        r7 = 2000f64 * r8;
-                        r7 += 100f64;
-                        r6 = r7 - r6;
-                        r7 = 1f64 / r8;
-                        r8 = 0.01f64 * r7;
-                        r6 -= r8;
-                        r8 = r6 * r6;
-                        self.slack_residual[k][0] = r6;
-                        self.inv_slack[k][0] = r7;
-                        r6 = self.row_slack[k][1];
-                        r7 = self.drow_slack[k][1];
-                        r9 = self.slack[k][1];
-                        r10 = self.dslack[k][1];
-                        r10 *= r0;
-                        r9 += r10;
-                        r7 *= r0;
-                        r6 += r7;
-                        self.row_slack_trial[k][1] = r6;
-                        r6 = 1f64 / r6;
-                        self.row_inv_slack[k][1] = r6;
-                        r6 *= 0.01f64;
-                        r2 += r6;
-                        r7 = 2000f64 * r9;
-                        r7 += 100f64;
-                        r6 = r7 - r6;
-                        r7 = 1f64 / r9;
-                        r9 = 0.01f64 * r7;
-                        r6 -= r9;
-                        r9 = r6 * r6;
-                        r8 += r9;
-                        self.slack_residual[k][1] = r6;
-                        self.inv_slack[k][1] = r7;
-                        r6 = self.row_slack[k][2];
-                        r7 = self.drow_slack[k][2];
-                        r7 *= r0;
-                        r6 += r7;
-                        self.row_slack_trial[k][2] = r6;
-                        r6 = 1f64 / r6;
-                        self.row_inv_slack[k][2] = r6;
-                        r6 *= 0.01f64;
-                        r4 -= r6;
-                        r6 = self.row_slack[k][3];
-                        r7 = self.drow_slack[k][3];
-                        r7 *= r0;
-                        r6 += r7;
-                        self.row_slack_trial[k][3] = r6;
-                        r6 = 1f64 / r6;
-                        self.row_inv_slack[k][3] = r6;
-                        r6 *= 0.01f64;
-                        r4 += r6;
-                        r6 = self.row_slack[k][4];
-                        r7 = self.drow_slack[k][4];
-                        r9 = self.slack[k][2];
-                        r10 = self.dslack[k][2];
-                        r10 *= r0;
-                        r9 += r10;
-                        r7 *= r0;
-                        r6 += r7;
-                        self.row_slack_trial[k][4] = r6;
-                        r6 = 1f64 / r6;
-                        self.row_inv_slack[k][4] = r6;
-                        r6 *= 0.01f64;
-                        r1 -= r6;
-                        r7 = 2000f64 * r9;
-                        r7 += 100f64;
-                        r6 = r7 - r6;
-                        r7 = 1f64 / r9;
-                        r9 = 0.01f64 * r7;
-                        r6 -= r9;
-                        r9 = r6 * r6;
-                        r8 += r9;
-                        self.slack_residual[k][2] = r6;
-                        self.inv_slack[k][2] = r7;
-                        r6 = self.row_slack[k][5];
-                        r7 = self.drow_slack[k][5];
-                        r9 = self.slack[k][3];
-                        r10 = self.dslack[k][3];
-                        r10 *= r0;
-                        r9 += r10;
-                        r0 *= r7;
-                        r0 += r6;
-                        self.row_slack_trial[k][5] = r0;
-                        r0 = 1f64 / r0;
-                        self.row_inv_slack[k][5] = r0;
-                        r0 *= 0.01f64;
-                        r1 += r0;
-                        r6 = 2000f64 * r9;
-                        r6 += 100f64;
-                        r0 = r6 - r0;
-                        r6 = 1f64 / r9;
-                        r7 = 0.01f64 * r6;
-                        r0 -= r7;
-                        r7 = r0 * r0;
-                        r7 += r8;
-                        self.slack_residual[k][3] = r0;
-                        self.inv_slack[k][3] = r6;
-                        r0 = r1 * r1;
-                        r0 += r7;
-                        self.dual_residual[k][0] = r1;
-                        r1 = r2 * r2;
-                        r0 += r1;
-                        self.dual_residual[k][1] = r2;
-                        r1 = r3 * r3;
-                        r0 += r1;
-                        self.dual_residual[k][2] = r3;
-                        r1 = r4 * r4;
-                        r0 += r1;
-                        self.dual_residual[k][3] = r4;
-                        r1 = r5 * r5;
-                        r0 += r1;
-                        self.dual_residual[k][4] = r5;
-                        r1 = self.trial2;
-                        r0 += r1;
-                        self.trial2 = r0;
-                    }
-                    // residual at the trial step: stage 20
-                    {
-                        r0 = self.step;
-                        r1 = self.dual_linear[20][0];
-                        r2 = self.ddual_linear[20][0];
-                        r2 *= r0;
-                        r1 += r2;
-                        r2 = self.dual_linear[20][1];
-                        r3 = self.ddual_linear[20][1];
-                        r3 *= r0;
-                        r2 += r3;
-                        r3 = self.dual_linear[20][2];
-                        r4 = self.ddual_linear[20][2];
-                        r4 *= r0;
-                        r3 += r4;
-                        r4 = self.dual_linear[20][3];
-                        r5 = self.ddual_linear[20][3];
-                        r5 *= r0;
-                        r4 += r5;
-                        self.dual_linear_trial[20][0] = r1;
-                        self.dual_linear_trial[20][1] = r2;
-                        self.dual_linear_trial[20][2] = r3;
-                        self.dual_linear_trial[20][3] = r4;
-                        r5 = self.row_slack[20][0];
-                        r6 = self.drow_slack[20][0];
-                        r7 = self.slack[20][0];
-                        r8 = self.dslack[20][0];
-                        r8 *= r0;
-                        r7 += r8;
-                        r6 *= r0;
-                        r5 += r6;
-                        self.row_slack_trial[20][0] = r5;
-                        r5 = 1f64 / r5;
-                        self.row_inv_slack[20][0] = r5;
-                        r5 *= 0.01f64;
-                        r2 -= r5;
-                        r6 = 2000f64 * r7;
-                        r6 += 100f64;
-                        r5 = r6 - r5;
-                        r6 = 1f64 / r7;
-                        r7 = 0.01f64 * r6;
-                        r5 -= r7;
-                        r7 = r5 * r5;
-                        self.slack_residual[20][0] = r5;
-                        self.inv_slack[20][0] = r6;
-                        r5 = self.row_slack[20][1];
-                        r6 = self.drow_slack[20][1];
-                        r8 = self.slack[20][1];
-                        r9 = self.dslack[20][1];
-                        r9 *= r0;
-                        r8 += r9;
-                        r6 *= r0;
-                        r5 += r6;
-                        self.row_slack_trial[20][1] = r5;
-                        r5 = 1f64 / r5;
-                        self.row_inv_slack[20][1] = r5;
-                        r5 *= 0.01f64;
-                        r2 += r5;
-                        r6 = 2000f64 * r8;
-                        r6 += 100f64;
-                        r5 = r6 - r5;
-                        r6 = 1f64 / r8;
-                        r8 = 0.01f64 * r6;
-                        r5 -= r8;
-                        r8 = r5 * r5;
-                        r7 += r8;
-                        self.slack_residual[20][1] = r5;
-                        self.inv_slack[20][1] = r6;
-                        r5 = self.row_slack[20][2];
-                        r6 = self.drow_slack[20][2];
-                        r6 *= r0;
-                        r5 += r6;
-                        self.row_slack_trial[20][2] = r5;
-                        r5 = 1f64 / r5;
-                        self.row_inv_slack[20][2] = r5;
-                        r5 *= 0.01f64;
-                        r4 -= r5;
-                        r5 = self.row_slack[20][3];
-                        r6 = self.drow_slack[20][3];
-                        r6 *= r0;
-                        r5 += r6;
-                        self.row_slack_trial[20][3] = r5;
-                        r5 = 1f64 / r5;
-                        self.row_inv_slack[20][3] = r5;
-                        r5 *= 0.01f64;
-                        r4 += r5;
-                        r5 = self.row_slack[20][4];
-                        r6 = self.drow_slack[20][4];
-                        r8 = self.slack[20][2];
-                        r9 = self.dslack[20][2];
-                        r9 *= r0;
-                        r8 += r9;
-                        r6 *= r0;
-                        r5 += r6;
-                        self.row_slack_trial[20][4] = r5;
-                        r5 = 1f64 / r5;
-                        self.row_inv_slack[20][4] = r5;
-                        r5 *= 0.01f64;
-                        r1 -= r5;
-                        r6 = 2000f64 * r8;
-                        r6 += 100f64;
-                        r5 = r6 - r5;
-                        r6 = 1f64 / r8;
-                        r8 = 0.01f64 * r6;
-                        r5 -= r8;
-                        r8 = r5 * r5;
-                        r7 += r8;
-                        self.slack_residual[20][2] = r5;
-                        self.inv_slack[20][2] = r6;
-                        r5 = self.row_slack[20][5];
-                        r6 = self.drow_slack[20][5];
-                        r8 = self.slack[20][3];
-                        r9 = self.dslack[20][3];
-                        r9 *= r0;
-                        r8 += r9;
-                        r0 *= r6;
-                        r0 += r5;
-                        self.row_slack_trial[20][5] = r0;
-                        r0 = 1f64 / r0;
-                        self.row_inv_slack[20][5] = r0;
-                        r0 *= 0.01f64;
-                        r1 += r0;
-                        r5 = 2000f64 * r8;
-                        r5 += 100f64;
-                        r0 = r5 - r0;
-                        r5 = 1f64 / r8;
-                        r6 = 0.01f64 * r5;
-                        r0 -= r6;
-                        r6 = r0 * r0;
-                        r6 += r7;
-                        self.slack_residual[20][3] = r0;
-                        self.inv_slack[20][3] = r5;
-                        r0 = r1 * r1;
-                        r0 += r6;
-                        self.dual_residual[20][0] = r1;
-                        r1 = r2 * r2;
-                        r0 += r1;
-                        self.dual_residual[20][1] = r2;
-                        r1 = r3 * r3;
-                        r0 += r1;
-                        self.dual_residual[20][2] = r3;
-                        r1 = r4 * r4;
-                        r0 += r1;
-                        self.dual_residual[20][3] = r4;
-                        r1 = self.trial2;
-                        r0 += r1;
-                        self.trial2 = r0;
-                    }
-                    r0 = self.backtracks_left;
-                    if r0 < 0.5f64 {
-                        break;
-                    }
-                    r0 = self.step;
-                    r0 *= 0.01f64;
-                    r0 = 1f64 - r0;
-                    r0 *= r0;
-                    r1 = self.residual2;
-                    r0 *= r1;
-                    r1 = self.trial2;
-                    if r1 <= r0 {
+                    if r0 < 1f64 {
                         self.accepted = 1f64;
                         break;
                     }
-                    r0 = self.backtracks_left;
-                    r0 -= 1f64;
-                    self.backtracks_left = r0;
                     r0 = self.step;
                     r0 *= 0.9f64;
                     self.step = r0;
                 }
                 r0 = self.accepted;
                 if r0 < 0.5f64 {
+                    r0 = self.gamma;
+                    r0 = 0.99f64 / r0;
+                    self.step = r0;
                     self.status_capped = 1f64;
                 }
-            }
-            r0 = self.step;
-            if r0 > 0f64 {
-                // move to the trial point: stage 0
-                {
-                    r0 = self.step;
-                    r1 = self.du[0][0];
-                    r2 = self.ddu[0][0];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.du[0][0] = r1;
-                    r1 = self.nu[0][0];
-                    r2 = self.dnu[0][0];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.nu[0][0] = r1;
-                    r1 = self.nu[0][1];
-                    r2 = self.dnu[0][1];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.nu[0][1] = r1;
-                    r1 = self.nu[0][2];
-                    r2 = self.dnu[0][2];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.nu[0][2] = r1;
-                    r1 = self.nu[0][3];
-                    r2 = self.dnu[0][3];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.nu[0][3] = r1;
-                    r1 = self.dual_linear_trial[0][4];
-                    self.dual_linear[0][4] = r1;
-                    r0 = 1f64 - r0;
-                    r1 = self.primal_residual[0][0];
-                    r1 *= r0;
-                    self.primal_residual[0][0] = r1;
-                    r1 = self.primal_residual[0][1];
-                    r1 *= r0;
-                    self.primal_residual[0][1] = r1;
-                    r1 = self.primal_residual[0][2];
-                    r1 *= r0;
-                    self.primal_residual[0][2] = r1;
-                    r1 = self.primal_residual[0][3];
-                    r0 *= r1;
-                    self.primal_residual[0][3] = r0;
+                // line search, phase 2: shrink until ||r|| decreases by (1 - 0.01 step), at most 30 times; the residual at the last step tried is the one at the new point
+                r0 = self.step;
+                if r0 > 0f64 {
+                    self.accepted = 0f64;
+                    self.backtracks_left = 30f64;
+                    for _ in 0..31 {
+                        r0 = self.step;
+                        r0 = 1f64 - r0;
+                        r0 *= r0;
+                        r1 = self.primal2;
+                        r0 *= r1;
+                        self.trial2 = r0;
+                        // residual at the trial step: stage 0
+                        {
+                            r0 = self.step;
+                            r1 = self.dual_linear[0][4];
+                            r2 = self.ddual_linear[0][4];
+                            r0 *= r2;
+                            r0 += r1;
+                            self.dual_linear_trial[0][4] = r0;
+                            r1 = r0 * r0;
+                            self.dual_residual[0][4] = r0;
+                            r0 = self.trial2;
+                            r0 += r1;
+                            self.trial2 = r0;
+                        }
+                        // residual at the trial step: stages 1..20
+                        for k in 1..20 {
+                            r0 = self.step;
+                            r1 = self.dual_linear[k][0];
+                            r2 = self.ddual_linear[k][0];
+                            r2 *= r0;
+                            r1 += r2;
+                            r2 = self.dual_linear[k][1];
+                            r3 = self.ddual_linear[k][1];
+                            r3 *= r0;
+                            r2 += r3;
+                            r3 = self.dual_linear[k][2];
+                            r4 = self.ddual_linear[k][2];
+                            r4 *= r0;
+                            r3 += r4;
+                            r4 = self.dual_linear[k][3];
+                            r5 = self.ddual_linear[k][3];
+                            r5 *= r0;
+                            r4 += r5;
+                            r5 = self.dual_linear[k][4];
+                            r6 = self.ddual_linear[k][4];
+                            r6 *= r0;
+                            r5 += r6;
+                            self.dual_linear_trial[k][0] = r1;
+                            self.dual_linear_trial[k][1] = r2;
+                            self.dual_linear_trial[k][2] = r3;
+                            self.dual_linear_trial[k][3] = r4;
+                            self.dual_linear_trial[k][4] = r5;
+                            r6 = self.row_slack[k][0];
+                            r7 = self.drow_slack[k][0];
+                            r8 = self.slack[k][0];
+                            r9 = self.dslack[k][0];
+                            r9 *= r0;
+                            r8 += r9;
+                            r7 *= r0;
+                            r6 += r7;
+                            self.row_slack_trial[k][0] = r6;
+                            r6 = 1f64 / r6;
+                            self.row_inv_slack[k][0] = r6;
+                            r6 *= 0.01f64;
+                            r2 -= r6;
+                            r7 = 2000f64 * r8;
+                            r7 += 100f64;
+                            r6 = r7 - r6;
+                            r7 = 1f64 / r8;
+                            r8 = 0.01f64 * r7;
+                            r6 -= r8;
+                            r8 = r6 * r6;
+                            self.slack_residual[k][0] = r6;
+                            self.inv_slack[k][0] = r7;
+                            r6 = self.row_slack[k][1];
+                            r7 = self.drow_slack[k][1];
+                            r9 = self.slack[k][1];
+                            r10 = self.dslack[k][1];
+                            r10 *= r0;
+                            r9 += r10;
+                            r7 *= r0;
+                            r6 += r7;
+                            self.row_slack_trial[k][1] = r6;
+                            r6 = 1f64 / r6;
+                            self.row_inv_slack[k][1] = r6;
+                            r6 *= 0.01f64;
+                            r2 += r6;
+                            r7 = 2000f64 * r9;
+                            r7 += 100f64;
+                            r6 = r7 - r6;
+                            r7 = 1f64 / r9;
+                            r9 = 0.01f64 * r7;
+                            r6 -= r9;
+                            r9 = r6 * r6;
+                            r8 += r9;
+                            self.slack_residual[k][1] = r6;
+                            self.inv_slack[k][1] = r7;
+                            r6 = self.row_slack[k][2];
+                            r7 = self.drow_slack[k][2];
+                            r7 *= r0;
+                            r6 += r7;
+                            self.row_slack_trial[k][2] = r6;
+                            r6 = 1f64 / r6;
+                            self.row_inv_slack[k][2] = r6;
+                            r6 *= 0.01f64;
+                            r4 -= r6;
+                            r6 = self.row_slack[k][3];
+                            r7 = self.drow_slack[k][3];
+                            r7 *= r0;
+                            r6 += r7;
+                            self.row_slack_trial[k][3] = r6;
+                            r6 = 1f64 / r6;
+                            self.row_inv_slack[k][3] = r6;
+                            r6 *= 0.01f64;
+                            r4 += r6;
+                            r6 = self.row_slack[k][4];
+                            r7 = self.drow_slack[k][4];
+                            r9 = self.slack[k][2];
+                            r10 = self.dslack[k][2];
+                            r10 *= r0;
+                            r9 += r10;
+                            r7 *= r0;
+                            r6 += r7;
+                            self.row_slack_trial[k][4] = r6;
+                            r6 = 1f64 / r6;
+                            self.row_inv_slack[k][4] = r6;
+                            r6 *= 0.01f64;
+                            r1 -= r6;
+                            r7 = 2000f64 * r9;
+                            r7 += 100f64;
+                            r6 = r7 - r6;
+                            r7 = 1f64 / r9;
+                            r9 = 0.01f64 * r7;
+                            r6 -= r9;
+                            r9 = r6 * r6;
+                            r8 += r9;
+                            self.slack_residual[k][2] = r6;
+                            self.inv_slack[k][2] = r7;
+                            r6 = self.row_slack[k][5];
+                            r7 = self.drow_slack[k][5];
+                            r9 = self.slack[k][3];
+                            r10 = self.dslack[k][3];
+                            r10 *= r0;
+                            r9 += r10;
+                            r0 *= r7;
+                            r0 += r6;
+                            self.row_slack_trial[k][5] = r0;
+                            r0 = 1f64 / r0;
+                            self.row_inv_slack[k][5] = r0;
+                            r0 *= 0.01f64;
+                            r1 += r0;
+                            r6 = 2000f64 * r9;
+                            r6 += 100f64;
+                            r0 = r6 - r0;
+                            r6 = 1f64 / r9;
+                            r7 = 0.01f64 * r6;
+                            r0 -= r7;
+                            r7 = r0 * r0;
+                            r7 += r8;
+                            self.slack_residual[k][3] = r0;
+                            self.inv_slack[k][3] = r6;
+                            r0 = r1 * r1;
+                            r0 += r7;
+                            self.dual_residual[k][0] = r1;
+                            r1 = r2 * r2;
+                            r0 += r1;
+                            self.dual_residual[k][1] = r2;
+                            r1 = r3 * r3;
+                            r0 += r1;
+                            self.dual_residual[k][2] = r3;
+                            r1 = r4 * r4;
+                            r0 += r1;
+                            self.dual_residual[k][3] = r4;
+                            r1 = r5 * r5;
+                            r0 += r1;
+                            self.dual_residual[k][4] = r5;
+                            r1 = self.trial2;
+                            r0 += r1;
+                            self.trial2 = r0;
+                        }
+                        // residual at the trial step: stage 20
+                        {
+                            r0 = self.step;
+                            r1 = self.dual_linear[20][0];
+                            r2 = self.ddual_linear[20][0];
+                            r2 *= r0;
+                            r1 += r2;
+                            r2 = self.dual_linear[20][1];
+                            r3 = self.ddual_linear[20][1];
+                            r3 *= r0;
+                            r2 += r3;
+                            r3 = self.dual_linear[20][2];
+                            r4 = self.ddual_linear[20][2];
+                            r4 *= r0;
+                            r3 += r4;
+                            r4 = self.dual_linear[20][3];
+                            r5 = self.ddual_linear[20][3];
+                            r5 *= r0;
+                            r4 += r5;
+                            self.dual_linear_trial[20][0] = r1;
+                            self.dual_linear_trial[20][1] = r2;
+                            self.dual_linear_trial[20][2] = r3;
+                            self.dual_linear_trial[20][3] = r4;
+                            r5 = self.row_slack[20][0];
+                            r6 = self.drow_slack[20][0];
+                            r7 = self.slack[20][0];
+                            r8 = self.dslack[20][0];
+                            r8 *= r0;
+                            r7 += r8;
+                            r6 *= r0;
+                            r5 += r6;
+                            self.row_slack_trial[20][0] = r5;
+                            r5 = 1f64 / r5;
+                            self.row_inv_slack[20][0] = r5;
+                            r5 *= 0.01f64;
+                            r2 -= r5;
+                            r6 = 2000f64 * r7;
+                            r6 += 100f64;
+                            r5 = r6 - r5;
+                            r6 = 1f64 / r7;
+                            r7 = 0.01f64 * r6;
+                            r5 -= r7;
+                            r7 = r5 * r5;
+                            self.slack_residual[20][0] = r5;
+                            self.inv_slack[20][0] = r6;
+                            r5 = self.row_slack[20][1];
+                            r6 = self.drow_slack[20][1];
+                            r8 = self.slack[20][1];
+                            r9 = self.dslack[20][1];
+                            r9 *= r0;
+                            r8 += r9;
+                            r6 *= r0;
+                            r5 += r6;
+                            self.row_slack_trial[20][1] = r5;
+                            r5 = 1f64 / r5;
+                            self.row_inv_slack[20][1] = r5;
+                            r5 *= 0.01f64;
+                            r2 += r5;
+                            r6 = 2000f64 * r8;
+                            r6 += 100f64;
+                            r5 = r6 - r5;
+                            r6 = 1f64 / r8;
+                            r8 = 0.01f64 * r6;
+                            r5 -= r8;
+                            r8 = r5 * r5;
+                            r7 += r8;
+                            self.slack_residual[20][1] = r5;
+                            self.inv_slack[20][1] = r6;
+                            r5 = self.row_slack[20][2];
+                            r6 = self.drow_slack[20][2];
+                            r6 *= r0;
+                            r5 += r6;
+                            self.row_slack_trial[20][2] = r5;
+                            r5 = 1f64 / r5;
+                            self.row_inv_slack[20][2] = r5;
+                            r5 *= 0.01f64;
+                            r4 -= r5;
+                            r5 = self.row_slack[20][3];
+                            r6 = self.drow_slack[20][3];
+                            r6 *= r0;
+                            r5 += r6;
+                            self.row_slack_trial[20][3] = r5;
+                            r5 = 1f64 / r5;
+                            self.row_inv_slack[20][3] = r5;
+                            r5 *= 0.01f64;
+                            r4 += r5;
+                            r5 = self.row_slack[20][4];
+                            r6 = self.drow_slack[20][4];
+                            r8 = self.slack[20][2];
+                            r9 = self.dslack[20][2];
+                            r9 *= r0;
+                            r8 += r9;
+                            r6 *= r0;
+                            r5 += r6;
+                            self.row_slack_trial[20][4] = r5;
+                            r5 = 1f64 / r5;
+                            self.row_inv_slack[20][4] = r5;
+                            r5 *= 0.01f64;
+                            r1 -= r5;
+                            r6 = 2000f64 * r8;
+                            r6 += 100f64;
+                            r5 = r6 - r5;
+                            r6 = 1f64 / r8;
+                            r8 = 0.01f64 * r6;
+                            r5 -= r8;
+                            r8 = r5 * r5;
+                            r7 += r8;
+                            self.slack_residual[20][2] = r5;
+                            self.inv_slack[20][2] = r6;
+                            r5 = self.row_slack[20][5];
+                            r6 = self.drow_slack[20][5];
+                            r8 = self.slack[20][3];
+                            r9 = self.dslack[20][3];
+                            r9 *= r0;
+                            r8 += r9;
+                            r0 *= r6;
+                            r0 += r5;
+                            self.row_slack_trial[20][5] = r0;
+                            r0 = 1f64 / r0;
+                            self.row_inv_slack[20][5] = r0;
+                            r0 *= 0.01f64;
+                            r1 += r0;
+                            r5 = 2000f64 * r8;
+                            r5 += 100f64;
+                            r0 = r5 - r0;
+                            r5 = 1f64 / r8;
+                            r6 = 0.01f64 * r5;
+                            r0 -= r6;
+                            r6 = r0 * r0;
+                            r6 += r7;
+                            self.slack_residual[20][3] = r0;
+                            self.inv_slack[20][3] = r5;
+                            r0 = r1 * r1;
+                            r0 += r6;
+                            self.dual_residual[20][0] = r1;
+                            r1 = r2 * r2;
+                            r0 += r1;
+                            self.dual_residual[20][1] = r2;
+                            r1 = r3 * r3;
+                            r0 += r1;
+                            self.dual_residual[20][2] = r3;
+                            r1 = r4 * r4;
+                            r0 += r1;
+                            self.dual_residual[20][3] = r4;
+                            r1 = self.trial2;
+                            r0 += r1;
+                            self.trial2 = r0;
+                        }
+                        r0 = self.backtracks_left;
+                        if r0 < 0.5f64 {
+                            break;
+                        }
+                        r0 = self.step;
+                        r0 *= 0.01f64;
+                        r0 = 1f64 - r0;
+                        r0 *= r0;
+                        r1 = self.residual2;
+                        r0 *= r1;
+                        r1 = self.trial2;
+                        if r1 <= r0 {
+                            self.accepted = 1f64;
+                            break;
+                        }
+                        r0 = self.backtracks_left;
+                        r0 -= 1f64;
+                        self.backtracks_left = r0;
+                        r0 = self.step;
+                        r0 *= 0.9f64;
+                        self.step = r0;
+                    }
+                    r0 = self.accepted;
+                    if r0 < 0.5f64 {
+                        self.status_capped = 1f64;
+                    }
                 }
-                // move to the trial point: stages 1..20
-                for k in 1..20 {
-                    r0 = self.step;
-                    r1 = self.x[k][0];
-                    r2 = self.x[k][1];
-                    r3 = self.x[k][2];
-                    r4 = self.x[k][3];
-                    r5 = self.du[k][0];
-                    r6 = self.dx[k][0];
-                    r7 = self.dx[k][1];
-                    r8 = self.dx[k][2];
-                    r9 = self.dx[k][3];
-                    r10 = self.ddu[k][0];
-                    r6 *= r0;
-                    r1 += r6;
-                    r6 = r0 * r7;
-                    r2 += r6;
-                    r6 = r0 * r8;
-                    r3 += r6;
-                    r6 = r0 * r9;
-                    r4 += r6;
-                    r6 = r0 * r10;
-                    r5 += r6;
-                    self.x[k][0] = r1;
-                    self.x[k][1] = r2;
-                    self.x[k][2] = r3;
-                    self.x[k][3] = r4;
-                    self.du[k][0] = r5;
-                    r1 = self.slack[k][0];
-                    r2 = self.dslack[k][0];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.slack[k][0] = r1;
-                    r1 = self.slack[k][1];
-                    r2 = self.dslack[k][1];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.slack[k][1] = r1;
-                    r1 = self.slack[k][2];
-                    r2 = self.dslack[k][2];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.slack[k][2] = r1;
-                    r1 = self.slack[k][3];
-                    r2 = self.dslack[k][3];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.slack[k][3] = r1;
-                    r1 = self.nu[k][0];
-                    r2 = self.dnu[k][0];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.nu[k][0] = r1;
-                    r1 = self.nu[k][1];
-                    r2 = self.dnu[k][1];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.nu[k][1] = r1;
-                    r1 = self.nu[k][2];
-                    r2 = self.dnu[k][2];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.nu[k][2] = r1;
-                    r1 = self.nu[k][3];
-                    r2 = self.dnu[k][3];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.nu[k][3] = r1;
-                    r1 = self.row_slack_trial[k][0];
-                    self.row_slack[k][0] = r1;
-                    r1 = self.row_slack_trial[k][1];
-                    self.row_slack[k][1] = r1;
-                    r1 = self.row_slack_trial[k][2];
-                    self.row_slack[k][2] = r1;
-                    r1 = self.row_slack_trial[k][3];
-                    self.row_slack[k][3] = r1;
-                    r1 = self.row_slack_trial[k][4];
-                    self.row_slack[k][4] = r1;
-                    r1 = self.row_slack_trial[k][5];
-                    self.row_slack[k][5] = r1;
-                    r1 = self.dual_linear_trial[k][0];
-                    self.dual_linear[k][0] = r1;
-                    r1 = self.dual_linear_trial[k][1];
-                    self.dual_linear[k][1] = r1;
-                    r1 = self.dual_linear_trial[k][2];
-                    self.dual_linear[k][2] = r1;
-                    r1 = self.dual_linear_trial[k][3];
-                    self.dual_linear[k][3] = r1;
-                    r1 = self.dual_linear_trial[k][4];
-                    self.dual_linear[k][4] = r1;
-                    r0 = 1f64 - r0;
-                    r1 = self.primal_residual[k][0];
-                    r1 *= r0;
-                    self.primal_residual[k][0] = r1;
-                    r1 = self.primal_residual[k][1];
-                    r1 *= r0;
-                    self.primal_residual[k][1] = r1;
-                    r1 = self.primal_residual[k][2];
-                    r1 *= r0;
-                    self.primal_residual[k][2] = r1;
-                    r1 = self.primal_residual[k][3];
-                    r0 *= r1;
-                    self.primal_residual[k][3] = r0;
+                r0 = self.step;
+                if r0 > 0f64 {
+                    // move to the trial point: stage 0
+                    {
+                        r0 = self.step;
+                        r1 = self.du[0][0];
+                        r2 = self.ddu[0][0];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.du[0][0] = r1;
+                        r1 = self.nu[0][0];
+                        r2 = self.dnu[0][0];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.nu[0][0] = r1;
+                        r1 = self.nu[0][1];
+                        r2 = self.dnu[0][1];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.nu[0][1] = r1;
+                        r1 = self.nu[0][2];
+                        r2 = self.dnu[0][2];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.nu[0][2] = r1;
+                        r1 = self.nu[0][3];
+                        r2 = self.dnu[0][3];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.nu[0][3] = r1;
+                        r1 = self.dual_linear_trial[0][4];
+                        self.dual_linear[0][4] = r1;
+                        r0 = 1f64 - r0;
+                        r1 = self.primal_residual[0][0];
+                        r1 *= r0;
+                        self.primal_residual[0][0] = r1;
+                        r1 = self.primal_residual[0][1];
+                        r1 *= r0;
+                        self.primal_residual[0][1] = r1;
+                        r1 = self.primal_residual[0][2];
+                        r1 *= r0;
+                        self.primal_residual[0][2] = r1;
+                        r1 = self.primal_residual[0][3];
+                        r0 *= r1;
+                        self.primal_residual[0][3] = r0;
+                    }
+                    // move to the trial point: stages 1..20
+                    for k in 1..20 {
+                        r0 = self.step;
+                        r1 = self.x[k][0];
+                        r2 = self.x[k][1];
+                        r3 = self.x[k][2];
+                        r4 = self.x[k][3];
+                        r5 = self.du[k][0];
+                        r6 = self.dx[k][0];
+                        r7 = self.dx[k][1];
+                        r8 = self.dx[k][2];
+                        r9 = self.dx[k][3];
+                        r10 = self.ddu[k][0];
+                        r6 *= r0;
+                        r1 += r6;
+                        r6 = r0 * r7;
+                        r2 += r6;
+                        r6 = r0 * r8;
+                        r3 += r6;
+                        r6 = r0 * r9;
+                        r4 += r6;
+                        r6 = r0 * r10;
+                        r5 += r6;
+                        self.x[k][0] = r1;
+                        self.x[k][1] = r2;
+                        self.x[k][2] = r3;
+                        self.x[k][3] = r4;
+                        self.du[k][0] = r5;
+                        r1 = self.slack[k][0];
+                        r2 = self.dslack[k][0];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.slack[k][0] = r1;
+                        r1 = self.slack[k][1];
+                        r2 = self.dslack[k][1];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.slack[k][1] = r1;
+                        r1 = self.slack[k][2];
+                        r2 = self.dslack[k][2];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.slack[k][2] = r1;
+                        r1 = self.slack[k][3];
+                        r2 = self.dslack[k][3];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.slack[k][3] = r1;
+                        r1 = self.nu[k][0];
+                        r2 = self.dnu[k][0];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.nu[k][0] = r1;
+                        r1 = self.nu[k][1];
+                        r2 = self.dnu[k][1];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.nu[k][1] = r1;
+                        r1 = self.nu[k][2];
+                        r2 = self.dnu[k][2];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.nu[k][2] = r1;
+                        r1 = self.nu[k][3];
+                        r2 = self.dnu[k][3];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.nu[k][3] = r1;
+                        r1 = self.row_slack_trial[k][0];
+                        self.row_slack[k][0] = r1;
+                        r1 = self.row_slack_trial[k][1];
+                        self.row_slack[k][1] = r1;
+                        r1 = self.row_slack_trial[k][2];
+                        self.row_slack[k][2] = r1;
+                        r1 = self.row_slack_trial[k][3];
+                        self.row_slack[k][3] = r1;
+                        r1 = self.row_slack_trial[k][4];
+                        self.row_slack[k][4] = r1;
+                        r1 = self.row_slack_trial[k][5];
+                        self.row_slack[k][5] = r1;
+                        r1 = self.dual_linear_trial[k][0];
+                        self.dual_linear[k][0] = r1;
+                        r1 = self.dual_linear_trial[k][1];
+                        self.dual_linear[k][1] = r1;
+                        r1 = self.dual_linear_trial[k][2];
+                        self.dual_linear[k][2] = r1;
+                        r1 = self.dual_linear_trial[k][3];
+                        self.dual_linear[k][3] = r1;
+                        r1 = self.dual_linear_trial[k][4];
+                        self.dual_linear[k][4] = r1;
+                        r0 = 1f64 - r0;
+                        r1 = self.primal_residual[k][0];
+                        r1 *= r0;
+                        self.primal_residual[k][0] = r1;
+                        r1 = self.primal_residual[k][1];
+                        r1 *= r0;
+                        self.primal_residual[k][1] = r1;
+                        r1 = self.primal_residual[k][2];
+                        r1 *= r0;
+                        self.primal_residual[k][2] = r1;
+                        r1 = self.primal_residual[k][3];
+                        r0 *= r1;
+                        self.primal_residual[k][3] = r0;
+                    }
+                    // move to the trial point: stage 20
+                    {
+                        r0 = self.step;
+                        r1 = self.x[20][0];
+                        r2 = self.x[20][1];
+                        r3 = self.x[20][2];
+                        r4 = self.x[20][3];
+                        r5 = self.dx[20][0];
+                        r6 = self.dx[20][1];
+                        r7 = self.dx[20][2];
+                        r8 = self.dx[20][3];
+                        r5 *= r0;
+                        r1 += r5;
+                        r5 = r0 * r6;
+                        r2 += r5;
+                        r5 = r0 * r7;
+                        r3 += r5;
+                        r5 = r0 * r8;
+                        r4 += r5;
+                        self.x[20][0] = r1;
+                        self.x[20][1] = r2;
+                        self.x[20][2] = r3;
+                        self.x[20][3] = r4;
+                        r1 = self.slack[20][0];
+                        r2 = self.dslack[20][0];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.slack[20][0] = r1;
+                        r1 = self.slack[20][1];
+                        r2 = self.dslack[20][1];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.slack[20][1] = r1;
+                        r1 = self.slack[20][2];
+                        r2 = self.dslack[20][2];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.slack[20][2] = r1;
+                        r1 = self.slack[20][3];
+                        r2 = self.dslack[20][3];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.slack[20][3] = r1;
+                        r1 = self.nu_terminal[0][0];
+                        r2 = self.dnu_terminal[0][0];
+                        r2 *= r0;
+                        r1 += r2;
+                        self.nu_terminal[0][0] = r1;
+                        r1 = self.row_slack_trial[20][0];
+                        self.row_slack[20][0] = r1;
+                        r1 = self.row_slack_trial[20][1];
+                        self.row_slack[20][1] = r1;
+                        r1 = self.row_slack_trial[20][2];
+                        self.row_slack[20][2] = r1;
+                        r1 = self.row_slack_trial[20][3];
+                        self.row_slack[20][3] = r1;
+                        r1 = self.row_slack_trial[20][4];
+                        self.row_slack[20][4] = r1;
+                        r1 = self.row_slack_trial[20][5];
+                        self.row_slack[20][5] = r1;
+                        r1 = self.dual_linear_trial[20][0];
+                        self.dual_linear[20][0] = r1;
+                        r1 = self.dual_linear_trial[20][1];
+                        self.dual_linear[20][1] = r1;
+                        r1 = self.dual_linear_trial[20][2];
+                        self.dual_linear[20][2] = r1;
+                        r1 = self.dual_linear_trial[20][3];
+                        self.dual_linear[20][3] = r1;
+                        r0 = 1f64 - r0;
+                        r1 = self.primal_residual_terminal[0][0];
+                        r0 *= r1;
+                        self.primal_residual_terminal[0][0] = r0;
+                    }
+                    self.moved = 1f64;
+                    // residual norms at the new point
+                    {
+                        r0 = self.step;
+                        r0 = 1f64 - r0;
+                        r0 *= r0;
+                        r1 = self.primal2;
+                        r0 *= r1;
+                        self.primal2 = r0;
+                        r0 = self.trial2;
+                        self.residual2 = r0;
+                    }
                 }
-                // move to the trial point: stage 20
-                {
-                    r0 = self.step;
-                    r1 = self.x[20][0];
-                    r2 = self.x[20][1];
-                    r3 = self.x[20][2];
-                    r4 = self.x[20][3];
-                    r5 = self.dx[20][0];
-                    r6 = self.dx[20][1];
-                    r7 = self.dx[20][2];
-                    r8 = self.dx[20][3];
-                    r5 *= r0;
-                    r1 += r5;
-                    r5 = r0 * r6;
-                    r2 += r5;
-                    r5 = r0 * r7;
-                    r3 += r5;
-                    r5 = r0 * r8;
-                    r4 += r5;
-                    self.x[20][0] = r1;
-                    self.x[20][1] = r2;
-                    self.x[20][2] = r3;
-                    self.x[20][3] = r4;
-                    r1 = self.slack[20][0];
-                    r2 = self.dslack[20][0];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.slack[20][0] = r1;
-                    r1 = self.slack[20][1];
-                    r2 = self.dslack[20][1];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.slack[20][1] = r1;
-                    r1 = self.slack[20][2];
-                    r2 = self.dslack[20][2];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.slack[20][2] = r1;
-                    r1 = self.slack[20][3];
-                    r2 = self.dslack[20][3];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.slack[20][3] = r1;
-                    r1 = self.nu_terminal[0][0];
-                    r2 = self.dnu_terminal[0][0];
-                    r2 *= r0;
-                    r1 += r2;
-                    self.nu_terminal[0][0] = r1;
-                    r1 = self.row_slack_trial[20][0];
-                    self.row_slack[20][0] = r1;
-                    r1 = self.row_slack_trial[20][1];
-                    self.row_slack[20][1] = r1;
-                    r1 = self.row_slack_trial[20][2];
-                    self.row_slack[20][2] = r1;
-                    r1 = self.row_slack_trial[20][3];
-                    self.row_slack[20][3] = r1;
-                    r1 = self.row_slack_trial[20][4];
-                    self.row_slack[20][4] = r1;
-                    r1 = self.row_slack_trial[20][5];
-                    self.row_slack[20][5] = r1;
-                    r1 = self.dual_linear_trial[20][0];
-                    self.dual_linear[20][0] = r1;
-                    r1 = self.dual_linear_trial[20][1];
-                    self.dual_linear[20][1] = r1;
-                    r1 = self.dual_linear_trial[20][2];
-                    self.dual_linear[20][2] = r1;
-                    r1 = self.dual_linear_trial[20][3];
-                    self.dual_linear[20][3] = r1;
-                    r0 = 1f64 - r0;
-                    r1 = self.primal_residual_terminal[0][0];
-                    r0 *= r1;
-                    self.primal_residual_terminal[0][0] = r0;
-                }
-                // residual norms at the new point
-                {
-                    r0 = self.step;
-                    r0 = 1f64 - r0;
-                    r0 *= r0;
-                    r1 = self.primal2;
-                    r0 *= r1;
-                    self.primal2 = r0;
-                    r0 = self.trial2;
-                    self.residual2 = r0;
-                }
+            } else {
+                // no direction: a pivot was not positive
+                self.status_capped = 1f64;
+                self.status_factored = 0f64;
             }
             // count the iteration
             {
@@ -3424,6 +3676,37 @@ pub mod ardrone_axis {
             if r0 <= 0f64 {
                 self.status_finite = 1f64;
             }
+            // the status code, the most serious that applies
+            self.status_code = 0f64;
+            r0 = self.primal2;
+            if r0 > 0.000000000001f64 {
+                self.status_code = 1f64;
+            }
+            r0 = self.residual2;
+            r1 = self.start2;
+            if r0 > r1 {
+                self.status_code = 2f64;
+            }
+            r0 = self.moved;
+            if r0 < 0.5f64 {
+                self.status_code = 3f64;
+            }
+            r0 = self.residual2;
+            r1 = self.start2;
+            r0 *= 0f64;
+            r1 *= 0f64;
+            r0 += r1;
+            r1 = self.status_finite;
+            r1 = 1f64 - r1;
+            r0 += r1;
+            if r0 <= 0f64 {} else {
+                self.status_code = 4f64;
+            }
+            r0 = self.status_code;
+            if r0 > 2.5f64 {
+                // stalled or not finite: the next solve starts cold
+                self.warm = 0f64;
+            }
         }
         /// The status of the last solve.
         pub fn status(&self) -> Status {
@@ -3435,6 +3718,8 @@ pub mod ardrone_axis {
                 line_search_capped: self.status_capped > 0.5,
                 gap_bound: GAP_BOUND,
                 finite: self.status_finite > 0.5,
+                factored: self.status_factored > 0.5,
+                code: StatusCode::from_value(self.status_code),
             }
         }
         /// The first decision du(0), to apply now.
