@@ -6,7 +6,6 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod commands {
-    pub mod bench;
     pub mod fly;
 }
 
@@ -25,15 +24,12 @@ struct Cli {
 enum Command {
     /// Fly a scenario with the paper's convexifiers; print a table (or JSON) and write plots.
     Fly(commands::fly::FlyArgs),
-    /// Time one MPC step of the generated solvers against the reference, Clarabel, OSQP and tinympc-rs.
-    Bench(commands::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Fly(args) => commands::fly::run(&args),
-        Command::Bench(args) => commands::bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

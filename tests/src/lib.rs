@@ -2,6 +2,8 @@
 //! helpers: the shipped models, seeded random instances, Clarabel on the flat
 //! QP, and a dense Newton step to check the structured one against.
 
+pub mod c;
+
 use std::path::PathBuf;
 
 use fastmpc_codegen::clarabel_qp::clarabel::solver::{DefaultSettings, DefaultSettingsBuilder};

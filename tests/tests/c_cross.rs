@@ -8,16 +8,16 @@
 //! A missing cross compiler or emulator is reported in one line and skips
 //! the test, except under CI=true, where it fails (`.ci/run` installs them).
 
-#[path = "../c/common.rs"]
-mod common;
-
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::{Mutex, OnceLock};
 
-use common::*;
+use fastmpc_tests::c::*;
 use fastmpc_tests::{MODELS, load_model};
+
+/// Where the scratch folders go.
+const TMP: &str = env!("CARGO_TARGET_TMPDIR");
 
 /// Instances per model under emulation (a few seconds each).
 const INSTANCES: usize = 60;
@@ -42,7 +42,7 @@ fn host(name: &'static str) -> &'static Host {
         .unwrap_or_else(|e| e.into_inner());
     hosts.entry(name).or_insert_with(|| {
         let problem = load_model(name);
-        let dir = scratch(&format!("cross-host-{name}"));
+        let dir = scratch(TMP, &format!("cross-host-{name}"));
         let folder = emit_model(name, &dir);
         let binary = dir.join("harness");
         compile_harness("gcc", &folder, name, &["-O2"], &binary).unwrap_or_else(|e| panic!("{e}"));
@@ -63,7 +63,7 @@ fn cross(compiler: &str, emulator: &str) {
     if !require(compiler, &what) || !require(emulator, &what) {
         return;
     }
-    let dir = scratch(compiler);
+    let dir = scratch(TMP, compiler);
     for name in MODELS {
         let host = host(name);
         let target = dir.join(format!("{name}-{compiler}"));
@@ -162,7 +162,7 @@ fn cortex_m4f_build_is_warning_free_and_sized() {
     if !require("arm-none-eabi-gcc", what) || !require("arm-none-eabi-size", what) {
         return;
     }
-    let dir = scratch("cortex-m4f");
+    let dir = scratch(TMP, "cortex-m4f");
     println!("| solver | .text (bytes) | .rodata (bytes) | workspace (bytes) |");
     println!("|---|---:|---:|---:|");
     for name in MODELS {

@@ -9,15 +9,15 @@
 //! be clean (any report ends the harness with an error), and the emitted
 //! Makefile, CMakeLists.txt and example must build and print the first input.
 
-#[path = "../c/common.rs"]
-mod common;
-
 use std::process::Command;
 
-use common::*;
 use fastmpc_codegen::describe::interp::param_values;
 use fastmpc_codegen::params_file::default_params;
+use fastmpc_tests::c::*;
 use fastmpc_tests::load_model;
+
+/// Where the scratch folders go.
+const TMP: &str = env!("CARGO_TARGET_TMPDIR");
 
 const INSTANCES: usize = 500;
 
@@ -25,7 +25,7 @@ const INSTANCES: usize = 500;
 /// compare every answer with the generated Rust bit for bit.
 fn c_equals_rust(name: &str, tag: &str, flags: &[&str]) {
     let problem = load_model(name);
-    let dir = scratch(&format!("{tag}-{name}"));
+    let dir = scratch(TMP, &format!("{tag}-{name}"));
     let folder = emit_model(name, &dir);
     let binary = dir.join("harness");
     compile_harness("gcc", &folder, name, flags, &binary).unwrap_or_else(|e| panic!("{e}"));
@@ -101,7 +101,7 @@ fn fused_multiply_adds_would_change_the_bits() {
     }
     let name = "ardrone_axis";
     let problem = load_model(name);
-    let dir = scratch("fma");
+    let dir = scratch(TMP, "fma");
     let folder = emit_model(name, &dir);
     let binary = dir.join("harness");
     // Later flags win: this undoes the -ffp-contract=off of STRICT.
@@ -153,7 +153,7 @@ fn masses_c_is_clean_under_asan_and_ubsan() {
 /// the harness with an error, which `run` turns into `Err`.
 #[test]
 fn sanitizer_reports_fail_the_run() {
-    let dir = scratch("asan-probe");
+    let dir = scratch(TMP, "asan-probe");
     let source = dir.join("probe.c");
     std::fs::write(
         &source,
@@ -183,7 +183,7 @@ fn sanitizer_reports_fail_the_run() {
 fn make_builds_the_example_and_it_prints_the_rust_first_input() {
     let name = "ardrone_axis";
     let problem = load_model(name);
-    let dir = scratch("make");
+    let dir = scratch(TMP, "make");
     let folder = emit_model(name, &dir);
     let mut rust = fastmpc_generated::ardrone_axis::Solver::new();
     let mut p = fastmpc_generated::ardrone_axis::Params::zeroed();
@@ -231,7 +231,7 @@ fn cmake_builds_the_library_and_the_example() {
         return;
     }
     let name = "ardrone_axis";
-    let dir = scratch("cmake");
+    let dir = scratch(TMP, "cmake");
     let folder = emit_model(name, &dir);
     let build = dir.join("build");
     for args in [
@@ -273,7 +273,7 @@ fn callgrind_counts_the_instructions_of_one_solve() {
         return;
     }
     let problem = load_model("ardrone_axis");
-    let dir = scratch("callgrind");
+    let dir = scratch(TMP, "callgrind");
     let prefix = "axis_bench";
     let folder = dir.join(prefix);
     c::write_problem(

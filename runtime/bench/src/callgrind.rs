@@ -1,7 +1,7 @@
 //! Instructions per MPC step, counted by valgrind's callgrind.
 //!
 //! The bench runs itself under `valgrind --tool=callgrind` in a special mode
-//! (`fastmpc bench --callgrind-one SOLVER PROBLEM --steps N`): it builds the
+//! (`fastmpc-bench --callgrind-one SOLVER PROBLEM --steps N`): it builds the
 //! instance sequence and the one solver, makes the cold first step, then runs
 //! the N warm-started steps inside [`fastmpc_bench_measured_steps`].
 //! Collection is on only inside that function (`--toggle-collect`), so the
@@ -69,7 +69,7 @@ pub fn instructions_per_step(
         .arg("--collect-atstart=no")
         .arg(format!("--callgrind-out-file={}", out.display()))
         .arg(&exe)
-        .args(["bench", "--callgrind-one", &solver.name(), &problem.key()])
+        .args(["--callgrind-one", &solver.name(), &problem.key()])
         .args(["--steps", &steps.to_string()])
         .output()
         .map_err(|e| format!("cannot run valgrind: {e}"))?;

@@ -5,7 +5,7 @@ use fastmpc_codegen::reference::ReferenceSolver;
 use fastmpc_codegen::{Params, Problem};
 
 use super::StepSolver;
-use crate::commands::bench::suite::instances::Instance;
+use crate::instances::Instance;
 
 #[derive(Default)]
 pub struct Reference {

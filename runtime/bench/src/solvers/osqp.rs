@@ -12,7 +12,7 @@ use fastmpc_codegen::Problem;
 use fastmpc_codegen::export::{Csc, FlatQp, INFINITE_BOUND};
 
 use super::StepSolver;
-use crate::commands::bench::suite::instances::Instance;
+use crate::instances::Instance;
 
 /// OSQP's infinity (`OSQP_INFTY`): a side beyond it is no constraint.
 const OSQP_INFINITY: f64 = 1e30;
@@ -184,9 +184,9 @@ impl StepSolver for OsqpBench {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::commands::bench::suite::instances::closed_loop;
-    use crate::commands::bench::suite::problems::ProblemId;
-    use crate::commands::bench::suite::solvers::clarabel::ClarabelBench;
+    use crate::instances::closed_loop;
+    use crate::problems::ProblemId;
+    use crate::solvers::clarabel::ClarabelBench;
 
     /// The conversion: OSQP at a tight tolerance (it stops at its 4000
     /// iterations before 1e-9), warm-started along the sequence through the

@@ -2,7 +2,7 @@
 //!
 //! The shipped specs are compiled in from `generated/models/`; the axis
 //! model at T = 10, 30 and 60 is the shipped axis spec with another name and
-//! horizon, written by `runtime/build.rs` into `OUT_DIR/bench-models/`.
+//! horizon, written by `runtime/bench/build.rs` into `OUT_DIR/bench-models/`.
 
 use fastmpc_codegen::Problem;
 

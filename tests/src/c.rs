@@ -1,17 +1,15 @@
-//! Shared by the C tests (`#[path]`-included): emit a shipped model's C,
-//! compile it with `tests/c/harness.c`, drive the harness through stdin and
-//! stdout, and compute the same answers with the generated Rust.
-
-#![allow(dead_code)]
+//! What the C tests (`c_equivalence`, `c_cross`) share: emit a shipped
+//! model's C, compile it with `tests/c/harness.c`, drive the harness through
+//! stdin and stdout, and compute the same answers with the generated Rust.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
+use crate::{load_model, random_params, seeded};
 use fastmpc_codegen::describe::interp::param_values;
 use fastmpc_codegen::emit::c;
 use fastmpc_codegen::{Params, Problem};
-use fastmpc_tests::{load_model, random_params, seeded};
 use nalgebra::DVector;
 use rand::Rng;
 
@@ -27,9 +25,11 @@ pub const STRICT: [&str; 8] = [
     "-ffp-contract=off",
 ];
 
-/// A scratch folder of this test run, emptied.
-pub fn scratch(tag: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("c-{tag}"));
+/// A scratch folder `c-<tag>` under `tmp`, emptied. `tmp` is the test's
+/// `env!("CARGO_TARGET_TMPDIR")` (cargo sets it for integration tests only,
+/// so this library cannot name it itself).
+pub fn scratch(tmp: &str, tag: &str) -> PathBuf {
+    let dir = Path::new(tmp).join(format!("c-{tag}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("create a scratch folder");
     dir

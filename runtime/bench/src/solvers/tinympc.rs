@@ -31,8 +31,8 @@ use tinympc_rs::project::time::Ranged;
 use tinympc_rs::{Constraint, ProjectMultiExt, ProjectSingleExt};
 
 use super::StepSolver;
-use crate::commands::bench::suite::instances::Instance;
-use crate::commands::bench::suite::problems::{Family, ProblemId};
+use crate::instances::Instance;
+use crate::problems::{Family, ProblemId};
 
 /// States and decisions of the axis model.
 const NX: usize = 4;
@@ -228,7 +228,7 @@ impl<const HX: usize, const HU: usize> StepSolver for Tiny<HX, HU> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::commands::bench::suite::instances::closed_loop;
+    use crate::instances::closed_loop;
 
     /// The boxes handed to tinympc-rs are the axis spec's: |v| <= 0.5,
     /// |u| <= 0.37, the run-time band on p, nothing on a.

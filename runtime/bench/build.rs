@@ -1,4 +1,4 @@
-//! The benchmark's solvers (`fastmpc bench`), generated into OUT_DIR:
+//! The benchmark's solvers (`fastmpc-bench`), generated into OUT_DIR:
 //!
 //! - the axis model at the bench-only horizons T = 10, 30, 60: the shipped
 //!   `generated/models/ardrone_axis.toml` with another `name` and `horizon`
@@ -28,7 +28,7 @@ fn main() {
 
 fn run() -> Result<(), String> {
     let out = PathBuf::from(std::env::var_os("OUT_DIR").ok_or("OUT_DIR is not set")?);
-    let models = Path::new("../generated/models");
+    let models = Path::new("../../generated/models");
     println!("cargo:rerun-if-changed=build.rs");
 
     let axis_spec = models.join("ardrone_axis.toml");
@@ -69,7 +69,7 @@ fn write_axis_at_horizon(spec: &Path, horizon: usize, path: &Path) -> Result<(),
     );
     table.insert("horizon".into(), toml::Value::Integer(horizon as i64));
     let derived = format!(
-        "# Derived by runtime/build.rs from {} (only name and horizon differ).\n{}",
+        "# Derived by runtime/bench/build.rs from {} (only name and horizon differ).\n{}",
         spec.display(),
         toml::to_string(&table).map_err(|e| e.to_string())?
     );

@@ -1,4 +1,4 @@
-//! The generated C as bench rows, through FFI: `runtime/build.rs` emits the
+//! The generated C as bench rows, through FFI: `runtime/bench/build.rs` emits the
 //! C of every bench problem with the prefixes `<name>_o2` and `<name>_o3`
 //! and compiles it at gcc -O2 and -O3 (with -ffp-contract=off).
 //!
@@ -16,8 +16,8 @@ use std::ffi::{c_int, c_uint};
 use fastmpc_codegen::Problem;
 
 use super::StepSolver;
-use crate::commands::bench::suite::instances::Instance;
-use crate::commands::bench::suite::problems::ProblemId;
+use crate::instances::Instance;
+use crate::problems::ProblemId;
 
 /// `<prefix>_status`, as the emitted header declares it.
 #[repr(C)]
@@ -138,12 +138,12 @@ macro_rules! c_api {
 c_api!(
     axis_t10_o2,
     "ardrone_axis_t10_o2",
-    crate::commands::bench::suite::generated::ardrone_axis_t10
+    crate::generated::ardrone_axis_t10
 );
 c_api!(
     axis_t10_o3,
     "ardrone_axis_t10_o3",
-    crate::commands::bench::suite::generated::ardrone_axis_t10
+    crate::generated::ardrone_axis_t10
 );
 c_api!(
     axis_t20_o2,
@@ -158,22 +158,22 @@ c_api!(
 c_api!(
     axis_t30_o2,
     "ardrone_axis_t30_o2",
-    crate::commands::bench::suite::generated::ardrone_axis_t30
+    crate::generated::ardrone_axis_t30
 );
 c_api!(
     axis_t30_o3,
     "ardrone_axis_t30_o3",
-    crate::commands::bench::suite::generated::ardrone_axis_t30
+    crate::generated::ardrone_axis_t30
 );
 c_api!(
     axis_t60_o2,
     "ardrone_axis_t60_o2",
-    crate::commands::bench::suite::generated::ardrone_axis_t60
+    crate::generated::ardrone_axis_t60
 );
 c_api!(
     axis_t60_o3,
     "ardrone_axis_t60_o3",
-    crate::commands::bench::suite::generated::ardrone_axis_t60
+    crate::generated::ardrone_axis_t60
 );
 c_api!(
     planar_o2,

@@ -74,7 +74,7 @@ pub fn violation(problem: &Problem, qp: &StructuredQp, z: &[f64]) -> Violation {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::commands::bench::suite::problems::ProblemId;
+    use crate::problems::ProblemId;
 
     /// The axis model: du, then (p, v, a, u) per stage; |v| <= 0.5 soft,
     /// |u| <= 0.37 hard, v(T) = 0; x(k+1) = A x(k) + B du(k) + w.

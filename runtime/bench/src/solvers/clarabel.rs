@@ -20,7 +20,7 @@ use fastmpc_codegen::clarabel_qp::clarabel::solver::{
 };
 
 use super::StepSolver;
-use crate::commands::bench::suite::instances::Instance;
+use crate::instances::Instance;
 
 /// Clarabel's defaults, quiet, presolve off (see the module doc).
 pub fn settings() -> DefaultSettings<f64> {
@@ -103,8 +103,8 @@ impl StepSolver for ClarabelBench {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::commands::bench::suite::instances::closed_loop;
-    use crate::commands::bench::suite::problems::ProblemId;
+    use crate::instances::closed_loop;
+    use crate::problems::ProblemId;
 
     /// Clarabel on the converted QP finds the barrier method's solution with
     /// kappa driven to 1e-8 (the reference solver's continuation), on

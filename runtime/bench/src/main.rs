@@ -1,23 +1,46 @@
-//! `fastmpc bench`: time one MPC step of the generated solvers (Rust, and C
-//! at gcc -O2 and -O3) against the reference solver, Clarabel, OSQP (the
-//! `osqp` feature) and tinympc-rs on the bench problems, and count its
-//! instructions under callgrind where valgrind exists. The machinery lives
-//! in `runtime/src/bench/`.
+//! `fastmpc-bench`: the benchmark of the generated Fast MPC solvers. One MPC
+//! step (K Newton iterations from a warm start) of the generated solvers
+//! (Rust, and C at gcc -O2 and -O3) against the reference solver, Clarabel,
+//! OSQP (the `osqp` feature) and tinympc-rs on the same problems, with
+//! instructions counted under callgrind where valgrind exists.
+//!
+//! - [`problems`]: the bench problems (the axis model at T = 10, 20, 30, 60,
+//!   the planar model at T = 20, the masses at T = 30) and their specs;
+//! - [`instances`]: a fixed closed-loop sequence of realistic instances per
+//!   problem, which every solver replays in order (so its warm start is its
+//!   own solution of the previous step);
+//! - [`solvers`]: one [`solvers::StepSolver`] per row of the table;
+//! - [`timing`]: the interleaved measurement, medians;
+//! - [`callgrind`]: instructions per step under valgrind;
+//! - [`report`]: the table, the JSON and the derived ratios.
 
-use clap::Args;
+use std::process::ExitCode;
 
-#[path = "../bench/mod.rs"]
-pub mod suite;
+use clap::Parser;
 
-use suite::instances::{Instance, closed_loop};
-use suite::problems::ProblemId;
-use suite::report::{self, Row};
-use suite::solvers::{self, SolverId, StepSolver};
-use suite::timing::{self, Plan};
-use suite::{callgrind, solvers::rust::flops_per_solve};
+mod callgrind;
+mod generated;
+mod instances;
+mod problems;
+mod report;
+mod solvers;
+mod timing;
+mod violation;
 
-#[derive(Debug, Args)]
-pub struct BenchArgs {
+use instances::{Instance, closed_loop};
+use problems::ProblemId;
+use report::Row;
+use solvers::rust::flops_per_solve;
+use solvers::{SolverId, StepSolver};
+use timing::Plan;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "fastmpc-bench",
+    version,
+    about = "Time one MPC step of the generated solvers against the reference, Clarabel, OSQP and tinympc-rs"
+)]
+struct BenchArgs {
     /// A short run (for CI): fewer steps and rounds, callgrind on the axis model at T = 20 only.
     #[arg(long)]
     quick: bool,
@@ -47,7 +70,17 @@ const CALLGRIND_STEPS_SLOW: usize = 10;
 /// Steps the C is checked against the generated Rust on, per problem.
 const CHECKED_STEPS: usize = 50;
 
-pub fn run(args: &BenchArgs) -> Result<(), String> {
+fn main() -> ExitCode {
+    match run(&BenchArgs::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &BenchArgs) -> Result<(), String> {
     if let Some(names) = &args.callgrind_one {
         let [solver, problem] = names.as_slice() else {
             return Err("--callgrind-one: expected SOLVER PROBLEM".into());
@@ -134,7 +167,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     } else {
         let samples = rows.iter().map(|r| r.samples).min().unwrap_or(0);
         println!(
-            "fastmpc bench: one MPC step (the spec's Newton iterations, warm-started) per row; \
+            "fastmpc-bench: one MPC step (the spec's Newton iterations, warm-started) per row; \
              median over {samples} steps ({steps}-step closed loop x {} rounds, solvers interleaved)\n",
             plan.rounds
         );

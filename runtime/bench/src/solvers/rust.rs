@@ -4,8 +4,8 @@
 use fastmpc_codegen::Problem;
 
 use super::StepSolver;
-use crate::commands::bench::suite::instances::Instance;
-use crate::commands::bench::suite::problems::ProblemId;
+use crate::instances::Instance;
+use crate::problems::ProblemId;
 
 /// The generated Rust solver of `problem`.
 pub fn solver(problem: ProblemId) -> Box<dyn StepSolver> {
@@ -104,26 +104,17 @@ macro_rules! generated_rust {
     };
 }
 
-generated_rust!(
-    axis_t10,
-    crate::commands::bench::suite::generated::ardrone_axis_t10
-);
+generated_rust!(axis_t10, crate::generated::ardrone_axis_t10);
 generated_rust!(axis_t20, fastmpc_generated::ardrone_axis);
-generated_rust!(
-    axis_t30,
-    crate::commands::bench::suite::generated::ardrone_axis_t30
-);
-generated_rust!(
-    axis_t60,
-    crate::commands::bench::suite::generated::ardrone_axis_t60
-);
+generated_rust!(axis_t30, crate::generated::ardrone_axis_t30);
+generated_rust!(axis_t60, crate::generated::ardrone_axis_t60);
 generated_rust!(planar, fastmpc_generated::ardrone_planar, polytopes);
 generated_rust!(masses, fastmpc_generated::masses);
 
 /// `FLOPS_PER_SOLVE` of `problem`'s generated module (the flops the solver
 /// description counts for one solve with the spec's iterations).
 pub fn flops_per_solve(problem: ProblemId) -> usize {
-    use crate::commands::bench::suite::generated as bench;
+    use crate::generated as bench;
     match problem {
         ProblemId::AxisT10 => bench::ardrone_axis_t10::FLOPS_PER_SOLVE,
         ProblemId::AxisT20 => fastmpc_generated::ardrone_axis::FLOPS_PER_SOLVE,
