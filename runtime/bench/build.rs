@@ -15,7 +15,13 @@ use fastmpc_codegen::emit::c;
 /// Horizons of the axis model the bench adds to the shipped T = 20.
 const AXIS_HORIZONS: [usize; 3] = [10, 30, 60];
 /// The shipped specs the bench runs as they are.
-const SHIPPED: [&str; 3] = ["ardrone_axis", "ardrone_planar", "masses"];
+const SHIPPED: [&str; 5] = [
+    "ardrone_axis",
+    "ardrone_planar",
+    "masses",
+    "crazyflie",
+    "crazyflie_t20",
+];
 /// gcc optimisation levels of the C rows.
 const C_OPT_LEVELS: [u32; 2] = [2, 3];
 

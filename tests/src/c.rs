@@ -488,6 +488,12 @@ rust_model!(ardrone_axis, |g, problem, p| {
 rust_model!(masses, |g, problem, p| {
     let _ = (problem, &mut g);
 });
+rust_model!(crazyflie, |g, problem, p| {
+    let _ = (problem, &mut g);
+});
+rust_model!(crazyflie_t20, |g, problem, p| {
+    let _ = (problem, &mut g);
+});
 rust_model!(ardrone_planar, |g, problem, p| {
     let group = &problem.polytopes[0];
     for (k, stage) in p.polytopes[0].iter().enumerate() {
@@ -511,6 +517,12 @@ pub fn rust_model(name: &str) -> Box<dyn RustModel> {
         ))),
         "masses" => Box::new(masses::Model(Box::new(
             fastmpc_generated::masses::Solver::new(),
+        ))),
+        "crazyflie" => Box::new(crazyflie::Model(Box::new(
+            fastmpc_generated::crazyflie::Solver::new(),
+        ))),
+        "crazyflie_t20" => Box::new(crazyflie_t20::Model(Box::new(
+            fastmpc_generated::crazyflie_t20::Solver::new(),
         ))),
         _ => panic!("no generated Rust for {name}"),
     }

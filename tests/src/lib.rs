@@ -15,8 +15,14 @@ use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// The models shipped in `generated/models/`.
-pub const MODELS: [&str; 3] = ["ardrone_axis", "ardrone_planar", "masses"];
+/// The models shipped in `generated/models/` (`shipped_models` checks the list).
+pub const MODELS: [&str; 5] = [
+    "ardrone_axis",
+    "ardrone_planar",
+    "crazyflie",
+    "crazyflie_t20",
+    "masses",
+];
 
 /// `generated/models/` of this workspace.
 pub fn models_dir() -> PathBuf {

@@ -82,6 +82,16 @@ fn masses_c_equals_rust_bit_for_bit() {
     c_equals_rust("masses", "o2", &["-O2"]);
 }
 
+#[test]
+fn crazyflie_c_equals_rust_bit_for_bit() {
+    c_equals_rust("crazyflie", "o2", &["-O2"]);
+}
+
+#[test]
+fn crazyflie_t20_c_equals_rust_bit_for_bit() {
+    c_equals_rust("crazyflie_t20", "o2", &["-O2"]);
+}
+
 /// What the benchmark links: -O3 must not change a bit either.
 #[test]
 fn axis_c_at_o3_equals_rust_bit_for_bit() {
@@ -147,6 +157,13 @@ fn planar_c_is_clean_under_asan_and_ubsan() {
 #[test]
 fn masses_c_is_clean_under_asan_and_ubsan() {
     c_equals_rust("masses", "asan", &SANITIZE);
+}
+
+/// The T = 10 quadrotor only: its T = 20 variant is the same code with
+/// other loop bounds and numbers, and each sanitizer build costs seconds.
+#[test]
+fn crazyflie_c_is_clean_under_asan_and_ubsan() {
+    c_equals_rust("crazyflie", "asan", &SANITIZE);
 }
 
 /// The sanitizer run can fail: an out-of-bounds read is reported and ends

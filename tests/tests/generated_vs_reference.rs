@@ -82,6 +82,8 @@ macro_rules! generated_model {
 generated_model!(ardrone_axis);
 generated_model!(ardrone_planar);
 generated_model!(masses);
+generated_model!(crazyflie);
+generated_model!(crazyflie_t20);
 
 fn set_polytopes<P: SetPolytopes>(problem: &Problem, p: &Params, g: &mut P) {
     g.set(problem, p);
@@ -94,6 +96,12 @@ impl SetPolytopes for fastmpc_generated::ardrone_axis::Params {
     fn set(&mut self, _: &Problem, _: &Params) {}
 }
 impl SetPolytopes for fastmpc_generated::masses::Params {
+    fn set(&mut self, _: &Problem, _: &Params) {}
+}
+impl SetPolytopes for fastmpc_generated::crazyflie::Params {
+    fn set(&mut self, _: &Problem, _: &Params) {}
+}
+impl SetPolytopes for fastmpc_generated::crazyflie_t20::Params {
     fn set(&mut self, _: &Problem, _: &Params) {}
 }
 impl SetPolytopes for fastmpc_generated::ardrone_planar::Params {
@@ -185,6 +193,20 @@ iteration_by_iteration!(
     masses,
     "masses",
     500
+);
+iteration_by_iteration!(
+    crazyflie_matches_reference_iteration_by_iteration,
+    crazyflie,
+    "crazyflie",
+    500
+);
+// Fewer: the same code at another horizon, and the dense reference costs
+// four times the T = 10 one per iteration.
+iteration_by_iteration!(
+    crazyflie_t20_matches_reference_iteration_by_iteration,
+    crazyflie_t20,
+    "crazyflie_t20",
+    100
 );
 
 /// The compiled module runs exactly the program the interpreter runs.

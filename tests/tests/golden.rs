@@ -65,6 +65,7 @@ fn golden(name: &str) {
     let p = problem.barrier_terms() as f64;
     let (mut worst_gap, mut worst_distance) = (f64::NEG_INFINITY, 0.0f64);
     let (mut newton, mut clarabel_time, mut reference_time) = (0, 0.0, 0.0);
+    let mut infeasible = 0;
     for i in 0..INSTANCES {
         let seed = seed_of(name, i);
         let params = random_params(&problem, &mut seeded(seed));
@@ -72,17 +73,28 @@ fn golden(name: &str) {
         let clock = Instant::now();
         let clarabel = clarabel_solve(&flat);
         clarabel_time += clock.elapsed().as_secs_f64();
-        assert!(
-            clarabel.solved(),
-            "{name} seed {seed}: Clarabel {:?}",
-            clarabel.status
-        );
 
         let clock = Instant::now();
         let qp = StructuredQp::new(&problem, &params);
         let mut solver = ReferenceSolver::with_settings(&problem, convergence_settings(&problem));
         solver.set_kappa(CONVERGE_KAPPA_START);
         solver.start(&params);
+        if clarabel.status == SolverStatus::PrimalInfeasible && problem.row_counts().1 == 0 {
+            // A model with hard rows only (the quadrotor's |x| <= 5) can get
+            // a start no input sequence keeps inside them; with no interior
+            // the barrier method must not claim to have converged.
+            assert!(
+                !solver.continuation(&qp, CONVERGE_KAPPA_START, kappa),
+                "{name} seed {seed}: the reference settled on a QP Clarabel finds infeasible"
+            );
+            infeasible += 1;
+            continue;
+        }
+        assert!(
+            clarabel.solved(),
+            "{name} seed {seed}: Clarabel {:?}",
+            clarabel.status
+        );
         assert!(
             solver.continuation(&qp, CONVERGE_KAPPA_START, kappa),
             "{name} seed {seed}: no convergence down to kappa {kappa}: {:?}",
@@ -129,8 +141,13 @@ fn golden(name: &str) {
             "{name} seed {seed}: terminal error {terminal:e}"
         );
     }
+    // The random starts are meant to be feasible: a few may not be.
+    assert!(
+        infeasible * 20 <= INSTANCES,
+        "{name}: {infeasible} of {INSTANCES} instances infeasible"
+    );
     eprintln!(
-        "{name}: {INSTANCES} instances, worst (J - J*) / (kappa p) = {worst_gap:.3e}, \
+        "{name}: {INSTANCES} instances ({infeasible} infeasible), worst (J - J*) / (kappa p) = {worst_gap:.3e}, \
          worst scaled |x - x*| = {worst_distance:.3e}; Clarabel {clarabel_time:.2} s, \
          reference {reference_time:.2} s, {newton} Newton iterations"
     );
@@ -149,6 +166,13 @@ fn reference_matches_clarabel_ardrone_planar() {
 #[test]
 fn reference_matches_clarabel_masses() {
     golden("masses");
+}
+
+/// The quadrotor at T = 10 (its T = 20 variant differs only in the horizon;
+/// `newton_step_matches_dense_kkt` runs both).
+#[test]
+fn reference_matches_clarabel_crazyflie() {
+    golden("crazyflie");
 }
 
 /// Item 2: one Newton step (structured: Phi and Y blocks, soft slacks

@@ -1076,7 +1076,7 @@ fn mutate(text: &str, rng: &mut ChaCha8Rng) -> String {
 #[test]
 fn random_edits_of_the_shipped_specs_never_panic() {
     let mut rng = ChaCha8Rng::seed_from_u64(4790);
-    for model in ["ardrone_axis", "ardrone_planar", "masses"] {
+    for model in fastmpc_tests::MODELS {
         let path = format!(
             "{}/../generated/models/{model}.toml",
             env!("CARGO_MANIFEST_DIR")

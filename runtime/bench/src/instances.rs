@@ -1,13 +1,18 @@
-//! A fixed sequence of realistic instances per problem, from a closed loop.
+//! The closed loops of the bench: one seeded [`Scenario`] per problem (the
+//! plant, its initial state, its disturbance sequence and the setpoint
+//! schedule), and the instance sequence every solver of the timing table
+//! replays.
 //!
-//! The plant is the problem's own discrete model with a disturbance; the
-//! controller is the reference solver (warm-started, the spec's iterations),
-//! whose first input is applied at every step. What each step hands the
-//! solver is what a flight would: the measured state, the disturbance
-//! estimate, the target state of eq. 10 for the current setpoint and the
-//! run-time constraints (the operating band, or the polytope around the
-//! vehicle and its setpoint). Every solver then replays the same sequence in
-//! order, so its warm start is its own solution of the previous step.
+//! The plant is the problem's own discrete model with a disturbance. What
+//! each step hands a controller is what a flight would: the measured state,
+//! the disturbance estimate, the target state of eq. 10 for the current
+//! setpoint and the run-time constraints (the operating band, or the
+//! polytope around the vehicle and its setpoint). For the timing table the
+//! reference solver (warm-started, the spec's iterations) closes the loop
+//! once ([`closed_loop`]); every solver then replays that sequence in order,
+//! so its warm start is its own solution of the previous step. The
+//! closed-loop table (`quality`) lets each controller close its own loop on
+//! the same scenario.
 
 use fastmpc_codegen::export::{FlatQp, export_qp};
 use fastmpc_codegen::reference::ReferenceSolver;
@@ -38,96 +43,202 @@ const DRONE_BIAS: f64 = 0.02;
 const DRONE_NOISE: f64 = 0.002;
 /// Random kicks on the masses' velocities (Wang and Boyd use uniform noise).
 const MASSES_KICK: f64 = 0.25;
+/// The quadrotor's constant disturbance on vz per step (m/s): a thrust
+/// deficit, as from a heavier payload than the linearisation's.
+const QUADROTOR_SAG: f64 = -0.01;
+/// Random part of the quadrotor's disturbance on its velocities (m/s) and
+/// angular velocities (rad/s) per step: gusts.
+const QUADROTOR_GUST: [f64; 2] = [0.005, 0.05];
 /// Share of the prediction error taken into the disturbance estimate each step.
 const ESTIMATE_GAIN: f64 = 0.3;
 
-/// `steps` instances of `id`'s closed loop, seeded (the same on every machine).
-pub fn closed_loop(id: ProblemId, problem: &Problem, steps: usize) -> Vec<Instance> {
-    let (nx, nu) = (problem.nx(), problem.nu());
-    let (a, b) = (&problem.model.a, &problem.model.b);
-    let mut rng = ChaCha8Rng::seed_from_u64(0xbe9c ^ id.horizon() as u64);
-    let plant_states: Vec<bool> = (0..nx).map(|i| !is_remembered_input(problem, i)).collect();
+/// A controller's view of its loop: the plant's state and its estimate of
+/// the disturbance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopState {
+    pub x: DVector<f64>,
+    pub w_hat: DVector<f64>,
+}
 
-    let mut x = match id.family() {
-        Family::Masses => DVector::from_fn(nx, |i, _| {
-            if i < nx / 2 {
-                rng.random_range(-1.0..=1.0)
-            } else {
-                0.0
+/// One problem's closed loop, the same for every controller: the initial
+/// state, the disturbance at every step and the setpoint schedule.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    family: Family,
+    steps: usize,
+    x_init: DVector<f64>,
+    disturbances: Vec<DVector<f64>>,
+    /// The disturbance's mean (its constant part): the exact target state.
+    mean_disturbance: DVector<f64>,
+    /// States that are remembered inputs (input-rate form): no disturbance.
+    plant_states: Vec<bool>,
+}
+
+impl Scenario {
+    /// `steps` steps of `id`'s loop, seeded (the same on every machine).
+    pub fn new(id: ProblemId, problem: &Problem, steps: usize) -> Scenario {
+        let family = id.family();
+        let nx = problem.nx();
+        let mut rng = ChaCha8Rng::seed_from_u64(0xbe9c ^ id.horizon() as u64);
+        let plant_states: Vec<bool> = (0..nx).map(|i| !is_remembered_input(problem, i)).collect();
+        let x_init = match family {
+            Family::Masses => DVector::from_fn(nx, |i, _| {
+                if i < nx / 2 {
+                    rng.random_range(-1.0..=1.0)
+                } else {
+                    0.0
+                }
+            }),
+            // tinympc-rs's examples/quadrotor.rs starts here: 1 m off in y,
+            // tilted (rx = 0.2) and moving (vx = 0.1).
+            Family::Quadrotor => {
+                let mut x = DVector::zeros(nx);
+                (x[1], x[3], x[6]) = (1.0, 0.2, 0.1);
+                x
             }
-        }),
-        _ => DVector::zeros(nx),
-    };
-    let mut w_hat = DVector::zeros(nx);
-    let mut controller = ReferenceSolver::new(problem);
-    let mut instances = Vec::with_capacity(steps);
-    for step in 0..steps {
-        let setpoint = setpoint(id.family(), step, steps);
+            _ => DVector::zeros(nx),
+        };
+        let mean_disturbance = DVector::from_fn(nx, |i, _| match family {
+            Family::Axis | Family::Planar if plant_states[i] && i % (nx / problem.axes) == 2 => {
+                DRONE_BIAS
+            }
+            Family::Quadrotor if i == 8 => QUADROTOR_SAG,
+            _ => 0.0,
+        });
+        let disturbances = (0..steps)
+            .map(|_| {
+                DVector::from_fn(nx, |i, _| {
+                    if !plant_states[i] {
+                        return 0.0;
+                    }
+                    let noise = match family {
+                        Family::Masses if i >= nx / 2 => MASSES_KICK,
+                        Family::Masses => return 0.0,
+                        Family::Axis | Family::Planar => DRONE_NOISE,
+                        Family::Quadrotor if i >= 9 => QUADROTOR_GUST[1],
+                        Family::Quadrotor if i >= 6 => QUADROTOR_GUST[0],
+                        Family::Quadrotor => return mean_disturbance[i],
+                    };
+                    mean_disturbance[i] + noise * rng.random_range(-1.0..=1.0)
+                })
+            })
+            .collect();
+        Scenario {
+            family,
+            steps,
+            x_init,
+            disturbances,
+            mean_disturbance,
+            plant_states,
+        }
+    }
+
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Where every loop starts.
+    pub fn start(&self) -> LoopState {
+        LoopState {
+            x: self.x_init.clone(),
+            w_hat: DVector::zeros(self.x_init.len()),
+        }
+    }
+
+    /// The setpoint in force at `step`: four legs over the loop.
+    pub fn setpoint(&self, step: usize) -> DVector<f64> {
+        let leg = (4 * step / self.steps.max(1)).min(3);
+        match self.family {
+            Family::Axis => DVector::from_element(1, [1.5, -1.0, 0.5, 0.0][leg]),
+            Family::Planar => {
+                let (x, y) = [(1.5, 1.0), (-1.0, 0.5), (0.5, -1.0), (0.0, 0.0)][leg];
+                DVector::from_vec(vec![x, y])
+            }
+            Family::Masses => DVector::zeros(1),
+            // The first leg is tinympc-rs's example's reference (z = 2).
+            Family::Quadrotor => {
+                let p = [
+                    [0.0, 0.0, 2.0],
+                    [1.0, -1.0, 1.0],
+                    [-1.0, 0.5, 0.5],
+                    [0.0; 3],
+                ][leg];
+                DVector::from_row_slice(&p)
+            }
+        }
+    }
+
+    /// The target state exact knowledge of the disturbance's mean gives for
+    /// the setpoint at `step` (eq. 10; zero for a regulation problem): what
+    /// the closed-loop cost measures the plant against.
+    pub fn exact_target(&self, problem: &Problem, step: usize) -> DVector<f64> {
+        if !problem.tracking {
+            return DVector::zeros(problem.nx());
+        }
+        fastmpc_codegen::target::target_state(problem, &self.setpoint(step), &self.mean_disturbance)
+    }
+
+    /// What a controller in `state` is handed at `step`.
+    pub fn instance(&self, problem: &Problem, step: usize, state: &LoopState) -> Instance {
+        let setpoint = self.setpoint(step);
         let mut params = Params::zeros(problem);
-        params.x0.copy_from(&x);
-        if id.family() != Family::Masses {
-            params.w.copy_from(&w_hat);
+        params.x0.copy_from(&state.x);
+        if self.family != Family::Masses {
+            params.w.copy_from(&state.w_hat);
         }
         if problem.tracking {
             params.target = fastmpc_codegen::target::target_state(problem, &setpoint, &params.w);
         }
-        set_region(id.family(), problem, &mut params, &setpoint);
-        let _ = controller.solve(&params);
-        let du = DVector::from_column_slice(&controller.z().as_slice()[..nu]);
-
-        let disturbance = DVector::from_fn(nx, |i, _| {
-            if !plant_states[i] {
-                return 0.0;
-            }
-            match id.family() {
-                Family::Masses if i >= nx / 2 => MASSES_KICK * rng.random_range(-1.0..=1.0),
-                Family::Masses => 0.0,
-                _ => {
-                    let per_axis = nx / problem.axes;
-                    let bias = if i % per_axis == 2 { DRONE_BIAS } else { 0.0 };
-                    bias + DRONE_NOISE * rng.random_range(-1.0..=1.0)
-                }
-            }
-        });
-        let predicted = a * &x + b * &du + &w_hat;
-        let next = a * &x + b * &du + disturbance;
-        for i in 0..nx {
-            if plant_states[i] {
-                w_hat[i] += ESTIMATE_GAIN * (next[i] - predicted[i]);
-            }
-        }
-        x = next;
-        instances.push(Instance {
+        set_region(self.family, problem, &mut params, &setpoint);
+        Instance {
             flat: export_qp(problem, &params),
             structured: StructuredQp::new(problem, &params),
             params,
-        });
+        }
     }
-    instances
+
+    /// Apply `du` at `step`: the plant moves with that step's disturbance,
+    /// and the estimate takes in a share of what the model did not predict.
+    pub fn advance(&self, problem: &Problem, step: usize, state: &mut LoopState, du: &[f64]) {
+        let (a, b) = (&problem.model.a, &problem.model.b);
+        let du = DVector::from_column_slice(du);
+        let predicted = a * &state.x + b * &du + &state.w_hat;
+        let next = a * &state.x + b * &du + &self.disturbances[step];
+        for i in 0..next.len() {
+            if self.plant_states[i] {
+                state.w_hat[i] += ESTIMATE_GAIN * (next[i] - predicted[i]);
+            }
+        }
+        state.x = next;
+    }
+}
+
+/// `steps` instances of `id`'s loop closed by the reference solver (the
+/// spec's iterations, warm-started): the sequence of the timing table.
+pub fn closed_loop(id: ProblemId, problem: &Problem, steps: usize) -> Vec<Instance> {
+    let scenario = Scenario::new(id, problem, steps);
+    let mut state = scenario.start();
+    let mut controller = ReferenceSolver::new(problem);
+    (0..steps)
+        .map(|step| {
+            let instance = scenario.instance(problem, step, &state);
+            let _ = controller.solve(&instance.params);
+            let du = controller.z().as_slice()[..problem.nu()].to_vec();
+            scenario.advance(problem, step, &mut state, &du);
+            instance
+        })
+        .collect()
 }
 
 /// Whether state `i` is a remembered input of the input-rate form (no plant
 /// disturbance acts on it).
-fn is_remembered_input(problem: &Problem, i: usize) -> bool {
+pub fn is_remembered_input(problem: &Problem, i: usize) -> bool {
     if !problem.input_rate {
         return false;
     }
     let per_axis = problem.nx() / problem.axes;
     let inputs_per_axis = problem.nu() / problem.axes;
     i % per_axis >= per_axis - inputs_per_axis
-}
-
-/// The setpoint schedule: four legs over the sequence.
-fn setpoint(family: Family, step: usize, steps: usize) -> DVector<f64> {
-    let leg = (4 * step / steps.max(1)).min(3);
-    match family {
-        Family::Axis => DVector::from_element(1, [1.5, -1.0, 0.5, 0.0][leg]),
-        Family::Planar => {
-            let (x, y) = [(1.5, 1.0), (-1.0, 0.5), (0.5, -1.0), (0.0, 0.0)][leg];
-            DVector::from_vec(vec![x, y])
-        }
-        Family::Masses => DVector::zeros(1),
-    }
 }
 
 /// The run-time constraints a convexifier would hand over: a band on p
@@ -177,6 +288,34 @@ fn set_region(family: Family, problem: &Problem, params: &mut Params, setpoint: 
                 }
             }
         }
-        Family::Masses => {}
+        Family::Masses | Family::Quadrotor => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every loop of a scenario starts alike, the same controller closes the
+    /// same loop twice, and the plant follows x+ = A x + B du + d(k).
+    #[test]
+    fn the_scenario_is_the_same_for_every_loop() {
+        for id in ProblemId::SHIPPED {
+            let problem = id.load().expect("the bench spec");
+            let scenario = Scenario::new(id, &problem, 8);
+            assert_eq!(scenario.start(), Scenario::new(id, &problem, 8).start());
+            let (first, second) = (closed_loop(id, &problem, 8), closed_loop(id, &problem, 8));
+            for (a, b) in first.iter().zip(&second) {
+                assert_eq!(a.params.x0, b.params.x0, "{}", id.key());
+            }
+            let mut state = scenario.start();
+            let du = vec![0.1; problem.nu()];
+            let x = state.x.clone();
+            scenario.advance(&problem, 0, &mut state, &du);
+            let expected = &problem.model.a * &x
+                + &problem.model.b * DVector::from_column_slice(&du)
+                + &scenario.disturbances[0];
+            assert_eq!(state.x, expected, "{}", id.key());
+        }
     }
 }

@@ -2,17 +2,20 @@
 //! step (K Newton iterations from a warm start) of the generated solvers
 //! (Rust, and C at gcc -O2 and -O3) against the reference solver, Clarabel,
 //! OSQP (the `osqp` feature) and tinympc-rs on the same problems, with
-//! instructions counted under callgrind where valgrind exists.
+//! instructions counted under callgrind where valgrind exists; and the
+//! closed-loop quality each solver gets on every shipped model.
 //!
 //! - [`problems`]: the bench problems (the axis model at T = 10, 20, 30, 60,
-//!   the planar model at T = 20, the masses at T = 30) and their specs;
-//! - [`instances`]: a fixed closed-loop sequence of realistic instances per
-//!   problem, which every solver replays in order (so its warm start is its
-//!   own solution of the previous step);
+//!   the planar model at T = 20, the masses at T = 30, the quadrotor at
+//!   T = 10 and 20) and their specs;
+//! - [`instances`]: each problem's closed-loop scenario, and the sequence of
+//!   realistic instances every solver of the timing table replays in order
+//!   (so its warm start is its own solution of the previous step);
 //! - [`solvers`]: one [`solvers::StepSolver`] per row of the table;
 //! - [`timing`]: the interleaved measurement, medians;
 //! - [`callgrind`]: instructions per step under valgrind;
-//! - [`report`]: the table, the JSON and the derived ratios.
+//! - [`quality`]: each solver closing its own loop, the K sweep;
+//! - [`report`]: the tables, the JSON and the derived ratios.
 
 use std::process::ExitCode;
 
@@ -22,14 +25,15 @@ mod callgrind;
 mod generated;
 mod instances;
 mod problems;
+mod quality;
 mod report;
 mod solvers;
 mod timing;
 mod violation;
 
-use instances::{Instance, closed_loop};
+use instances::{Instance, Scenario, closed_loop};
 use problems::ProblemId;
-use report::Row;
+use report::{LoopRow, Row};
 use solvers::rust::flops_per_solve;
 use solvers::{SolverId, StepSolver};
 use timing::Plan;
@@ -61,6 +65,18 @@ struct BenchArgs {
     /// Passes over the sequence (default: 5, quick: 2).
     #[arg(long)]
     rounds: Option<usize>,
+    /// Run only this table (default: both).
+    #[arg(long, value_enum)]
+    only: Option<Table>,
+}
+
+/// The bench's two kinds of table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Table {
+    /// One MPC step on a replayed sequence, every solver (with callgrind).
+    Timing,
+    /// Each solver closing its own loop, and the K sweep.
+    ClosedLoop,
 }
 
 /// Steps one callgrind run measures.
@@ -100,6 +116,44 @@ fn run(args: &BenchArgs) -> Result<(), String> {
         block: 10,
     };
 
+    let (mut rows, mut notes) = (Vec::new(), Vec::new());
+    if args.only != Some(Table::ClosedLoop) {
+        (rows, notes) = timing_table(args, steps, plan)?;
+    }
+    let (mut loops, mut loop_notes) = (Vec::new(), Vec::new());
+    if args.only != Some(Table::Timing) {
+        (loops, loop_notes) = closed_loop_tables(steps, !args.quick)?;
+    }
+
+    if args.json {
+        println!("{}", report::json(&rows, &loops));
+        return Ok(());
+    }
+    if !rows.is_empty() {
+        let samples = rows.iter().map(|r| r.samples).min().unwrap_or(0);
+        println!(
+            "fastmpc-bench: one MPC step (the spec's Newton iterations, warm-started) per row; \
+             median over {samples} steps ({steps}-step closed loop x {} rounds, solvers interleaved)\n",
+            plan.rounds
+        );
+        print!("{}", report::text(&rows, &notes));
+    }
+    if !loops.is_empty() {
+        println!(
+            "\nclosed loops: each solver closes its own {steps}-step loop (the same plant, start \
+             and disturbances); cost over exact MPC's (Clarabel at 1e-10 closing the loop)\n"
+        );
+        print!("{}", report::closed_loop_text(&loops, &loop_notes));
+    }
+    Ok(())
+}
+
+/// The timing table: every solver replays each problem's sequence.
+fn timing_table(
+    args: &BenchArgs,
+    steps: usize,
+    plan: Plan,
+) -> Result<(Vec<Row>, Vec<String>), String> {
     let mut rows = Vec::new();
     let mut notes = Vec::new();
     for problem in ProblemId::ALL {
@@ -161,19 +215,49 @@ fn run(args: &BenchArgs) -> Result<(), String> {
              ({CALLGRIND_STEPS_SLOW} for the slow rows), only inside the measured steps"
         ));
     }
+    Ok((rows, notes))
+}
 
-    if args.json {
-        println!("{}", report::json(&rows));
-    } else {
-        let samples = rows.iter().map(|r| r.samples).min().unwrap_or(0);
-        println!(
-            "fastmpc-bench: one MPC step (the spec's Newton iterations, warm-started) per row; \
-             median over {samples} steps ({steps}-step closed loop x {} rounds, solvers interleaved)\n",
-            plan.rounds
-        );
-        print!("{}", report::text(&rows, &notes));
+/// The closed-loop tables on every shipped model: each solver of the
+/// timing table but `clarabel+setup` (the same loop as `clarabel`) closes
+/// its own loop, and the generated Rust at K = 2..10 (with
+/// `check_reference`, the reference at the same K beside it).
+fn closed_loop_tables(
+    steps: usize,
+    check_reference: bool,
+) -> Result<(Vec<LoopRow>, Vec<String>), String> {
+    let mut rows = Vec::new();
+    let mut notes = Vec::new();
+    for problem in ProblemId::SHIPPED {
+        eprintln!("bench: closed loops on {} ({steps} steps)", problem.key());
+        let spec = problem.load()?;
+        let scenario = Scenario::new(problem, &spec, steps);
+        let table: Vec<(SolverId, Box<dyn StepSolver>)> = SolverId::ALL
+            .into_iter()
+            .filter(|id| *id != SolverId::ClarabelSetup)
+            .filter_map(|id| solvers::make(id, problem).ok().map(|s| (id, s)))
+            .collect();
+        let loops = quality::run_problem(problem, &spec, &scenario, table, check_reference)
+            .map_err(|e| format!("closed loops on {}: {e}", problem.key()))?;
+        rows.extend(report::loop_rows(problem, spec.settings.iterations, &loops));
+        if loops.exact.failed_steps > 0 {
+            notes.push(format!(
+                "{}: exact MPC's Clarabel did not report `Solved` at {} of {steps} steps",
+                problem.key(),
+                loops.exact.failed_steps
+            ));
+        }
+        if let Some(d) = loops.reference_difference {
+            notes.push(format!(
+                "check {}: the reference at K = {}..{} closes the generated Rust's loops, \
+                 largest difference of the plant's states {d:.1e}",
+                problem.key(),
+                quality::SWEEP.start(),
+                quality::SWEEP.end()
+            ));
+        }
     }
-    Ok(())
+    Ok((rows, notes))
 }
 
 /// The generated C (both levels) and the generated Rust agree on the bench

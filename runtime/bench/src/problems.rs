@@ -3,6 +3,8 @@
 //! The shipped specs are compiled in from `generated/models/`; the axis
 //! model at T = 10, 30 and 60 is the shipped axis spec with another name and
 //! horizon, written by `runtime/bench/build.rs` into `OUT_DIR/bench-models/`.
+//! The quadrotor is shipped at both of its horizons (`crazyflie.toml`,
+//! `crazyflie_t20.toml`).
 
 use fastmpc_codegen::Problem;
 
@@ -15,6 +17,8 @@ pub enum ProblemId {
     AxisT60,
     Planar,
     Masses,
+    CrazyflieT10,
+    CrazyflieT20,
 }
 
 /// What kind of closed loop drives a problem's instances.
@@ -26,17 +30,31 @@ pub enum Family {
     Planar,
     /// Wang and Boyd's masses: regulation under random kicks.
     Masses,
+    /// The Crazyflie at hover: a 3-D position setpoint, no run-time rows.
+    Quadrotor,
 }
 
 impl ProblemId {
     /// Every problem, in table order.
-    pub const ALL: [ProblemId; 6] = [
+    pub const ALL: [ProblemId; 8] = [
         ProblemId::AxisT10,
         ProblemId::AxisT20,
         ProblemId::AxisT30,
         ProblemId::AxisT60,
         ProblemId::Planar,
         ProblemId::Masses,
+        ProblemId::CrazyflieT10,
+        ProblemId::CrazyflieT20,
+    ];
+
+    /// The problems that are shipped specs (`generated/models/*.toml`), as
+    /// they are: the closed-loop tables run these.
+    pub const SHIPPED: [ProblemId; 5] = [
+        ProblemId::AxisT20,
+        ProblemId::Planar,
+        ProblemId::Masses,
+        ProblemId::CrazyflieT10,
+        ProblemId::CrazyflieT20,
     ];
 
     /// The model's name (the JSON's `problem`).
@@ -44,6 +62,7 @@ impl ProblemId {
         match self {
             ProblemId::Planar => "ardrone_planar",
             ProblemId::Masses => "masses",
+            ProblemId::CrazyflieT10 | ProblemId::CrazyflieT20 => "crazyflie",
             _ => "ardrone_axis",
         }
     }
@@ -51,8 +70,8 @@ impl ProblemId {
     /// The horizon T.
     pub fn horizon(self) -> usize {
         match self {
-            ProblemId::AxisT10 => 10,
-            ProblemId::AxisT20 | ProblemId::Planar => 20,
+            ProblemId::AxisT10 | ProblemId::CrazyflieT10 => 10,
+            ProblemId::AxisT20 | ProblemId::Planar | ProblemId::CrazyflieT20 => 20,
             ProblemId::AxisT30 | ProblemId::Masses => 30,
             ProblemId::AxisT60 => 60,
         }
@@ -81,6 +100,7 @@ impl ProblemId {
         match self {
             ProblemId::Planar => Family::Planar,
             ProblemId::Masses => Family::Masses,
+            ProblemId::CrazyflieT10 | ProblemId::CrazyflieT20 => Family::Quadrotor,
             _ => Family::Axis,
         }
     }
@@ -120,6 +140,14 @@ impl ProblemId {
             ProblemId::Masses => (
                 include_str!("../../../generated/models/masses.toml"),
                 "generated/models/masses.toml",
+            ),
+            ProblemId::CrazyflieT10 => (
+                include_str!("../../../generated/models/crazyflie.toml"),
+                "generated/models/crazyflie.toml",
+            ),
+            ProblemId::CrazyflieT20 => (
+                include_str!("../../../generated/models/crazyflie_t20.toml"),
+                "generated/models/crazyflie_t20.toml",
             ),
         }
     }

@@ -1,12 +1,15 @@
-//! The bench's output: the table of medians and ratios (or its JSON), and
-//! the derived figures: planar / (2 x axis), us per horizon step on the axis
-//! model, instructions per counted flop, the 900 MHz estimate.
+//! The bench's output: the timing table of medians and ratios (or its
+//! JSON), and its derived figures: planar / (2 x axis), us per horizon step
+//! on the axis model, instructions per counted flop, the 900 MHz estimate;
+//! the closed-loop tables: cost over exact MPC's, the plant's hard-bound
+//! violations and the time per step, and the K sweep.
 
 use std::fmt::Write as _;
 
 use serde::Serialize;
 
 use super::problems::ProblemId;
+use super::quality::{Outcome, ProblemLoops, SWEEP};
 use super::solvers::SolverId;
 
 /// One row of the table (and of the JSON).
@@ -40,14 +43,169 @@ pub struct Row {
     pub flops_per_solve: Option<usize>,
 }
 
-/// `{"rows": [...]}`.
+/// One row of the closed-loop tables (and of the JSON's `closed_loop`).
+#[derive(Debug, Clone, Serialize)]
+pub struct LoopRow {
+    pub problem: String,
+    pub horizon: usize,
+    pub solver: String,
+    /// Newton iterations per step of a K-sweep row; null for the solver's
+    /// own setting.
+    pub iterations: Option<usize>,
+    /// The closed-loop cost over exact MPC's.
+    pub cost_over_exact: f64,
+    /// Largest excess of the plant over the hard bounds on the applied
+    /// input (or its rate); null when the model has none.
+    pub hard_input_violation: Option<f64>,
+    /// The same over the hard bounds on the other states.
+    pub hard_state_violation: Option<f64>,
+    /// Median time of one step in the loop.
+    pub median_us: f64,
+    /// Steps whose solver reported missing its own stopping rule.
+    pub failed_steps: usize,
+    #[serde(skip)]
+    pub id: ProblemId,
+    /// The spec's K (the K-sweep column it marks).
+    #[serde(skip)]
+    pub spec_iterations: usize,
+}
+
+/// The name of exact MPC's row.
+pub const EXACT: &str = "clarabel-exact";
+
+/// The rows of one problem's loops: exact MPC, the table's, the K sweep's.
+pub fn loop_rows(id: ProblemId, spec_iterations: usize, loops: &ProblemLoops) -> Vec<LoopRow> {
+    let row = |solver: String, iterations: Option<usize>, o: &Outcome| LoopRow {
+        problem: id.model().into(),
+        horizon: id.horizon(),
+        solver,
+        iterations,
+        cost_over_exact: o.cost / loops.exact.cost,
+        hard_input_violation: o.input_violation,
+        hard_state_violation: o.state_violation,
+        median_us: o.median_us(),
+        failed_steps: o.failed_steps,
+        id,
+        spec_iterations,
+    };
+    let mut rows = vec![row(EXACT.into(), None, &loops.exact)];
+    rows.extend(loops.table.iter().map(|(s, o)| row(s.name(), None, o)));
+    rows.extend(
+        loops
+            .sweep
+            .iter()
+            .map(|(k, o)| row(SolverId::GeneratedRust.name(), Some(*k), o)),
+    );
+    rows
+}
+
+/// `{"rows": [...], "closed_loop": [...]}`.
 #[derive(Serialize)]
 struct Json<'a> {
     rows: &'a [Row],
+    closed_loop: &'a [LoopRow],
 }
 
-pub fn json(rows: &[Row]) -> String {
-    serde_json::to_string_pretty(&Json { rows }).expect("rows serialise")
+pub fn json(rows: &[Row], closed_loop: &[LoopRow]) -> String {
+    serde_json::to_string_pretty(&Json { rows, closed_loop }).expect("rows serialise")
+}
+
+/// A violation cell: `-` for a kind of bound the model does not have.
+fn optional_violation(x: Option<f64>) -> String {
+    x.map_or("-".into(), violation)
+}
+
+/// The closed-loop table and the K sweep, as text.
+pub fn closed_loop_text(rows: &[LoopRow], notes: &[String]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:<15} {:>3}  {:<16} {:>11} {:>11} {:>11} {:>10}",
+        "problem", "T", "solver", "cost/exact", "hard u viol", "hard x viol", "median us"
+    );
+    let mut last = None;
+    for r in rows.iter().filter(|r| r.iterations.is_none()) {
+        if last.is_some() && last != Some(r.id) {
+            out.push('\n');
+        }
+        last = Some(r.id);
+        let _ = writeln!(
+            out,
+            "{:<15} {:>3}  {:<16} {:>11} {:>11} {:>11} {:>10}",
+            r.problem,
+            r.horizon,
+            r.solver,
+            number(r.cost_over_exact, 4),
+            optional_violation(r.hard_input_violation),
+            optional_violation(r.hard_state_violation),
+            number(r.median_us, if r.median_us < 100.0 { 2 } else { 0 }),
+        );
+    }
+
+    let ks: Vec<usize> = SWEEP.collect();
+    let _ = writeln!(
+        out,
+        "\nclosed-loop cost over exact MPC's, generated Rust at K Newton iterations per step \
+         (* the spec's K); the largest hard violation by the plant over every K:"
+    );
+    let header: Vec<String> = ks
+        .iter()
+        .map(|k| format!("{:>7}", format!("K={k}")))
+        .collect();
+    let _ = writeln!(
+        out,
+        "{:<15} {:>3} {}  {:>9}",
+        "problem",
+        "T",
+        header.join(""),
+        "hard viol"
+    );
+    let mut problems: Vec<ProblemId> = Vec::new();
+    for r in rows {
+        if !problems.contains(&r.id) {
+            problems.push(r.id);
+        }
+    }
+    for id in problems {
+        let sweep: Vec<&LoopRow> = rows
+            .iter()
+            .filter(|r| r.id == id && r.iterations.is_some())
+            .collect();
+        let Some(first) = sweep.first() else {
+            continue;
+        };
+        let cells: Vec<String> = ks
+            .iter()
+            .map(|k| {
+                let cell = sweep
+                    .iter()
+                    .find(|r| r.iterations == Some(*k))
+                    .map_or("-".into(), |r| number(r.cost_over_exact, 3));
+                let mark = if *k == first.spec_iterations { "*" } else { "" };
+                format!("{:>7}", format!("{cell}{mark}"))
+            })
+            .collect();
+        let worst = sweep
+            .iter()
+            .flat_map(|r| [r.hard_input_violation, r.hard_state_violation])
+            .flatten()
+            .fold(0.0f64, f64::max);
+        let _ = writeln!(
+            out,
+            "{:<15} {:>3} {}  {:>9}",
+            first.problem,
+            first.horizon,
+            cells.join(""),
+            violation(worst)
+        );
+    }
+    if !notes.is_empty() {
+        let _ = writeln!(out);
+        for note in notes {
+            let _ = writeln!(out, "{note}");
+        }
+    }
+    out
 }
 
 /// Fill in `speedup_vs_clarabel` from each problem's Clarabel solve-only row.

@@ -48,6 +48,10 @@ pub fn solver(problem: ProblemId, level: u32) -> Result<Box<dyn StepSolver>, Str
         (ProblemId::Planar, 3) => Box::new(CBench::<planar_o3::Api>::default()),
         (ProblemId::Masses, 2) => Box::new(CBench::<masses_o2::Api>::default()),
         (ProblemId::Masses, 3) => Box::new(CBench::<masses_o3::Api>::default()),
+        (ProblemId::CrazyflieT10, 2) => Box::new(CBench::<crazyflie_t10_o2::Api>::default()),
+        (ProblemId::CrazyflieT10, 3) => Box::new(CBench::<crazyflie_t10_o3::Api>::default()),
+        (ProblemId::CrazyflieT20, 2) => Box::new(CBench::<crazyflie_t20_o2::Api>::default()),
+        (ProblemId::CrazyflieT20, 3) => Box::new(CBench::<crazyflie_t20_o3::Api>::default()),
         _ => return Err(format!("no generated C at -O{level} (built: -O2, -O3)")),
     })
 }
@@ -187,6 +191,26 @@ c_api!(
 );
 c_api!(masses_o2, "masses_o2", fastmpc_generated::masses);
 c_api!(masses_o3, "masses_o3", fastmpc_generated::masses);
+c_api!(
+    crazyflie_t10_o2,
+    "crazyflie_o2",
+    fastmpc_generated::crazyflie
+);
+c_api!(
+    crazyflie_t10_o3,
+    "crazyflie_o3",
+    fastmpc_generated::crazyflie
+);
+c_api!(
+    crazyflie_t20_o2,
+    "crazyflie_t20_o2",
+    fastmpc_generated::crazyflie_t20
+);
+c_api!(
+    crazyflie_t20_o3,
+    "crazyflie_t20_o3",
+    fastmpc_generated::crazyflie_t20
+);
 
 /// The doubles of a `<prefix>_params` for one instance (see the module doc).
 pub fn flat_params(problem: &Problem, params: &fastmpc_codegen::Params) -> Vec<f64> {
@@ -231,20 +255,23 @@ impl<A: CApi> Default for CBench<A> {
 }
 
 impl<A: CApi> StepSolver for CBench<A> {
-    fn prepare(&mut self, problem: &Problem, instances: &[Instance]) -> Result<(), String> {
-        self.params = instances
-            .iter()
-            .map(|i| flat_params(problem, &i.params))
-            .collect();
-        match self.params.first() {
-            Some(p) if p.len() != A::PARAMS_DOUBLES => Err(format!(
+    fn clear(&mut self) {
+        self.params.clear();
+        A::init(&mut self.workspace);
+    }
+
+    fn push(&mut self, problem: &Problem, instance: &Instance) -> Result<usize, String> {
+        let params = flat_params(problem, &instance.params);
+        if params.len() != A::PARAMS_DOUBLES {
+            return Err(format!(
                 "the C params of {} hold {} doubles, the instance gives {}",
                 problem.name,
                 A::PARAMS_DOUBLES,
-                p.len()
-            )),
-            _ => Ok(()),
+                params.len()
+            ));
         }
+        self.params.push(params);
+        Ok(self.params.len() - 1)
     }
 
     fn reset(&mut self) {

@@ -9,15 +9,18 @@
 //!
 //! Both use Clarabel's default tolerances with presolve off (data updates
 //! need it off, and the QP has no infinite bound for it to remove: those are
-//! left out by the conversion). Forming the flat QP from the parameters and converting it
-//! into Clarabel's cones ([`ClarabelQp`], in fastmpc-codegen's `clarabel_qp`)
-//! is not timed.
+//! left out by the conversion). Forming the flat QP from the parameters and
+//! converting it into Clarabel's cones ([`ClarabelQp`], in fastmpc-codegen's
+//! `clarabel_qp`) is not timed.
+//!
+//! The closed-loop table's "exact MPC" is the solve-only row at tight
+//! tolerances ([`ClarabelBench::exact`]).
 
 use fastmpc_codegen::Problem;
-use fastmpc_codegen::clarabel_qp::ClarabelQp;
 use fastmpc_codegen::clarabel_qp::clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver,
 };
+use fastmpc_codegen::clarabel_qp::{ClarabelQp, SolverStatus};
 
 use super::StepSolver;
 use crate::instances::Instance;
@@ -31,12 +34,29 @@ pub fn settings() -> DefaultSettings<f64> {
         .expect("valid Clarabel settings")
 }
 
-/// One of the two Clarabel rows.
+/// "Exact": gap and feasibility to 1e-10 (the golden tests' settings), at
+/// most 500 iterations, presolve off.
+pub fn exact_settings() -> DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .max_iter(500)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
+        .build()
+        .expect("valid Clarabel settings")
+}
+
+/// One of the Clarabel rows.
 pub struct ClarabelBench {
     reuse_setup: bool,
+    settings: fn() -> DefaultSettings<f64>,
     qps: Vec<ClarabelQp>,
     solver: Option<DefaultSolver<f64>>,
     x: Vec<f64>,
+    /// Steps whose solve did not end `Solved`.
+    failed: usize,
 }
 
 impl ClarabelBench {
@@ -44,9 +64,11 @@ impl ClarabelBench {
     pub fn with_setup() -> ClarabelBench {
         ClarabelBench {
             reuse_setup: false,
+            settings,
             qps: Vec::new(),
             solver: None,
             x: Vec::new(),
+            failed: 0,
         }
     }
 
@@ -57,46 +79,72 @@ impl ClarabelBench {
             ..ClarabelBench::with_setup()
         }
     }
+
+    /// [`ClarabelBench::solve_only`] at [`exact_settings`].
+    pub fn exact() -> ClarabelBench {
+        ClarabelBench {
+            settings: exact_settings,
+            ..ClarabelBench::solve_only()
+        }
+    }
 }
 
 impl StepSolver for ClarabelBench {
-    fn prepare(&mut self, problem: &Problem, instances: &[Instance]) -> Result<(), String> {
-        self.qps = instances.iter().map(|i| ClarabelQp::new(&i.flat)).collect();
-        if let Some(first) = self.qps.first() {
-            if let Some(k) = self.qps.iter().position(|q| !first.same_structure(q)) {
+    fn clear(&mut self) {
+        self.qps.clear();
+        self.solver = None;
+        self.failed = 0;
+    }
+
+    fn push(&mut self, problem: &Problem, instance: &Instance) -> Result<usize, String> {
+        let qp = ClarabelQp::new(&instance.flat);
+        match self.qps.first() {
+            None => {
+                self.solver = Some(qp.setup((self.settings)())?);
+                self.x = vec![0.0; problem.nz()];
+            }
+            Some(first) if !first.same_structure(&qp) => {
                 return Err(format!(
-                    "{}: the flat QP of step {k} has another structure than step 0's",
-                    problem.name
+                    "{}: the flat QP of step {} has another structure than step 0's",
+                    problem.name,
+                    self.qps.len()
                 ));
             }
-            self.solver = Some(first.setup(settings())?);
+            Some(_) => {}
         }
-        self.x = vec![0.0; problem.nz()];
-        Ok(())
+        self.qps.push(qp);
+        Ok(self.qps.len() - 1)
     }
 
     fn reset(&mut self) {}
 
     fn step(&mut self, index: usize) {
-        // Every instance has step 0's structure (checked in prepare), on
+        // Every instance has step 0's structure (checked in push), on
         // which setup succeeded: neither call below can fail.
         let qp = &self.qps[index];
         if !self.reuse_setup {
-            self.solver = Some(qp.setup(settings()).expect("set up as step 0 was"));
+            self.solver = Some(qp.setup((self.settings)()).expect("set up as step 0 was"));
         }
-        let solver = self.solver.as_mut().expect("set up in prepare");
+        let solver = self.solver.as_mut().expect("set up on the first push");
         if self.reuse_setup {
             solver
                 .update_data(&qp.p.nzval, &qp.q, &qp.a.nzval, &qp.b)
                 .expect("presolve is off and the pattern is step 0's");
         }
         solver.solve();
+        if solver.solution.status != SolverStatus::Solved {
+            self.failed += 1;
+        }
         let n = self.x.len();
         self.x.copy_from_slice(&solver.solution.x[..n]);
     }
 
     fn z(&self) -> Vec<f64> {
         self.x.clone()
+    }
+
+    fn failed_steps(&self) -> usize {
+        self.failed
     }
 }
 

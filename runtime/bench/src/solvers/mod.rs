@@ -1,9 +1,12 @@
-//! The rows of the table: one [`StepSolver`] per solver and problem.
+//! The rows of the tables: one [`StepSolver`] per solver and problem.
 //!
-//! A solver first converts the whole instance sequence into its own input
-//! form ([`StepSolver::prepare`], not timed); a timed MPC step is then
-//! [`StepSolver::step`] on one prepared instance, warm-started from the
-//! solver's previous step wherever the solver can be.
+//! A solver converts each instance into its own input form when it is
+//! handed it ([`StepSolver::push`], not timed), setting itself up on the
+//! first; a timed MPC step is then [`StepSolver::step`] on one converted
+//! instance, warm-started from the solver's previous step wherever the
+//! solver can be. The timing table pushes a whole replayed sequence first
+//! ([`StepSolver::prepare`]); a closed loop pushes each step's instance as
+//! its own plant reaches it.
 
 use fastmpc_codegen::Problem;
 
@@ -20,14 +23,33 @@ pub mod tinympc;
 
 /// One solver as the benchmark drives it.
 pub trait StepSolver {
-    /// Convert every instance into the solver's own form (not timed).
-    fn prepare(&mut self, problem: &Problem, instances: &[Instance]) -> Result<(), String>;
+    /// Forget every converted instance and the set-up solver.
+    fn clear(&mut self);
+    /// Convert one more instance into the solver's form (not timed), after
+    /// those converted before; the first one sets the solver up. Returns
+    /// the instance's index for [`StepSolver::step`].
+    fn push(&mut self, problem: &Problem, instance: &Instance) -> Result<usize, String>;
     /// Forget the warm start: the next step starts cold.
     fn reset(&mut self);
-    /// One MPC step on prepared instance `index` (what is timed).
+    /// One MPC step on converted instance `index` (what is timed).
     fn step(&mut self, index: usize);
     /// The decision vector `z = (du(0), x(1), du(1), ..., x(T))` of the last step.
     fn z(&self) -> Vec<f64>;
+
+    /// Steps since the last [`StepSolver::clear`] whose solve reported that
+    /// it did not reach its own stopping rule (the solvers that say so).
+    fn failed_steps(&self) -> usize {
+        0
+    }
+
+    /// Convert a whole sequence, in order (its indices are its positions).
+    fn prepare(&mut self, problem: &Problem, instances: &[Instance]) -> Result<(), String> {
+        self.clear();
+        for instance in instances {
+            self.push(problem, instance)?;
+        }
+        Ok(())
+    }
 }
 
 /// The rows of the table, per problem.
@@ -45,9 +67,9 @@ pub enum SolverId {
     Clarabel,
     /// OSQP 0.6 at eps 1e-3, warm-started (the `osqp` feature).
     Osqp,
-    /// tinympc-rs 0.2 at its defaults (axis model only).
+    /// tinympc-rs 0.2 at its defaults (axis and quadrotor models).
     TinympcDefault,
-    /// tinympc-rs 0.2 at exactly 500 ADMM iterations (axis model only).
+    /// tinympc-rs 0.2 at exactly 500 ADMM iterations (axis and quadrotor).
     Tinympc500,
 }
 
@@ -100,12 +122,13 @@ impl SolverId {
 }
 
 /// The solver of row `id` for problem `problem`, or why it has none
-/// (tinympc on a model other than the axis, OSQP without its feature).
+/// (tinympc on a model other than the axis and the quadrotor, OSQP without
+/// its feature).
 pub fn make(id: SolverId, problem: ProblemId) -> Result<Box<dyn StepSolver>, String> {
     Ok(match id {
-        SolverId::GeneratedRust => rust::solver(problem),
+        SolverId::GeneratedRust => rust::solver(problem, None),
         SolverId::GeneratedC(level) => c::solver(problem, level)?,
-        SolverId::Reference => Box::new(reference::Reference::default()),
+        SolverId::Reference => Box::new(reference::Reference::new(None)),
         SolverId::ClarabelSetup => Box::new(clarabel::ClarabelBench::with_setup()),
         SolverId::Clarabel => Box::new(clarabel::ClarabelBench::solve_only()),
         SolverId::Osqp => osqp_solver()?,
@@ -121,5 +144,8 @@ fn osqp_solver() -> Result<Box<dyn StepSolver>, String> {
 
 #[cfg(not(feature = "osqp"))]
 fn osqp_solver() -> Result<Box<dyn StepSolver>, String> {
-    Err("built without the `osqp` feature (cargo run --release --features osqp -- bench)".into())
+    Err(
+        "built without the `osqp` feature (cargo run --release -p fastmpc-bench --features osqp)"
+            .into(),
+    )
 }

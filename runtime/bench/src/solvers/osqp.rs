@@ -24,7 +24,8 @@ struct OsqpData {
     a: Vec<f64>,
     l: Vec<f64>,
     u: Vec<f64>,
-    /// Whether P or A differ from the previous instance's.
+    /// Whether P or A differ from the previous instance's (the one pushed
+    /// before: the previous step of the sequence or of the loop).
     matrices_changed: bool,
 }
 
@@ -97,19 +98,23 @@ impl OsqpBench {
 }
 
 impl StepSolver for OsqpBench {
-    fn prepare(&mut self, problem: &Problem, instances: &[Instance]) -> Result<(), String> {
-        let Some(first) = instances.first() else {
-            return Ok(());
-        };
-        let same = |x: &Csc, y: &Csc| (&x.colptr, &x.rowval) == (&y.colptr, &y.rowval);
-        if let Some(k) = instances
-            .iter()
-            .position(|i| !same(&i.flat.p, &first.flat.p) || !same(&i.flat.a, &first.flat.a))
-        {
-            return Err(format!(
-                "{}: the flat QP of step {k} has another pattern than step 0's",
-                problem.name
-            ));
+    fn clear(&mut self) {
+        self.structure = None;
+        self.data.clear();
+        self.problem = None;
+    }
+
+    fn push(&mut self, problem: &Problem, instance: &Instance) -> Result<usize, String> {
+        let flat = &instance.flat;
+        if let Some(first) = &self.structure {
+            let same = |x: &Csc, y: &Csc| (&x.colptr, &x.rowval) == (&y.colptr, &y.rowval);
+            if !same(&flat.p, &first.p) || !same(&flat.a, &first.a) {
+                return Err(format!(
+                    "{}: the flat QP of step {} has another pattern than step 0's",
+                    problem.name,
+                    self.data.len()
+                ));
+            }
         }
         // Missing sides (1e20 in the flat QP) become OSQP's infinity.
         let side = |v: f64| {
@@ -119,27 +124,24 @@ impl StepSolver for OsqpBench {
                 v
             }
         };
-        self.data = instances
-            .iter()
-            .enumerate()
-            .map(|(k, i)| {
-                let changed = k > 0 && {
-                    let previous = &instances[k - 1].flat;
-                    previous.p.nzval != i.flat.p.nzval || previous.a.nzval != i.flat.a.nzval
-                };
-                OsqpData {
-                    p: i.flat.p.nzval.clone(),
-                    q: i.flat.q.clone(),
-                    a: i.flat.a.nzval.clone(),
-                    l: i.flat.l.iter().map(|&l| side(l)).collect(),
-                    u: i.flat.u.iter().map(|&u| side(u)).collect(),
-                    matrices_changed: changed,
-                }
-            })
-            .collect();
-        self.structure = Some(first.flat.clone());
-        self.x = vec![0.0; problem.nz()];
-        self.setup()
+        let matrices_changed = self
+            .data
+            .last()
+            .is_some_and(|previous| previous.p != flat.p.nzval || previous.a != flat.a.nzval);
+        self.data.push(OsqpData {
+            p: flat.p.nzval.clone(),
+            q: flat.q.clone(),
+            a: flat.a.nzval.clone(),
+            l: flat.l.iter().map(|&l| side(l)).collect(),
+            u: flat.u.iter().map(|&u| side(u)).collect(),
+            matrices_changed,
+        });
+        if self.structure.is_none() {
+            self.structure = Some(flat.clone());
+            self.x = vec![0.0; problem.nz()];
+            self.setup()?;
+        }
+        Ok(self.data.len() - 1)
     }
 
     /// A new OSQP problem: its first solve starts cold.

@@ -1,5 +1,6 @@
 //! The generated Rust modules as bench rows: `Solver::solve` (the spec's K
-//! Newton iterations, warm-started from the previous step's solution).
+//! Newton iterations, warm-started from the previous step's solution), or
+//! `Solver::solve_with_iterations` for another K given at run time.
 
 use fastmpc_codegen::Problem;
 
@@ -7,15 +8,18 @@ use super::StepSolver;
 use crate::instances::Instance;
 use crate::problems::ProblemId;
 
-/// The generated Rust solver of `problem`.
-pub fn solver(problem: ProblemId) -> Box<dyn StepSolver> {
+/// The generated Rust solver of `problem`, at the spec's iterations or at
+/// `iterations` (at most the module's `MAX_ITERATIONS`).
+pub fn solver(problem: ProblemId, iterations: Option<usize>) -> Box<dyn StepSolver> {
     match problem {
-        ProblemId::AxisT10 => Box::<axis_t10::Bench>::default(),
-        ProblemId::AxisT20 => Box::<axis_t20::Bench>::default(),
-        ProblemId::AxisT30 => Box::<axis_t30::Bench>::default(),
-        ProblemId::AxisT60 => Box::<axis_t60::Bench>::default(),
-        ProblemId::Planar => Box::<planar::Bench>::default(),
-        ProblemId::Masses => Box::<masses::Bench>::default(),
+        ProblemId::AxisT10 => Box::new(axis_t10::Bench::new(iterations)),
+        ProblemId::AxisT20 => Box::new(axis_t20::Bench::new(iterations)),
+        ProblemId::AxisT30 => Box::new(axis_t30::Bench::new(iterations)),
+        ProblemId::AxisT60 => Box::new(axis_t60::Bench::new(iterations)),
+        ProblemId::Planar => Box::new(planar::Bench::new(iterations)),
+        ProblemId::Masses => Box::new(masses::Bench::new(iterations)),
+        ProblemId::CrazyflieT10 => Box::new(crazyflie_t10::Bench::new(iterations)),
+        ProblemId::CrazyflieT20 => Box::new(crazyflie_t20::Bench::new(iterations)),
     }
 }
 
@@ -49,25 +53,29 @@ macro_rules! generated_rust {
 
             pub struct Bench {
                 solver: Box<generated::Solver>,
+                iterations: Option<usize>,
                 params: Vec<generated::Params>,
             }
 
-            impl Default for Bench {
-                fn default() -> Self {
+            impl Bench {
+                pub fn new(iterations: Option<usize>) -> Bench {
                     Bench {
                         solver: Box::new(generated::Solver::new()),
+                        iterations,
                         params: Vec::new(),
                     }
                 }
             }
 
             impl StepSolver for Bench {
-                fn prepare(&mut self, problem: &Problem, instances: &[Instance]) -> Result<(), String> {
-                    self.params = instances
-                        .iter()
-                        .map(|i| generated::Params::from_params(problem, &i.params))
-                        .collect();
-                    Ok(())
+                fn clear(&mut self) {
+                    self.params.clear();
+                    self.solver.reset();
+                }
+
+                fn push(&mut self, problem: &Problem, instance: &Instance) -> Result<usize, String> {
+                    self.params.push(generated::Params::from_params(problem, &instance.params));
+                    Ok(self.params.len() - 1)
                 }
 
                 fn reset(&mut self) {
@@ -75,7 +83,11 @@ macro_rules! generated_rust {
                 }
 
                 fn step(&mut self, index: usize) {
-                    let status = self.solver.solve(&self.params[index]);
+                    let params = &self.params[index];
+                    let status = match self.iterations {
+                        None => self.solver.solve(params),
+                        Some(k) => self.solver.solve_with_iterations(params, k),
+                    };
                     std::hint::black_box(status);
                 }
 
@@ -110,6 +122,8 @@ generated_rust!(axis_t30, crate::generated::ardrone_axis_t30);
 generated_rust!(axis_t60, crate::generated::ardrone_axis_t60);
 generated_rust!(planar, fastmpc_generated::ardrone_planar, polytopes);
 generated_rust!(masses, fastmpc_generated::masses);
+generated_rust!(crazyflie_t10, fastmpc_generated::crazyflie);
+generated_rust!(crazyflie_t20, fastmpc_generated::crazyflie_t20);
 
 /// `FLOPS_PER_SOLVE` of `problem`'s generated module (the flops the solver
 /// description counts for one solve with the spec's iterations).
@@ -122,5 +136,7 @@ pub fn flops_per_solve(problem: ProblemId) -> usize {
         ProblemId::AxisT60 => bench::ardrone_axis_t60::FLOPS_PER_SOLVE,
         ProblemId::Planar => fastmpc_generated::ardrone_planar::FLOPS_PER_SOLVE,
         ProblemId::Masses => fastmpc_generated::masses::FLOPS_PER_SOLVE,
+        ProblemId::CrazyflieT10 => fastmpc_generated::crazyflie::FLOPS_PER_SOLVE,
+        ProblemId::CrazyflieT20 => fastmpc_generated::crazyflie_t20::FLOPS_PER_SOLVE,
     }
 }
