@@ -39,6 +39,8 @@ pub const SWEEP: std::ops::RangeInclusive<usize> = 2..=10;
 pub struct Outcome {
     /// The closed-loop cost (see the module doc).
     pub cost: f64,
+    /// The soft rows' penalties in it.
+    pub penalty: f64,
     /// Largest excess over the hard bounds on the applied input (or its
     /// rate); `None` when the model has none.
     pub input_violation: Option<f64>,
@@ -81,6 +83,7 @@ pub fn close_loops(
                 state: scenario.start(),
                 outcome: Outcome {
                     cost: 0.0,
+                    penalty: 0.0,
                     input_violation: kinds.input.then_some(0.0),
                     state_violation: kinds.state.then_some(0.0),
                     seconds: Vec::new(),
@@ -216,8 +219,8 @@ fn score(
 ) {
     let e = x_next - target;
     let du_v = DVector::from_column_slice(du);
-    let mut cost =
-        (e.transpose() * &problem.q * &e)[0] + (du_v.transpose() * &problem.r * &du_v)[0];
+    let cost = (e.transpose() * &problem.q * &e)[0] + (du_v.transpose() * &problem.r * &du_v)[0];
+    let mut penalty = 0.0;
     for row in plant_rows(problem, &instance.structured) {
         let v = if row.on == On::Input {
             du
@@ -232,7 +235,7 @@ fn score(
             excess
         };
         match row.soft {
-            Some(soft) => cost += soft.rho1 * excess + soft.rho2 * excess * excess,
+            Some(soft) => penalty += soft.rho1 * excess + soft.rho2 * excess * excess,
             None => {
                 let worst = match row.on {
                     On::Input | On::RememberedInput => &mut outcome.input_violation,
@@ -244,7 +247,9 @@ fn score(
             }
         }
     }
-    outcome.cost += if cost.is_nan() { f64::INFINITY } else { cost };
+    let finite = |x: f64| if x.is_nan() { f64::INFINITY } else { x };
+    outcome.cost += finite(cost + penalty);
+    outcome.penalty += finite(penalty);
     outcome.states.push(x_next.clone());
 }
 
@@ -320,7 +325,7 @@ mod tests {
     fn loops_are_scored_as_by_hand_and_the_reference_closes_the_same_loop() {
         let id = ProblemId::AxisT20;
         let problem = id.load().expect("the axis spec");
-        let scenario = Scenario::new(id, &problem, 40);
+        let scenario = Scenario::new(id, &problem, 200);
         let solvers = vec![
             make(SolverId::GeneratedRust, id).expect("generated"),
             rust::solver(id, Some(problem.settings.iterations)),
@@ -344,7 +349,7 @@ mod tests {
             100.0 * s + 1000.0 * s * s
         };
         let mut state = scenario.start();
-        let mut cost = 0.0;
+        let (mut cost, mut penalties) = (0.0, 0.0);
         for (step, x) in exact.states.iter().enumerate() {
             let band = scenario.instance(&problem, step, &state).params.bounds;
             let du = DVector::from_element(1, x[3] - state.x[3]);
@@ -352,7 +357,8 @@ mod tests {
             assert!((&state.x - x).amax() < 1e-12, "step {step}");
             let e = x - scenario.exact_target(&problem, step);
             cost += (e.transpose() * &problem.q * &e)[0] + (du.transpose() * &problem.r * &du)[0];
-            cost += penalty(x[1].abs() - 0.5) + penalty(band[0] - x[0]) + penalty(x[0] - band[1]);
+            penalties +=
+                penalty(x[1].abs() - 0.5) + penalty(band[0] - x[0]) + penalty(x[0] - band[1]);
             assert!(x[3].abs() <= 0.37 + 1e-9, "step {step}: u = {}", x[3]);
         }
         assert!(
@@ -361,6 +367,13 @@ mod tests {
             exact.input_violation
         );
         assert_eq!(exact.state_violation, None);
+        assert!(penalties > 0.0, "the loop meets its soft rows");
+        assert!(
+            (penalties - exact.penalty).abs() <= 1e-9 * penalties,
+            "{penalties} vs {}",
+            exact.penalty
+        );
+        cost += penalties;
         assert!(
             (cost - exact.cost).abs() <= 1e-9 * cost,
             "{cost} vs {}",

@@ -54,6 +54,8 @@ pub struct LoopRow {
     pub iterations: Option<usize>,
     /// The closed-loop cost over exact MPC's.
     pub cost_over_exact: f64,
+    /// The share of the soft rows' penalties in this loop's cost.
+    pub soft_penalty_share: f64,
     /// Largest excess of the plant over the hard bounds on the applied
     /// input (or its rate); null when the model has none.
     pub hard_input_violation: Option<f64>,
@@ -81,6 +83,7 @@ pub fn loop_rows(id: ProblemId, spec_iterations: usize, loops: &ProblemLoops) ->
         solver,
         iterations,
         cost_over_exact: o.cost / loops.exact.cost,
+        soft_penalty_share: o.penalty / o.cost,
         hard_input_violation: o.input_violation,
         hard_state_violation: o.state_violation,
         median_us: o.median_us(),
@@ -120,8 +123,8 @@ pub fn closed_loop_text(rows: &[LoopRow], notes: &[String]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{:<15} {:>3}  {:<16} {:>11} {:>11} {:>11} {:>10}",
-        "problem", "T", "solver", "cost/exact", "hard u viol", "hard x viol", "median us"
+        "{:<15} {:>3}  {:<16} {:>11} {:>7} {:>11} {:>11} {:>10}",
+        "problem", "T", "solver", "cost/exact", "soft %", "hard u viol", "hard x viol", "median us"
     );
     let mut last = None;
     for r in rows.iter().filter(|r| r.iterations.is_none()) {
@@ -131,11 +134,12 @@ pub fn closed_loop_text(rows: &[LoopRow], notes: &[String]) -> String {
         last = Some(r.id);
         let _ = writeln!(
             out,
-            "{:<15} {:>3}  {:<16} {:>11} {:>11} {:>11} {:>10}",
+            "{:<15} {:>3}  {:<16} {:>11} {:>7} {:>11} {:>11} {:>10}",
             r.problem,
             r.horizon,
             r.solver,
             number(r.cost_over_exact, 4),
+            number(100.0 * r.soft_penalty_share, 1),
             optional_violation(r.hard_input_violation),
             optional_violation(r.hard_state_violation),
             number(r.median_us, if r.median_us < 100.0 { 2 } else { 0 }),

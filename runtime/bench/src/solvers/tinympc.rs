@@ -11,12 +11,13 @@
 //!   |u| <= 0.37; the quadrotor's |x| <= 5), and on the inputs at
 //!   u(0)..u(T-1) (the quadrotor's |u| <= 0.4);
 //! - the weights and the ADMM penalty of [`Setup`]: on the axis model the
-//!   Hessian of our cost (Q = 2 q, R = 2 r) with rho = 10 (the bench's sweep
-//!   picked it); on the quadrotor its own problem, the Q, R and rho = 1 of
-//!   tinympc-rs's examples/quadrotor.rs (our spec copies that Q and R: the
-//!   same minimiser, tinympc-rs halving the quadratic forms), a fixed policy
-//!   whose Riccati recursion is iterated [`RICCATI_ITERATIONS`] times when set
-//!   up (not timed).
+//!   Hessian of our cost (Q = 2 q, R = 2 r) with rho = 10; on the quadrotor
+//!   its own problem, the Q and R of tinympc-rs's examples/quadrotor.rs (our
+//!   spec copies them: the same minimiser, tinympc-rs halving the quadratic
+//!   forms), with rho = 100 (the example's 1 leaves |u| <= 0.4 broken by 0.55
+//!   at the defaults); both penalties picked by a sweep ([`AXIS_RHO`],
+//!   [`QUADROTOR_RHO`]); a fixed policy whose Riccati recursion is iterated
+//!   [`RICCATI_ITERATIONS`] times when set up (not timed).
 //!
 //! What it cannot express: terminal equalities and our terminal weight (it
 //! uses its own Riccati cost-to-go), soft constraints, and the disturbance
@@ -43,8 +44,13 @@ use crate::problems::ProblemId;
 /// T = 20 sequence: the violation of |u| <= 0.37 at the defaults falls from
 /// 0.54 (0.1) and 0.09 (1) to 0.026 (10) and 0.022 (30); 10 it is.
 pub const AXIS_RHO: f64 = 10.0;
-/// The quadrotor's: `RHO` of tinympc-rs's examples/quadrotor.rs.
-pub const QUADROTOR_RHO: f64 = 1.0;
+/// The quadrotor's. Swept over 1 (the `RHO` of tinympc-rs's
+/// examples/quadrotor.rs), 3, 10, 30, 100, 300 on 60 steps of the T = 10
+/// sequence: the largest violation of a hard row at the defaults falls from
+/// 0.55 (1) and 0.23 (10) to 0.039 (100) and 0.031 (300), at 500 iterations
+/// from 0.16 (1) to 8.4e-4 (100) and 1.8e-3 (300); 100 it is (of the order
+/// of Q's largest entries, 100 and 400).
+pub const QUADROTOR_RHO: f64 = 100.0;
 /// Iterations of the Riccati recursion that caches the LQR solution.
 const RICCATI_ITERATIONS: usize = 1000;
 
