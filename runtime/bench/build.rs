@@ -79,6 +79,12 @@ fn write_axis_at_horizon(spec: &Path, horizon: usize, path: &Path) -> Result<(),
         spec.display(),
         toml::to_string(&table).map_err(|e| e.to_string())?
     );
+    // Rewriting an unchanged file would make it newer than this run, and
+    // its `rerun-if-changed` would rerun the script (and the C compiles) at
+    // every build.
+    if std::fs::read_to_string(path).is_ok_and(|old| old == derived) {
+        return Ok(());
+    }
     std::fs::write(path, derived).map_err(|e| format!("{}: {e}", path.display()))
 }
 
