@@ -14,7 +14,7 @@
 //! closed-loop table (`quality`) lets each controller close its own loop on
 //! the same scenario.
 
-use fastmpc_codegen::export::{FlatQp, export_qp};
+use fastmpc_codegen::instance::export::{FlatQp, export_qp};
 use fastmpc_codegen::reference::ReferenceSolver;
 use fastmpc_codegen::{Params, PolytopeStage, Problem, StructuredQp};
 use nalgebra::{DMatrix, DVector};
@@ -175,7 +175,11 @@ impl Scenario {
         if !problem.tracking {
             return DVector::zeros(problem.nx());
         }
-        fastmpc_codegen::target::target_state(problem, &self.setpoint(step), &self.mean_disturbance)
+        fastmpc_codegen::instance::target::target_state(
+            problem,
+            &self.setpoint(step),
+            &self.mean_disturbance,
+        )
     }
 
     /// What a controller in `state` is handed at `step`.
@@ -187,7 +191,8 @@ impl Scenario {
             params.w.copy_from(&state.w_hat);
         }
         if problem.tracking {
-            params.target = fastmpc_codegen::target::target_state(problem, &setpoint, &params.w);
+            params.target =
+                fastmpc_codegen::instance::target::target_state(problem, &setpoint, &params.w);
         }
         set_region(self.family, problem, &mut params, &setpoint);
         Instance {

@@ -167,7 +167,7 @@ struct PlantRow<'a> {
     /// Over du(k) for [`On::Input`], over x(k+1) otherwise.
     a: &'a [f64],
     rhs: f64,
-    soft: Option<fastmpc_codegen::problem::Softness>,
+    soft: Option<fastmpc_codegen::spec::problem::Softness>,
 }
 
 /// The rows the controller was handed, as the plant meets them: stage 0's

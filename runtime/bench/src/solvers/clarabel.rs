@@ -17,10 +17,10 @@
 //! tolerances ([`ClarabelBench::exact`]).
 
 use fastmpc_codegen::Problem;
-use fastmpc_codegen::clarabel_qp::clarabel::solver::{
+use fastmpc_codegen::instance::clarabel_qp::clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver,
 };
-use fastmpc_codegen::clarabel_qp::{ClarabelQp, SolverStatus};
+use fastmpc_codegen::instance::clarabel_qp::{ClarabelQp, SolverStatus};
 
 use super::StepSolver;
 use crate::instances::Instance;

@@ -18,14 +18,14 @@ use serde_path_to_error::Segment;
 use toml::Spanned;
 
 use crate::error::{Error, SpecError};
-use crate::model::{block_diag, input_rate, stack_axes, zero_order_hold};
-use crate::problem::{
-    BoundSlot, DiscreteModel, PolytopeGroup, Problem, RowTemplate, Settings, Softness, StageSet,
-    TerminalRow, Value, Var,
-};
-use crate::spec::{
+use crate::spec::file::{
     BoundSpec, BoxSpec, CostSpec, MatrixSpec, ModelKind, ModelSpec, Names, PolytopeSpec, SoftSpec,
     SolverSpec, SpecFile, TerminalSpec, WeightEntry, WeightSpec,
+};
+use crate::spec::model::{block_diag, input_rate, stack_axes, zero_order_hold};
+use crate::spec::problem::{
+    BoundSlot, DiscreteModel, PolytopeGroup, Problem, RowTemplate, Settings, Softness, StageSet,
+    TerminalRow, Value, Var,
 };
 
 /// Longest horizon accepted.
@@ -73,6 +73,21 @@ pub fn parse(text: &str, file: &str) -> Result<Problem, SpecError> {
     let source = Source { text, file };
     let spec = source.deserialize()?;
     source.lower(&spec)
+}
+
+/// Line and column of entry `index` of the weight `cost.<key>` (`q`, `qf` or
+/// `r`) in valid spec text: the diagonal entry, or the row of a full matrix.
+/// `None` when the weight is not written (`qf` defaults to `q`).
+pub fn weight_location(text: &str, key: &str, index: usize) -> Option<(usize, usize)> {
+    let source = Source { text, file: "" };
+    let spec = source.deserialize().ok()?;
+    let weight = match key {
+        "q" => Some(&spec.cost.q),
+        "qf" => spec.cost.qf.as_ref(),
+        "r" => Some(&spec.cost.r),
+        _ => None,
+    }?;
+    source.location(&weight.get_ref().get(index)?.span())
 }
 
 /// The spec's text and name: turns spans into line:column for errors.
