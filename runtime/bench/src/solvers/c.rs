@@ -1,4 +1,4 @@
-//! The generated C as bench rows, through FFI: `runtime/build.rs` emits the
+//! The generated C as bench rows, through FFI: `runtime/bench/build.rs` emits the
 //! C of every bench problem with the prefixes `<name>_o2` and `<name>_o3`
 //! and compiles it at gcc -O2 and -O3 (with -ffp-contract=off).
 //!
@@ -16,8 +16,8 @@ use std::ffi::{c_int, c_uint};
 use fastmpc_codegen::Problem;
 
 use super::StepSolver;
-use crate::commands::bench::suite::instances::Instance;
-use crate::commands::bench::suite::problems::ProblemId;
+use crate::instances::Instance;
+use crate::problems::ProblemId;
 
 /// `<prefix>_status`, as the emitted header declares it.
 #[repr(C)]
@@ -48,6 +48,10 @@ pub fn solver(problem: ProblemId, level: u32) -> Result<Box<dyn StepSolver>, Str
         (ProblemId::Planar, 3) => Box::new(CBench::<planar_o3::Api>::default()),
         (ProblemId::Masses, 2) => Box::new(CBench::<masses_o2::Api>::default()),
         (ProblemId::Masses, 3) => Box::new(CBench::<masses_o3::Api>::default()),
+        (ProblemId::CrazyflieT10, 2) => Box::new(CBench::<crazyflie_t10_o2::Api>::default()),
+        (ProblemId::CrazyflieT10, 3) => Box::new(CBench::<crazyflie_t10_o3::Api>::default()),
+        (ProblemId::CrazyflieT20, 2) => Box::new(CBench::<crazyflie_t20_o2::Api>::default()),
+        (ProblemId::CrazyflieT20, 3) => Box::new(CBench::<crazyflie_t20_o3::Api>::default()),
         _ => return Err(format!("no generated C at -O{level} (built: -O2, -O3)")),
     })
 }
@@ -138,12 +142,12 @@ macro_rules! c_api {
 c_api!(
     axis_t10_o2,
     "ardrone_axis_t10_o2",
-    crate::commands::bench::suite::generated::ardrone_axis_t10
+    crate::generated::ardrone_axis_t10
 );
 c_api!(
     axis_t10_o3,
     "ardrone_axis_t10_o3",
-    crate::commands::bench::suite::generated::ardrone_axis_t10
+    crate::generated::ardrone_axis_t10
 );
 c_api!(
     axis_t20_o2,
@@ -158,22 +162,22 @@ c_api!(
 c_api!(
     axis_t30_o2,
     "ardrone_axis_t30_o2",
-    crate::commands::bench::suite::generated::ardrone_axis_t30
+    crate::generated::ardrone_axis_t30
 );
 c_api!(
     axis_t30_o3,
     "ardrone_axis_t30_o3",
-    crate::commands::bench::suite::generated::ardrone_axis_t30
+    crate::generated::ardrone_axis_t30
 );
 c_api!(
     axis_t60_o2,
     "ardrone_axis_t60_o2",
-    crate::commands::bench::suite::generated::ardrone_axis_t60
+    crate::generated::ardrone_axis_t60
 );
 c_api!(
     axis_t60_o3,
     "ardrone_axis_t60_o3",
-    crate::commands::bench::suite::generated::ardrone_axis_t60
+    crate::generated::ardrone_axis_t60
 );
 c_api!(
     planar_o2,
@@ -187,6 +191,26 @@ c_api!(
 );
 c_api!(masses_o2, "masses_o2", fastmpc_generated::masses);
 c_api!(masses_o3, "masses_o3", fastmpc_generated::masses);
+c_api!(
+    crazyflie_t10_o2,
+    "crazyflie_o2",
+    fastmpc_generated::crazyflie
+);
+c_api!(
+    crazyflie_t10_o3,
+    "crazyflie_o3",
+    fastmpc_generated::crazyflie
+);
+c_api!(
+    crazyflie_t20_o2,
+    "crazyflie_t20_o2",
+    fastmpc_generated::crazyflie_t20
+);
+c_api!(
+    crazyflie_t20_o3,
+    "crazyflie_t20_o3",
+    fastmpc_generated::crazyflie_t20
+);
 
 /// The doubles of a `<prefix>_params` for one instance (see the module doc).
 pub fn flat_params(problem: &Problem, params: &fastmpc_codegen::Params) -> Vec<f64> {
@@ -231,20 +255,23 @@ impl<A: CApi> Default for CBench<A> {
 }
 
 impl<A: CApi> StepSolver for CBench<A> {
-    fn prepare(&mut self, problem: &Problem, instances: &[Instance]) -> Result<(), String> {
-        self.params = instances
-            .iter()
-            .map(|i| flat_params(problem, &i.params))
-            .collect();
-        match self.params.first() {
-            Some(p) if p.len() != A::PARAMS_DOUBLES => Err(format!(
+    fn clear(&mut self) {
+        self.params.clear();
+        A::init(&mut self.workspace);
+    }
+
+    fn push(&mut self, problem: &Problem, instance: &Instance) -> Result<usize, String> {
+        let params = flat_params(problem, &instance.params);
+        if params.len() != A::PARAMS_DOUBLES {
+            return Err(format!(
                 "the C params of {} hold {} doubles, the instance gives {}",
                 problem.name,
                 A::PARAMS_DOUBLES,
-                p.len()
-            )),
-            _ => Ok(()),
+                params.len()
+            ));
         }
+        self.params.push(params);
+        Ok(self.params.len() - 1)
     }
 
     fn reset(&mut self) {

@@ -1,4 +1,4 @@
-//! The benchmark's solvers (`fastmpc bench`), generated into OUT_DIR:
+//! The benchmark's solvers (`fastmpc-bench`), generated into OUT_DIR:
 //!
 //! - the axis model at the bench-only horizons T = 10, 30, 60: the shipped
 //!   `generated/models/ardrone_axis.toml` with another `name` and `horizon`
@@ -16,7 +16,13 @@ use fastmpc_codegen::pipeline::{self, Accepted};
 /// Horizons of the axis model the bench adds to the shipped T = 20.
 const AXIS_HORIZONS: [usize; 3] = [10, 30, 60];
 /// The shipped specs the bench runs as they are.
-const SHIPPED: [&str; 3] = ["ardrone_axis", "ardrone_planar", "masses"];
+const SHIPPED: [&str; 5] = [
+    "ardrone_axis",
+    "ardrone_planar",
+    "masses",
+    "crazyflie",
+    "crazyflie_t20",
+];
 /// gcc optimisation levels of the C rows.
 const C_OPT_LEVELS: [u32; 2] = [2, 3];
 
@@ -29,7 +35,7 @@ fn main() {
 
 fn run() -> Result<(), String> {
     let out = PathBuf::from(std::env::var_os("OUT_DIR").ok_or("OUT_DIR is not set")?);
-    let models = Path::new("../generated/models");
+    let models = Path::new("../../generated/models");
     println!("cargo:rerun-if-changed=build.rs");
 
     let axis_spec = models.join("ardrone_axis.toml");
@@ -70,10 +76,16 @@ fn write_axis_at_horizon(spec: &Path, horizon: usize, path: &Path) -> Result<(),
     );
     table.insert("horizon".into(), toml::Value::Integer(horizon as i64));
     let derived = format!(
-        "# Derived by runtime/build.rs from {} (only name and horizon differ).\n{}",
+        "# Derived by runtime/bench/build.rs from {} (only name and horizon differ).\n{}",
         spec.display(),
         toml::to_string(&table).map_err(|e| e.to_string())?
     );
+    // Rewriting an unchanged file would make it newer than this run, and
+    // its `rerun-if-changed` would rerun the script (and the C compiles) at
+    // every build.
+    if std::fs::read_to_string(path).is_ok_and(|old| old == derived) {
+        return Ok(());
+    }
     std::fs::write(path, derived).map_err(|e| format!("{}: {e}", path.display()))
 }
 

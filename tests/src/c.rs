@@ -1,17 +1,15 @@
-//! Shared by the C tests (`#[path]`-included): emit a shipped model's C,
-//! compile it with `tests/c/harness.c`, drive the harness through stdin and
-//! stdout, and compute the same answers with the generated Rust.
-
-#![allow(dead_code)]
+//! What the C tests (`c_equivalence`, `c_cross`) share: emit a shipped
+//! model's C, compile it with `tests/c/harness.c`, drive the harness through
+//! stdin and stdout, and compute the same answers with the generated Rust.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
+use crate::{model_path, random_params, seeded};
 use fastmpc_codegen::describe::interp::param_values;
 use fastmpc_codegen::emit::c;
 use fastmpc_codegen::{Params, Problem, pipeline};
-use fastmpc_tests::{model_path, random_params, seeded};
 use nalgebra::DVector;
 use rand::Rng;
 
@@ -27,9 +25,11 @@ pub const STRICT: [&str; 8] = [
     "-ffp-contract=off",
 ];
 
-/// A scratch folder of this test run, emptied.
-pub fn scratch(tag: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("c-{tag}"));
+/// A scratch folder `c-<tag>` under `tmp`, emptied. `tmp` is the test's
+/// `env!("CARGO_TARGET_TMPDIR")` (cargo sets it for integration tests only,
+/// so this library cannot name it itself).
+pub fn scratch(tmp: &str, tag: &str) -> PathBuf {
+    let dir = Path::new(tmp).join(format!("c-{tag}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("create a scratch folder");
     dir
@@ -481,6 +481,12 @@ rust_model!(ardrone_axis, |g, problem, p| {
 rust_model!(masses, |g, problem, p| {
     let _ = (problem, &mut g);
 });
+rust_model!(crazyflie, |g, problem, p| {
+    let _ = (problem, &mut g);
+});
+rust_model!(crazyflie_t20, |g, problem, p| {
+    let _ = (problem, &mut g);
+});
 rust_model!(ardrone_planar, |g, problem, p| {
     let group = &problem.polytopes[0];
     for (k, stage) in p.polytopes[0].iter().enumerate() {
@@ -504,6 +510,12 @@ pub fn rust_model(name: &str) -> Box<dyn RustModel> {
         ))),
         "masses" => Box::new(masses::Model(Box::new(
             fastmpc_generated::masses::Solver::new(),
+        ))),
+        "crazyflie" => Box::new(crazyflie::Model(Box::new(
+            fastmpc_generated::crazyflie::Solver::new(),
+        ))),
+        "crazyflie_t20" => Box::new(crazyflie_t20::Model(Box::new(
+            fastmpc_generated::crazyflie_t20::Solver::new(),
         ))),
         _ => panic!("no generated Rust for {name}"),
     }
