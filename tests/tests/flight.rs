@@ -166,3 +166,78 @@ fn polygon_scenario_is_flown_without_collision_by_both_convexifiers() {
         );
     }
 }
+
+/// Largest distance between two tracks sampled at the same instants.
+fn track_distance(a: &FlightLog, b: &FlightLog) -> f64 {
+    assert_eq!(a.track.len(), b.track.len(), "tracks of different length");
+    a.track
+        .iter()
+        .zip(&b.track)
+        .map(|(p, q)| (*p - *q).norm())
+        .fold(0.0, f64::max)
+}
+
+/// Issue 13, defect 1: `--solver reference` was ignored. The flight reports
+/// the solver that flew it (from the solver objects in the loop), and the
+/// reference flight agrees with the generated one (they solve bit for bit
+/// alike, so the closed loops stay together).
+#[test]
+fn reference_solver_flies_when_asked_and_agrees_with_the_generated_one() {
+    use fastmpc::solvers::SolverKind;
+    let scenario = Scenario::default_scenario();
+    for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
+        let mut options = FlightOptions::new(convexifier);
+        let generated = fly(&scenario, &options);
+        options.solver = SolverKind::Reference;
+        let reference = fly(&scenario, &options);
+        let name = convexifier.name();
+        let json = fastmpc::report::json(&[generated.summary.clone(), reference.summary.clone()]);
+        let solvers: Vec<&str> = json
+            .lines()
+            .filter_map(|l| l.trim().strip_prefix("\"solver\": "))
+            .collect();
+        assert_eq!(
+            solvers,
+            ["\"generated\",", "\"reference\","],
+            "{name}: the solvers named in the JSON:\n{json}"
+        );
+        let d = track_distance(&generated, &reference);
+        assert!(d <= 1e-9, "{name}: tracks differ by {d} m");
+        assert!(reference.summary.reached, "{name}: {:?}", reference.summary);
+    }
+}
+
+fn shipped_scenario(name: &str) -> Scenario {
+    let path = format!("{}/../runtime/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    Scenario::load(std::path::Path::new(&path)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Issue 11, field A: the polygon convexifier entered a true obstacle
+/// (14 entries, calm air). Checked on the true track, not the flight's count.
+#[test]
+fn field_a_is_flown_without_collision() {
+    let scenario = shipped_scenario("field_a");
+    for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
+        let log = fly(&scenario, &FlightOptions::new(convexifier));
+        let name = convexifier.name();
+        for p in &log.track {
+            for o in &scenario.obstacles {
+                assert!(!inside_convex(&o.vertices, *p), "{name}: inside {o:?} at {p:?}");
+            }
+        }
+        assert_eq!(log.summary.collisions, 0, "{name}: {:?}", log.summary);
+    }
+}
+
+/// Issue 11, field B: the orthogonal controller panicked (`f64::clamp` with
+/// crossed bounds in `OrthogonalConvexifier::region_after`).
+#[test]
+fn field_b_is_flown_without_panic_or_collision() {
+    let scenario = shipped_scenario("field_b");
+    for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
+        let name = convexifier.name();
+        let log = std::panic::catch_unwind(|| fly(&scenario, &FlightOptions::new(convexifier)))
+            .unwrap_or_else(|_| panic!("{name}: the flight panicked"));
+        assert_eq!(log.summary.collisions, 0, "{name}: {:?}", log.summary);
+    }
+}
