@@ -10,13 +10,14 @@ use fastmpc_control::controller::{
 use fastmpc_control::estimator::{AxisEstimate, AxisKalman, EstimatorConfig};
 use fastmpc_control::mpc::{AxisMpc, PlanarMpc};
 use fastmpc_control::polygon::PolygonConfig;
+use fastmpc_control::route::{RouteConfig, RoutePlanner};
 use fastmpc_control::vehicle::AxisDynamics;
-use fastmpc_control::{Rect, Segment, Vec2};
+use fastmpc_control::{FaceMap, Rect, Vec2};
 use serde::Serialize;
 
-use crate::scenario::Scenario;
+use crate::scenario::{FaceMapData, Scenario};
 use crate::sim::{PositionSensor, Vehicle};
-use crate::solvers::{self, HORIZON, SolverKind, Timed};
+use crate::solvers::{AxisOrPlanar, HORIZON, SolverChoice, SolverKind, Timed};
 
 /// Integration step of the vehicle (s).
 pub const SIM_DT: f64 = 0.001;
@@ -43,25 +44,61 @@ impl Convexifier {
     }
 }
 
+/// The route planner above the convexifier (`fly --planner`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Planner {
+    /// A* on the visibility graph of the sensed faces; the convexifier
+    /// heads for the carrot (`fastmpc_control::route`).
+    Route,
+    /// None: the convexifier heads for the target (the paper's behaviour).
+    None,
+}
+
+impl Planner {
+    pub fn name(self) -> &'static str {
+        match self {
+            Planner::Route => "route",
+            Planner::None => "none",
+        }
+    }
+}
+
 /// How to fly.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightOptions {
     pub convexifier: Convexifier,
+    pub planner: Planner,
     pub controller: ControllerConfig,
     pub shape: PolygonConfig,
+    /// The planner's settings; its sensing radius and `known_map` come from
+    /// the scenario.
+    pub route: RouteConfig,
     /// End the flight this long after the target is first reached (None: fly the whole duration).
     pub stop_after_reached_s: Option<f64>,
     pub solver: SolverKind,
+    /// Newton iterations per solve (None: the spec's).
+    pub iterations: Option<usize>,
 }
 
 impl FlightOptions {
     pub fn new(convexifier: Convexifier) -> Self {
         FlightOptions {
             convexifier,
+            planner: Planner::Route,
             controller: ControllerConfig::default(),
             shape: PolygonConfig::default(),
+            route: RouteConfig::default(),
             stop_after_reached_s: Some(3.0),
             solver: SolverKind::Generated,
+            iterations: None,
+        }
+    }
+
+    /// The solvers these options ask for.
+    pub fn solvers(&self) -> SolverChoice {
+        SolverChoice {
+            kind: self.solver,
+            iterations: self.iterations,
         }
     }
 }
@@ -71,6 +108,8 @@ impl FlightOptions {
 pub enum Region {
     Rect(Rect),
     Quad([Vec2; 4]),
+    /// The step braked on input that was not finite.
+    None,
 }
 
 /// One control step's record.
@@ -81,6 +120,8 @@ pub struct Sample {
     pub position: Vec2,
     pub velocity: Vec2,
     pub estimate: Vec2,
+    /// The convexifier's target: the planner's carrot, or the target.
+    pub carrot: Vec2,
     pub setpoint: Vec2,
     pub u: Vec2,
     pub prediction_error: Option<Vec2>,
@@ -93,6 +134,11 @@ pub struct Sample {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FlightSummary {
     pub convexifier: String,
+    /// The solver implementation that flew (`generated`, `reference`),
+    /// read from the solvers in the loop.
+    pub solver: String,
+    /// `route` or `none`.
+    pub planner: String,
     pub reached: bool,
     pub time_to_target_s: Option<f64>,
     /// Entries into a true (uninflated) obstacle or out of the arena.
@@ -105,6 +151,11 @@ pub struct FlightSummary {
     pub solve_us_mean: f64,
     pub solve_us_peak: f64,
     pub bad_statuses: u32,
+    /// Control steps that braked on input that was not finite.
+    pub braked_steps: u32,
+    /// Routes planned, and stalls the planner detected (0 without it).
+    pub plans: u32,
+    pub stalls: u32,
 }
 
 /// A flown flight.
@@ -121,22 +172,76 @@ pub struct FlightLog {
 trait Autopilot {
     fn step(&mut self, estimate: [AxisEstimate; 2], target: Vec2) -> (StepReport, Region);
     fn take_solve_time(&mut self) -> Duration;
+    fn solver(&self) -> SolverKind;
+    fn braked_steps(&self) -> u32;
+    /// The convexifier's target of the last step (the carrot), if a planner set it.
+    fn carrot(&self) -> Option<Vec2>;
+}
+
+/// The planner (when flying with one) and the map it plans over.
+struct Navigator {
+    planner: Option<RoutePlanner>,
+    map: FaceMapData,
+    /// The last carrot.
+    last: Option<Vec2>,
+}
+
+impl Navigator {
+    fn new(options: &FlightOptions, scenario: &Scenario, map: FaceMapData) -> Result<Self, String> {
+        let planner = match options.planner {
+            Planner::None => None,
+            Planner::Route => Some(
+                RoutePlanner::new(RouteConfig {
+                    sensing_radius: scenario.sensing_radius_m,
+                    known_map: scenario.known_map,
+                    ..options.route
+                })
+                .map_err(|e| e.to_string())?,
+            ),
+        };
+        map.view().map_err(|e| format!("the obstacle map: {e:?}"))?;
+        Ok(Navigator {
+            planner,
+            map,
+            last: None,
+        })
+    }
+
+    /// The convexifier's target for a vehicle estimated at `position`.
+    fn carrot(&mut self, position: Vec2, target: Vec2) -> Vec2 {
+        let carrot = match (&mut self.planner, self.map.view()) {
+            (Some(planner), Ok(map)) => planner.carrot(position, target, &map).point,
+            _ => target,
+        };
+        self.last = Some(carrot);
+        carrot
+    }
+
+    fn counts(&self) -> (u32, u32) {
+        self.planner
+            .as_ref()
+            .map_or((0, 0), |p| (p.plans(), p.stalls()))
+    }
 }
 
 struct OrthogonalPilot<S: AxisMpc<H>, const H: usize> {
     controller: OrthogonalController<Timed<S>, H>,
     obstacles: Vec<Rect>,
+    navigator: Navigator,
+    kind: SolverKind,
 }
 
 impl<S: AxisMpc<H>, const H: usize> Autopilot for OrthogonalPilot<S, H> {
     fn step(&mut self, estimate: [AxisEstimate; 2], target: Vec2) -> (StepReport, Region) {
-        let report = self.controller.step(estimate, target, &self.obstacles);
-        let rect = self
+        let carrot = self
+            .navigator
+            .carrot(Vec2::new(estimate[0].p, estimate[1].p), target);
+        let report = self.controller.step(estimate, carrot, &self.obstacles);
+        let region = self
             .controller
             .region()
-            .map(|r| r.rect)
-            .unwrap_or(Rect::new(Vec2::ZERO, Vec2::ZERO));
-        (report, Region::Rect(rect))
+            .map_or(Region::None, |r| Region::Rect(r.rect));
+        (report, region)
     }
 
     fn take_solve_time(&mut self) -> Duration {
@@ -146,71 +251,126 @@ impl<S: AxisMpc<H>, const H: usize> Autopilot for OrthogonalPilot<S, H> {
             .map(Timed::take_elapsed)
             .sum()
     }
+
+    fn solver(&self) -> SolverKind {
+        self.kind
+    }
+
+    fn braked_steps(&self) -> u32 {
+        self.controller.braked_steps()
+    }
+
+    fn carrot(&self) -> Option<Vec2> {
+        self.navigator.last
+    }
 }
 
 struct PolygonPilot<S: PlanarMpc<H>, const H: usize> {
     controller: PolygonController<Timed<S>, H>,
-    faces: Vec<Segment>,
+    navigator: Navigator,
+    kind: SolverKind,
 }
 
 impl<S: PlanarMpc<H>, const H: usize> Autopilot for PolygonPilot<S, H> {
     fn step(&mut self, estimate: [AxisEstimate; 2], target: Vec2) -> (StepReport, Region) {
-        let (report, regions) = self.controller.step(estimate, target, &self.faces);
-        (report, Region::Quad(regions.stages[0].vertices))
+        let carrot = self
+            .navigator
+            .carrot(Vec2::new(estimate[0].p, estimate[1].p), target);
+        // The map was checked when the navigator was made; were it broken,
+        // the controller brakes (a target that is not finite).
+        let (report, regions) = match self.navigator.map.view() {
+            Ok(map) => self.controller.step(estimate, carrot, &map),
+            Err(_) => self
+                .controller
+                .step(estimate, Vec2::new(f64::NAN, f64::NAN), &FaceMap::empty()),
+        };
+        let region = regions.map_or(Region::None, |r| Region::Quad(r.stages[0].vertices));
+        (report, region)
     }
 
     fn take_solve_time(&mut self) -> Duration {
         self.controller.solver.take_elapsed()
     }
+
+    fn solver(&self) -> SolverKind {
+        self.kind
+    }
+
+    fn braked_steps(&self) -> u32 {
+        self.controller.braked_steps()
+    }
+
+    fn carrot(&self) -> Option<Vec2> {
+        self.navigator.last
+    }
 }
 
-/// Fly `scenario` with the solvers `options.solver` names ([`crate::solvers`]).
-pub fn fly(scenario: &Scenario, options: &FlightOptions) -> FlightLog {
+/// Fly `scenario` with the solvers `options` names ([`crate::solvers`]).
+pub fn fly(scenario: &Scenario, options: &FlightOptions) -> Result<FlightLog, String> {
+    let choice = options.solvers();
     match options.convexifier {
-        Convexifier::Orthogonal => fly_orthogonal::<_, HORIZON>(
-            scenario,
-            [solvers::axis_solver(), solvers::axis_solver()],
-            options,
-        ),
-        Convexifier::Polygon => {
-            fly_polygon::<_, HORIZON>(scenario, solvers::planar_solver(), options)
+        Convexifier::Orthogonal => {
+            fly_orthogonal::<_, HORIZON>(scenario, [choice.axis()?, choice.axis()?], options)
         }
+        Convexifier::Polygon => fly_polygon::<_, HORIZON>(scenario, choice.planar()?, options),
     }
 }
 
 /// Fly with the orthogonal convexifier and the given per-axis solvers.
-pub fn fly_orthogonal<S: AxisMpc<H>, const H: usize>(
+pub fn fly_orthogonal<S: AxisMpc<H> + Kind, const H: usize>(
     scenario: &Scenario,
     solvers: [S; 2],
     options: &FlightOptions,
-) -> FlightLog {
+) -> Result<FlightLog, String> {
+    let kind = solvers[0].kind();
     let [sx, sy] = solvers;
     let mut pilot = OrthogonalPilot {
         controller: OrthogonalController::new(
             [Timed::new(sx), Timed::new(sy)],
             scenario.flyable_arena(),
             options.controller,
-        ),
+        )
+        .map_err(|e| e.to_string())?,
         obstacles: scenario.inflated_rectangles(),
+        navigator: Navigator::new(options, scenario, scenario.rectangle_map())?,
+        kind,
     };
-    run(scenario, Convexifier::Orthogonal, options, &mut pilot)
+    let mut log = run(scenario, Convexifier::Orthogonal, options, &mut pilot)?;
+    (log.summary.plans, log.summary.stalls) = pilot.navigator.counts();
+    Ok(log)
 }
 
 /// Fly with the polygon convexifier and the given planar solver.
-pub fn fly_polygon<S: PlanarMpc<H>, const H: usize>(
+pub fn fly_polygon<S: PlanarMpc<H> + Kind, const H: usize>(
     scenario: &Scenario,
     solver: S,
     options: &FlightOptions,
-) -> FlightLog {
+) -> Result<FlightLog, String> {
     let shape = PolygonConfig {
         sensing_radius: scenario.sensing_radius_m,
         ..options.shape
     };
+    let kind = solver.kind();
     let mut pilot = PolygonPilot {
-        controller: PolygonController::new(Timed::new(solver), shape, options.controller),
-        faces: scenario.inflated_faces(),
+        controller: PolygonController::new(Timed::new(solver), shape, options.controller)
+            .map_err(|e| e.to_string())?,
+        navigator: Navigator::new(options, scenario, scenario.polygon_map())?,
+        kind,
     };
-    run(scenario, Convexifier::Polygon, options, &mut pilot)
+    let mut log = run(scenario, Convexifier::Polygon, options, &mut pilot)?;
+    (log.summary.plans, log.summary.stalls) = pilot.navigator.counts();
+    Ok(log)
+}
+
+/// Which implementation a solver is (named in the flight's summary).
+pub trait Kind {
+    fn kind(&self) -> SolverKind;
+}
+
+impl<G, R> Kind for AxisOrPlanar<G, R> {
+    fn kind(&self) -> SolverKind {
+        AxisOrPlanar::kind(self)
+    }
 }
 
 fn run(
@@ -218,7 +378,7 @@ fn run(
     convexifier: Convexifier,
     options: &FlightOptions,
     pilot: &mut dyn Autopilot,
-) -> FlightLog {
+) -> Result<FlightLog, String> {
     let dynamics = AxisDynamics::AR_DRONE;
     let mut vehicle = Vehicle::new(scenario.start, dynamics, scenario.disturbance);
     let mut sensor = PositionSensor::new(scenario.position_noise_m, scenario.seed);
@@ -227,10 +387,10 @@ fn run(
         position_std: scenario.position_noise_m,
         ..EstimatorConfig::default()
     };
-    let mut filters = [
-        AxisKalman::new(&dynamics, &estimator_config),
-        AxisKalman::new(&dynamics, &estimator_config),
-    ];
+    // The shipped dynamics and a validated scenario make a valid filter.
+    let filter = AxisKalman::new(&dynamics, &estimator_config)
+        .map_err(|e| format!("the state estimator: {e}"))?;
+    let mut filters = [filter.clone(), filter];
     let mut estimate = [AxisEstimate::default(); 2];
     let mut command = Vec2::ZERO;
     let mut samples = Vec::new();
@@ -256,6 +416,7 @@ fn run(
             }
             if i % (STEPS_PER_FIX * FIXES_PER_CONTROL) == 0 {
                 let (report, region) = pilot.step(estimate, scenario.target);
+                let carrot = pilot.carrot().unwrap_or(scenario.target);
                 let solve = pilot.take_solve_time();
                 command = report.u;
                 bad_statuses += report.bad_solves;
@@ -264,6 +425,7 @@ fn run(
                     position,
                     velocity: vehicle.ground_velocity(),
                     estimate: Vec2::new(estimate[0].p, estimate[1].p),
+                    carrot,
                     setpoint: report.setpoint,
                     u: report.u,
                     prediction_error: report.prediction_error,
@@ -302,6 +464,8 @@ fn run(
     let solve: Vec<f64> = samples.iter().map(|s| s.solve_us).collect();
     let summary = FlightSummary {
         convexifier: convexifier.name().to_string(),
+        solver: pilot.solver().key().to_string(),
+        planner: options.planner.name().to_string(),
         reached: reached_at.is_some(),
         time_to_target_s: reached_at,
         collisions,
@@ -310,11 +474,14 @@ fn run(
         solve_us_mean: solve.iter().sum::<f64>() / solve.len().max(1) as f64,
         solve_us_peak: solve.iter().copied().fold(0.0, f64::max),
         bad_statuses,
+        braked_steps: pilot.braked_steps(),
+        plans: 0,
+        stalls: 0,
     };
-    FlightLog {
+    Ok(FlightLog {
         convexifier,
         samples,
         summary,
         track,
-    }
+    })
 }

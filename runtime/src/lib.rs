@@ -1,13 +1,14 @@
 //! fastmpc: the runtime around the generated Fast MPC solvers. Scenarios
 //! ([`scenario`]), the simulated vehicle ([`sim`]), flights with the
-//! control loop of `fastmpc-control` ([`flight`]), the solvers in use
-//! ([`solvers`]) and the plots of the paper's section IV.C ([`plots`]).
+//! control loop of `fastmpc-control` ([`flight`]), the one place that picks
+//! the solvers ([`solvers`]), seeded random fields ([`fields`]) and sweeps
+//! over them ([`sweep`]), and the plots ([`plots`]).
 
+pub mod fields;
 pub mod flight;
-pub mod generated_adapter;
 pub mod plots;
-pub mod reference_adapter;
 pub mod report;
 pub mod scenario;
 pub mod sim;
 pub mod solvers;
+pub mod sweep;

@@ -1,4 +1,5 @@
-//! `fastmpc`: fly the simulated quadrotor (`fly`). Each subcommand is one
+//! `fastmpc`: fly the simulated quadrotor (`fly`), sweep random fields
+//! (`sweep`), time the solvers (`bench`). Each subcommand is one
 //! variant of [`Command`] and one module under `commands/`.
 
 use std::process::ExitCode;
@@ -8,6 +9,7 @@ use clap::{Parser, Subcommand};
 mod commands {
     pub mod bench;
     pub mod fly;
+    pub mod sweep;
 }
 
 #[derive(Debug, Parser)]
@@ -25,6 +27,8 @@ struct Cli {
 enum Command {
     /// Fly a scenario with the paper's convexifiers; print a table (or JSON) and write plots.
     Fly(commands::fly::FlyArgs),
+    /// Fly many seeded random fields with and without the route planner; print the summary.
+    Sweep(commands::sweep::SweepArgs),
     /// Time one MPC step of the generated solvers against the reference, Clarabel, OSQP and tinympc-rs.
     Bench(commands::bench::BenchArgs),
 }
@@ -33,6 +37,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Fly(args) => commands::fly::run(&args),
+        Command::Sweep(args) => commands::sweep::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
     };
     match result {

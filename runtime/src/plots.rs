@@ -62,12 +62,105 @@ pub fn route(
     flights: &[FlightLog],
     region_every_s: f64,
 ) -> PlotResult {
+    route_named(out, "route", scenario, flights, region_every_s)
+}
+
+/// As [`route`], written to `<out>/<name>.svg` and `.png`.
+pub fn route_named(
+    out: &Path,
+    name: &str,
+    scenario: &Scenario,
+    flights: &[FlightLog],
+    region_every_s: f64,
+) -> PlotResult {
+    let a = scenario.arena;
+    let aspect = (a.max.y - a.min.y) / (a.max.x - a.min.x);
+    let height = (800.0 * aspect).clamp(400.0, 1200.0) as u32;
     render!(
         out,
-        "route",
-        (800, 800),
+        name,
+        (800, height),
         draw_route(scenario, flights, region_every_s)
     )
+}
+
+/// The sweep's histogram of the time to target over its lower bound, one
+/// series per convexifier and planner.
+pub fn ratio_histogram(out: &Path, name: &str, series: &[(String, Vec<f64>)]) -> PlotResult {
+    render!(out, name, (900, 500), draw_histogram(series))
+}
+
+/// Bin width of [`ratio_histogram`].
+const RATIO_BIN: f64 = 0.1;
+
+fn draw_histogram<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    series: &[(String, Vec<f64>)],
+) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(e)?;
+    let top = series
+        .iter()
+        .flat_map(|(_, v)| v.iter().copied())
+        .fold(2.0, f64::max)
+        .min(6.0);
+    let bins = (top / RATIO_BIN).ceil() as usize;
+    let counts: Vec<Vec<usize>> = series
+        .iter()
+        .map(|(_, v)| {
+            let mut c = vec![0; bins];
+            for &r in v {
+                let b = ((r / RATIO_BIN) as usize).min(bins - 1);
+                c[b] += 1;
+            }
+            c
+        })
+        .collect();
+    let most = counts.iter().flatten().copied().max().unwrap_or(1).max(1);
+    let mut chart = ChartBuilder::on(root)
+        .caption("Time to target over its lower bound", (FAMILY, 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..top, 0.0..(most as f64 * 1.1))
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("time / (shortest free path / velocity limit)")
+        .y_desc("flights")
+        .label_style((FAMILY, 15))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(e)?;
+    let palette = [
+        RGBColor(31, 119, 180),
+        RGBColor(174, 199, 232),
+        RGBColor(214, 39, 40),
+        RGBColor(255, 152, 150),
+    ];
+    let width = RATIO_BIN / series.len().max(1) as f64;
+    for (k, ((label, _), c)) in series.iter().zip(&counts).enumerate() {
+        let colour = palette[k % palette.len()];
+        chart
+            .draw_series(c.iter().enumerate().map(|(b, &n)| {
+                let x0 = b as f64 * RATIO_BIN + k as f64 * width;
+                Rectangle::new([(x0, 0.0), (x0 + width, n as f64)], colour.filled())
+            }))
+            .map_err(e)?
+            .label(label.clone())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], colour.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FAMILY, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(e)?;
+    Ok(())
 }
 
 fn draw_route<DB: DrawingBackend>(
@@ -113,6 +206,7 @@ where
             let vertices = match s.region {
                 Region::Rect(r) => r.corners().to_vec(),
                 Region::Quad(q) => q.to_vec(),
+                Region::None => continue,
             };
             chart
                 .draw_series(std::iter::once(Polygon::new(poly(&vertices), c.mix(0.06))))
@@ -149,7 +243,11 @@ where
                 c.stroke_width(2),
             ))
             .map_err(e)?
-            .label(format!("{} convexifier", f.convexifier.name()))
+            .label(format!(
+                "{} convexifier, planner {}",
+                f.convexifier.name(),
+                f.summary.planner
+            ))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
     chart

@@ -6,7 +6,8 @@
 
 use std::path::Path;
 
-use fastmpc_control::{Rect, Segment, Vec2};
+use fastmpc_control::map::MapError;
+use fastmpc_control::{FaceMap, Rect, Segment, Vec2};
 use serde::Deserialize;
 
 /// The scenario used when none is given.
@@ -37,6 +38,8 @@ struct ScenarioFile {
     sensing_radius_m: f64,
     margin_m: f64,
     velocity_limit_mps: f64,
+    #[serde(default)]
+    known_map: bool,
     arena: RectFile,
     #[serde(default)]
     rectangles: Vec<RectFile>,
@@ -159,27 +162,80 @@ impl Obstacle {
     }
 
     /// Grown by `margin`: a rectangle on every side (the paper's inflation),
-    /// a polygon by moving each edge out by `margin` (mitred corners, so it
-    /// contains every point within `margin` of the polygon).
+    /// a polygon by moving each edge out by `margin`. Its corners are mitred
+    /// (the two moved edges meet) where the corner is 90 deg or wider; a
+    /// sharper corner's mitre would reach far beyond the margin (a spike of
+    /// `margin / sin(angle / 2)`), so it is bevelled instead: cut by the line
+    /// at distance `margin` from the corner, square to its bisector. Either
+    /// way the result is convex and holds every point within `margin` of
+    /// the polygon.
     pub fn inflated(&self, margin: f64) -> Obstacle {
         if self.rectangle {
             return Obstacle::from_rect(self.bounding_box().inflated(margin));
         }
         let n = self.vertices.len();
+        let edge = |i: usize| self.vertices[(i + 1) % n] - self.vertices[i];
         let normal = |i: usize| {
-            let e = self.vertices[(i + 1) % n] - self.vertices[i];
+            let e = edge(i);
             Vec2::new(e.y, -e.x) * (1.0 / e.norm())
         };
-        let vertices = (0..n)
-            .map(|i| {
-                let (n1, n2) = (normal((i + n - 1) % n), normal(i));
-                self.vertices[i] + (n1 + n2) * (margin / (1.0 + n1.dot(n2)))
-            })
-            .collect();
+        let mut vertices = Vec::with_capacity(2 * n);
+        for i in 0..n {
+            let v = self.vertices[i];
+            let (n1, n2) = (normal((i + n - 1) % n), normal(i));
+            if n1.dot(n2) >= -1e-12 {
+                // 90 deg or wider: the mitre is at most sqrt(2) margins out.
+                vertices.push(v + (n1 + n2) * (margin / (1.0 + n1.dot(n2))));
+                continue;
+            }
+            // The bevel's outward direction: the bisector of the normals, or
+            // along the incoming edge for a corner too sharp to have one.
+            let sum = n1 + n2;
+            let out = sum.unit(1e-9).unwrap_or_else(|| edge((i + n - 1) % n) * (1.0 / edge((i + n - 1) % n).norm()));
+            let bevel = (out, out.dot(v) + margin);
+            for side in [n1, n2] {
+                let offset = (side, side.dot(v) + margin);
+                vertices.push(crossing(offset, bevel).unwrap_or(v + out * margin));
+            }
+        }
         Obstacle {
             vertices,
             rectangle: false,
         }
+    }
+}
+
+/// Where the lines `n1 . x = o1` and `n2 . x = o2` cross (`None` if parallel).
+fn crossing((n1, o1): (Vec2, f64), (n2, o2): (Vec2, f64)) -> Option<Vec2> {
+    let det = n1.cross(n2);
+    (det.abs() > 1e-12).then(|| Vec2::new((o1 * n2.y - o2 * n1.y) / det, (n1.x * o2 - n2.x * o1) / det))
+}
+
+/// A [`FaceMap`]'s storage: obstacle faces grouped by obstacle (each
+/// anticlockwise), then the walls of the flyable arena.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaceMapData {
+    pub faces: Vec<Segment>,
+    pub ends: Vec<usize>,
+    pub arena: Rect,
+}
+
+impl FaceMapData {
+    /// The faces of `obstacles` (anticlockwise polygons) and `arena`'s walls.
+    pub fn new(obstacles: &[Obstacle], arena: Rect) -> FaceMapData {
+        let mut faces = Vec::new();
+        let mut ends = Vec::new();
+        for o in obstacles {
+            faces.extend(o.faces());
+            ends.push(faces.len());
+        }
+        faces.extend(arena.sides());
+        FaceMapData { faces, ends, arena }
+    }
+
+    /// The borrowed map the control crate reads.
+    pub fn view(&self) -> Result<FaceMap<'_>, MapError> {
+        FaceMap::new(&self.faces, &self.ends, self.arena)
     }
 }
 
@@ -194,6 +250,9 @@ pub struct Scenario {
     pub sensing_radius_m: f64,
     pub margin_m: f64,
     pub velocity_limit_mps: f64,
+    /// The route planner knows every face from the start (default: only
+    /// those it has sensed).
+    pub known_map: bool,
     pub arena: Rect,
     /// True (uninflated) obstacles.
     pub obstacles: Vec<Obstacle>,
@@ -356,6 +415,7 @@ impl Scenario {
             sensing_radius_m: f.sensing_radius_m,
             margin_m: f.margin_m,
             velocity_limit_mps: f.velocity_limit_mps,
+            known_map: f.known_map,
             arena,
             obstacles,
             position_noise_m: f.noise.position_std_m,
@@ -392,16 +452,21 @@ impl Scenario {
             .collect()
     }
 
-    /// For the polygon convexifier: the inflated obstacles' edges and the
-    /// flyable arena's walls.
-    pub fn inflated_faces(&self) -> Vec<Segment> {
-        let mut faces: Vec<Segment> = self
-            .inflated_obstacles()
-            .iter()
-            .flat_map(|o| o.faces().collect::<Vec<_>>())
+    /// For the polygon convexifier (and its route planner): the inflated
+    /// obstacles' faces and the flyable arena's walls.
+    pub fn polygon_map(&self) -> FaceMapData {
+        FaceMapData::new(&self.inflated_obstacles(), self.flyable_arena())
+    }
+
+    /// For the orthogonal convexifier's route planner: the faces of what
+    /// that convexifier avoids, the inflated obstacles' bounding boxes.
+    pub fn rectangle_map(&self) -> FaceMapData {
+        let boxes: Vec<Obstacle> = self
+            .inflated_rectangles()
+            .into_iter()
+            .map(Obstacle::from_rect)
             .collect();
-        faces.extend(self.flyable_arena().sides());
-        faces
+        FaceMapData::new(&boxes, self.flyable_arena())
     }
 }
 
@@ -414,7 +479,7 @@ fn line_col(text: &str, at: usize) -> (usize, usize) {
 }
 
 /// Validate a convex polygon and orient it anticlockwise.
-fn convex_polygon(vertices: &[[f64; 2]]) -> Result<Obstacle, String> {
+pub fn convex_polygon(vertices: &[[f64; 2]]) -> Result<Obstacle, String> {
     if vertices.len() < 3 {
         return Err(format!(
             "expected at least 3 vertices, found {}",

@@ -1,12 +1,13 @@
 //! fastmpc-control never panics and never hangs: configurations are checked
-//! when a controller is made, and a setter that could do nothing does not
-//! exist (issue 13, defects 2 and 8).
+//! when a controller is made, a setter that could do nothing does not exist
+//! (issue 13, defects 2 and 8), and a fuzz test drives both controllers and
+//! the route planner from random states, degenerate obstacles and input that
+//! is not finite (issue 11, item 1).
 
 use fastmpc_control::controller::{ControllerConfig, PolygonController};
 use fastmpc_control::estimator::AxisEstimate;
 use fastmpc_control::mpc::{Model, Mpc, PLANAR_NX, Polytopes, Setup, SolveStatus};
 use fastmpc_control::polygon::{FACES, PolygonConfig, PolygonConvexifier};
-use fastmpc_control::{Segment, Vec2};
 
 fastmpc_control::generated_axis_mpc!(PlainAxis, fastmpc_generated::ardrone_axis);
 
@@ -15,7 +16,7 @@ fastmpc_control::generated_axis_mpc!(PlainAxis, fastmpc_generated::ardrone_axis)
 fn set_iterations_sets_the_iterations() {
     use fastmpc_control::mpc::{PositionBounds, Setup};
     let mut solver = PlainAxis::new();
-    solver.set_iterations(2);
+    solver.set_iterations(2).expect("2 iterations are in range");
     let setup = Setup {
         x0: [0.0; 4],
         w: [0.0; 4],
@@ -37,6 +38,11 @@ fn set_iterations_sets_the_iterations() {
     let s = direct.solve_with_iterations(&p, 2);
     assert_eq!(s.iterations, 2);
     assert_eq!(solver.inputs()[0][0], direct.inputs()[0][0]);
+    // Counts the solver cannot do are refused and change nothing.
+    for n in [0, m::MAX_ITERATIONS + 1] {
+        assert!(solver.set_iterations(n).is_err(), "{n} iterations accepted");
+        assert_eq!(solver.iterations(), 2);
+    }
 }
 
 /// A planar solver whose outputs are the last two states: the controller
@@ -96,40 +102,91 @@ fn at_rest(p: f64) -> AxisEstimate {
 }
 
 /// Defect 8: a model whose position rows are not followed by a velocity
-/// state made `PolygonController::step` index out of range.
+/// state made `PolygonController::step` index out of range (`w[iy + 1]`);
+/// such a model is refused when the controller is made.
 #[test]
-fn polygon_controller_with_odd_outputs_does_not_panic() {
-    let result = std::panic::catch_unwind(|| {
-        let mut c = PolygonController::new(
-            OddOutputs::new(),
-            PolygonConfig::default(),
-            ControllerConfig::default(),
-        );
-        let faces: [Segment; 0] = [];
-        c.step([at_rest(1.0), at_rest(1.0)], Vec2::new(2.0, 2.0), &faces)
-            .0
-            .u
-    });
-    assert!(result.is_ok(), "the controller panicked");
+fn polygon_controller_refuses_a_model_without_its_state_layout() {
+    let result = PolygonController::new(
+        OddOutputs::new(),
+        PolygonConfig::default(),
+        ControllerConfig::default(),
+    );
+    let error = result.err().expect("the odd model is refused");
+    assert_eq!(error.field, "PlanarMpc::model().c");
+    // The shipped planar model has the layout.
+    let shipped = fastmpc::solvers::SolverChoice::GENERATED
+        .planar()
+        .expect("a solver");
+    assert!(
+        PolygonController::new(shipped, PolygonConfig::default(), ControllerConfig::default())
+            .is_ok()
+    );
 }
 
-/// Defect 8: `heading_step: 0` made the heading search loop `usize::MAX` times.
+/// Defect 8: `heading_step: 0` made the heading search loop `usize::MAX`
+/// times; every shape and loop setting out of range is refused.
 #[test]
-fn zero_heading_step_does_not_hang() {
-    let (done, finished) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let mut c = PolygonConvexifier::new(PolygonConfig {
-            heading_step: 0.0,
-            ..PolygonConfig::default()
-        });
-        let faces: [Segment; 0] = [];
-        let r = c.regions::<20>(Vec2::new(1.0, 1.0), Vec2::new(2.0, 2.0), None, &faces);
-        let _ = done.send(r.setpoint);
-    });
-    assert!(
-        finished
-            .recv_timeout(std::time::Duration::from_secs(60))
-            .is_ok(),
-        "the heading search did not finish in a minute"
+fn configurations_out_of_range_are_refused() {
+    let shape = PolygonConfig::default();
+    assert!(PolygonConvexifier::new(shape).is_ok());
+    let bad_shapes = [
+        ("PolygonConfig.heading_step", PolygonConfig { heading_step: 0.0, ..shape }),
+        ("PolygonConfig.heading_step", PolygonConfig { heading_step: f64::NAN, ..shape }),
+        ("PolygonConfig.heading_step", PolygonConfig { heading_step: -0.1, ..shape }),
+        ("PolygonConfig.sensing_radius", PolygonConfig { sensing_radius: 0.0, ..shape }),
+        ("PolygonConfig.rear_extension", PolygonConfig { rear_extension: 2.0, ..shape }),
+        ("PolygonConfig.half_angle", PolygonConfig { half_angle: 2.0, ..shape }),
+        ("PolygonConfig.hysteresis", PolygonConfig { hysteresis: f64::INFINITY, ..shape }),
+    ];
+    for (field, bad) in bad_shapes {
+        let error = PolygonConvexifier::new(bad).err().expect("refused");
+        assert_eq!(error.field, field, "{bad:?}");
+    }
+    let solvers = fastmpc::solvers::SolverChoice::GENERATED;
+    for filter in [0.0, -1.0, 1.5, f64::NAN] {
+        let config = ControllerConfig {
+            disturbance_filter: filter,
+            ..ControllerConfig::default()
+        };
+        let planar = PolygonController::new(solvers.planar().expect("a solver"), shape, config);
+        assert_eq!(
+            planar.err().map(|e| e.field),
+            Some("ControllerConfig.disturbance_filter")
+        );
+        let axes = [solvers.axis().expect("a solver"), solvers.axis().expect("a solver")];
+        let orthogonal =
+            fastmpc_control::OrthogonalController::new(axes, unit_arena(), config);
+        assert_eq!(
+            orthogonal.err().map(|e| e.field),
+            Some("ControllerConfig.disturbance_filter")
+        );
+    }
+    let empty = fastmpc_control::Rect::new(Vec2::new(1.0, 1.0), Vec2::new(1.0, 3.0));
+    let axes = [solvers.axis().expect("a solver"), solvers.axis().expect("a solver")];
+    let orthogonal =
+        fastmpc_control::OrthogonalController::new(axes, empty, ControllerConfig::default());
+    assert_eq!(orthogonal.err().map(|e| e.field), Some("OrthogonalConvexifier.arena"));
+    use fastmpc_control::estimator::{AxisKalman, EstimatorConfig};
+    use fastmpc_control::vehicle::AxisDynamics;
+    let estimator = EstimatorConfig {
+        dt: 0.0,
+        ..EstimatorConfig::default()
+    };
+    assert_eq!(
+        AxisKalman::new(&AxisDynamics::AR_DRONE, &estimator).err().map(|e| e.field),
+        Some("EstimatorConfig.dt")
     );
+    use fastmpc_control::route::{RouteConfig, RoutePlanner};
+    let route = RouteConfig {
+        replan_steps: 0,
+        ..RouteConfig::default()
+    };
+    assert_eq!(
+        RoutePlanner::new(route).err().map(|e| e.field),
+        Some("RouteConfig.replan_steps")
+    );
+}
+
+fn unit_arena() -> fastmpc_control::Rect {
+    fastmpc_control::Rect::new(Vec2::new(0.0, 0.0), Vec2::new(5.0, 5.0))
 }

@@ -6,6 +6,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
+use fastmpc_control::FaceMap;
 use fastmpc_control::geometry::{Rect, Segment, Vec2};
 use fastmpc_control::orthogonal::{Expansion, OrthogonalConvexifier};
 use fastmpc_control::polygon::{PolygonConfig, PolygonConvexifier, Quad};
@@ -73,7 +74,7 @@ fn overlap_area(a: &Rect, b: &Rect) -> f64 {
 fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let arena = ARENA.inflated(-MARGIN);
-    let convexifier = OrthogonalConvexifier::new(arena);
+    let convexifier = OrthogonalConvexifier::new(arena).expect("a valid arena");
     let mut expanded = 0;
     let mut checked = 0;
     for _field in 0..300 {
@@ -156,8 +157,9 @@ fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
     );
 }
 
-/// Random convex obstacles: rotated rectangles and triangles, as faces.
-fn random_faces(rng: &mut ChaCha8Rng, n: usize) -> (Vec<Vec<Vec2>>, Vec<Segment>) {
+/// Random convex obstacles: rotated rectangles and triangles, as faces
+/// (grouped by obstacle: the ends of each group), then the arena's walls.
+fn random_faces(rng: &mut ChaCha8Rng, n: usize) -> (Vec<Vec<Vec2>>, Vec<Segment>, Vec<usize>) {
     let mut polygons = Vec::new();
     for _ in 0..n {
         let c = Vec2::new(rng.random_range(0.3..4.7), rng.random_range(0.3..4.7));
@@ -188,13 +190,15 @@ fn random_faces(rng: &mut ChaCha8Rng, n: usize) -> (Vec<Vec<Vec2>>, Vec<Segment>
         );
     }
     let mut faces = Vec::new();
+    let mut ends = Vec::new();
     for p in &polygons {
         for i in 0..p.len() {
             faces.push(Segment::new(p[i], p[(i + 1) % p.len()]));
         }
+        ends.push(faces.len());
     }
     faces.extend(ARENA.inflated(-MARGIN).sides());
-    (polygons, faces)
+    (polygons, faces, ends)
 }
 
 fn inside_convex(polygon: &[Vec2], p: Vec2) -> bool {
@@ -281,9 +285,10 @@ fn polygon_regions_never_contain_a_visible_face() {
     let mut stages = 0;
     for field in 0..150 {
         let n = rng.random_range(2..9);
-        let (polygons, faces) = random_faces(&mut rng, n);
+        let (polygons, faces, ends) = random_faces(&mut rng, n);
+        let map = FaceMap::new(&faces, &ends, arena).expect("a valid map");
         let blocked = |p: Vec2| polygons.iter().any(|poly| inside_convex(poly, p));
-        let mut convexifier = PolygonConvexifier::new(config);
+        let mut convexifier = PolygonConvexifier::new(config).expect("a valid shape");
         for trial in 0..6 {
             let position = free_point(&mut rng, &arena, blocked);
             let target = free_point(&mut rng, &arena, blocked);
@@ -298,7 +303,7 @@ fn polygon_regions_never_contain_a_visible_face() {
                 *slot = p;
             }
             let previous = if trial % 2 == 0 { Some(&plan) } else { None };
-            let regions = convexifier.regions::<20>(position, target, previous, &faces);
+            let regions = convexifier.regions::<20>(position, target, previous, &map);
             for (k, q) in regions.stages.iter().enumerate() {
                 let what = format!("field {field} trial {trial} stage {}", k + 1);
                 check_quad(q, position, &faces, radius, &what);
@@ -338,9 +343,10 @@ fn polygon_regions_never_contain_a_visible_face() {
 fn convexifiers_do_not_allocate() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let rects = random_rects(&mut rng, 8);
-    let (_, faces) = random_faces(&mut rng, 8);
-    let orthogonal = OrthogonalConvexifier::new(ARENA.inflated(-MARGIN));
-    let mut polygon = PolygonConvexifier::new(PolygonConfig::default());
+    let (_, faces, ends) = random_faces(&mut rng, 8);
+    let map = FaceMap::new(&faces, &ends, ARENA.inflated(-MARGIN)).expect("a valid map");
+    let orthogonal = OrthogonalConvexifier::new(ARENA.inflated(-MARGIN)).expect("a valid arena");
+    let mut polygon = PolygonConvexifier::new(PolygonConfig::default()).expect("a valid shape");
     let plan = [Vec2::new(2.0, 2.0); 20];
     let before = allocations();
     let r = orthogonal.region(Vec2::new(0.3, 0.3), Vec2::new(4.5, 4.5), &rects);
@@ -348,7 +354,7 @@ fn convexifiers_do_not_allocate() {
         Vec2::new(2.0, 2.0),
         Vec2::new(4.5, 4.5),
         Some(&plan),
-        &faces,
+        &map,
     );
     let after = allocations();
     assert_eq!(after - before, 0);
@@ -357,37 +363,42 @@ fn convexifiers_do_not_allocate() {
 }
 
 #[test]
-fn control_steps_with_the_generated_solvers_do_not_allocate() {
+fn control_steps_and_the_route_planner_do_not_allocate() {
     use fastmpc_control::controller::{ControllerConfig, OrthogonalController, PolygonController};
     use fastmpc_control::estimator::AxisEstimate;
     let mut rng = ChaCha8Rng::seed_from_u64(4);
+    use fastmpc_control::route::{RouteConfig, RoutePlanner};
     let rects = random_rects(&mut rng, 6);
-    let (_, faces) = random_faces(&mut rng, 6);
+    let (_, faces, ends) = random_faces(&mut rng, 6);
     let arena = ARENA.inflated(-MARGIN);
+    let map = FaceMap::new(&faces, &ends, arena).expect("a valid map");
+    let generated = fastmpc::solvers::SolverChoice::GENERATED;
     let mut orthogonal = OrthogonalController::new(
-        [
-            fastmpc::solvers::axis_solver(),
-            fastmpc::solvers::axis_solver(),
-        ],
+        [generated.axis().expect("a solver"), generated.axis().expect("a solver")],
         arena,
         ControllerConfig::default(),
-    );
+    )
+    .expect("a valid controller");
     let mut polygon = PolygonController::new(
-        fastmpc::solvers::planar_solver(),
+        generated.planar().expect("a solver"),
         PolygonConfig::default(),
         ControllerConfig::default(),
-    );
+    )
+    .expect("a valid controller");
+    let mut planner = RoutePlanner::new(RouteConfig::default()).expect("a valid planner");
     let target = Vec2::new(4.6, 4.6);
     let mut moved = 0.0;
     let before = allocations();
     for k in 0..40 {
         let e = |p: f64| AxisEstimate { p, v: 0.1, a: 0.0 };
         let p = 0.3 + 0.01 * k as f64;
-        let a = orthogonal.step([e(p), e(p)], target, &rects);
-        let (b, _) = polygon.step([e(p), e(p)], target, &faces);
+        let carrot = planner.carrot(Vec2::new(p, p), target, &map);
+        let a = orthogonal.step([e(p), e(p)], carrot.point, &rects);
+        let (b, _) = polygon.step([e(p), e(p)], carrot.point, &map);
         moved += a.u.x.abs() + b.u.y.abs();
     }
     let after = allocations();
-    assert_eq!(after - before, 0, "allocations in 80 control steps");
+    assert_eq!(after - before, 0, "allocations in 80 control steps and 40 planner steps");
+    assert!(planner.plans() >= 2, "the planner planned {} times", planner.plans());
     assert!(moved > 0.0, "the controllers commanded something");
 }

@@ -5,7 +5,7 @@
 
 use fastmpc::flight::{Convexifier, FlightLog, FlightOptions, fly};
 use fastmpc::scenario::Scenario;
-use fastmpc::solvers;
+use fastmpc::solvers::SolverChoice;
 use fastmpc_control::Vec2;
 use fastmpc_control::mpc::{Model, Mpc};
 use rand::{Rng, SeedableRng};
@@ -54,12 +54,13 @@ where
 
 #[test]
 fn target_state_satisfies_eq_10() {
-    let (d, o) = eq10_residuals(&solvers::axis_solver(), 1);
+    let solvers = SolverChoice::GENERATED;
+    let (d, o) = eq10_residuals(&solvers.axis().expect("a solver"), 1);
     assert!(
         d <= 1e-12 && o <= 1e-12,
         "axis: dynamics {d:e}, output {o:e}"
     );
-    let (d, o) = eq10_residuals(&solvers::planar_solver(), 2);
+    let (d, o) = eq10_residuals(&solvers.planar().expect("a solver"), 2);
     assert!(
         d <= 1e-12 && o <= 1e-12,
         "planar: dynamics {d:e}, output {o:e}"
@@ -107,7 +108,7 @@ fn hover(scenario: &Scenario, convexifier: Convexifier, estimate: bool) -> f64 {
     let mut options = FlightOptions::new(convexifier);
     options.stop_after_reached_s = None;
     options.controller.disturbance_estimate = estimate;
-    let log = fly(scenario, &options);
+    let log = fly(scenario, &options).expect("a flight");
     assert_eq!(log.summary.collisions, 0);
     let e = steady_state_error(&log, scenario.target);
     println!("{} estimate {estimate}: {e} m", convexifier.name());

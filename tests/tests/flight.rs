@@ -2,14 +2,18 @@
 //! scenario's geometry directly (not through the flight's own measures),
 //! and the control crate's dependency rule.
 
-use fastmpc::flight::{Convexifier, FlightLog, FlightOptions, fly};
+use fastmpc::flight::{Convexifier, FlightLog, FlightOptions, Planner, fly};
 use fastmpc::scenario::Scenario;
 
-fn check_default_flight(convexifier: Convexifier) -> FlightLog {
+fn check_default_flight(convexifier: Convexifier, planner: Planner) -> FlightLog {
     let scenario = Scenario::default_scenario();
-    let log = fly(&scenario, &FlightOptions::new(convexifier));
+    let options = FlightOptions {
+        planner,
+        ..FlightOptions::new(convexifier)
+    };
+    let log = fly(&scenario, &options).expect("a flight");
     let s = &log.summary;
-    let name = convexifier.name();
+    let name = format!("{} {}", convexifier.name(), planner.name());
     assert!(s.reached, "{name}: target not reached: {s:?}");
     let reached = s.time_to_target_s.expect("reached has a time");
     assert!(reached <= 60.0, "{name}: reached only after {reached} s");
@@ -73,14 +77,18 @@ fn check_default_flight(convexifier: Convexifier) -> FlightLog {
 
 #[test]
 fn default_scenario_orthogonal_reaches_the_target_safely() {
-    let log = check_default_flight(Convexifier::Orthogonal);
-    assert!(log.summary.bad_statuses <= 5, "{:?}", log.summary);
+    for planner in [Planner::None, Planner::Route] {
+        let log = check_default_flight(Convexifier::Orthogonal, planner);
+        assert!(log.summary.bad_statuses <= 5, "{:?}", log.summary);
+    }
 }
 
 #[test]
 fn default_scenario_polygon_reaches_the_target_safely() {
-    let log = check_default_flight(Convexifier::Polygon);
-    assert!(log.summary.bad_statuses <= 5, "{:?}", log.summary);
+    for planner in [Planner::None, Planner::Route] {
+        let log = check_default_flight(Convexifier::Polygon, planner);
+        assert!(log.summary.bad_statuses <= 5, "{:?}", log.summary);
+    }
 }
 
 #[test]
@@ -147,7 +155,7 @@ fn polygon_scenario_is_flown_without_collision_by_both_convexifiers() {
         .expect("the shipped scenario is valid");
     assert!(scenario.obstacles.iter().any(|o| !o.rectangle));
     for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
-        let log = fly(&scenario, &FlightOptions::new(convexifier));
+        let log = fly(&scenario, &FlightOptions::new(convexifier)).expect("a flight");
         let name = convexifier.name();
         assert!(log.summary.reached, "{name}: {:?}", log.summary);
         assert_eq!(log.summary.collisions, 0, "{name}");
@@ -187,9 +195,9 @@ fn reference_solver_flies_when_asked_and_agrees_with_the_generated_one() {
     let scenario = Scenario::default_scenario();
     for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
         let mut options = FlightOptions::new(convexifier);
-        let generated = fly(&scenario, &options);
+        let generated = fly(&scenario, &options).expect("a flight");
         options.solver = SolverKind::Reference;
-        let reference = fly(&scenario, &options);
+        let reference = fly(&scenario, &options).expect("a flight");
         let name = convexifier.name();
         let json = fastmpc::report::json(&[generated.summary.clone(), reference.summary.clone()]);
         let solvers: Vec<&str> = json
@@ -213,31 +221,51 @@ fn shipped_scenario(name: &str) -> Scenario {
 }
 
 /// Issue 11, field A: the polygon convexifier entered a true obstacle
-/// (14 entries, calm air). Checked on the true track, not the flight's count.
+/// (14 entries, calm air): it slipped into an inflated obstacle in a narrow
+/// wedge and its regions, shaped about a centre inside that obstacle, held it
+/// there. Checked on the true track, not the flight's count, with and
+/// without the planner (the fix is in the convexifier).
 #[test]
 fn field_a_is_flown_without_collision() {
     let scenario = shipped_scenario("field_a");
-    for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
-        let log = fly(&scenario, &FlightOptions::new(convexifier));
-        let name = convexifier.name();
-        for p in &log.track {
-            for o in &scenario.obstacles {
-                assert!(!inside_convex(&o.vertices, *p), "{name}: inside {o:?} at {p:?}");
+    for planner in [Planner::None, Planner::Route] {
+        for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
+            let options = FlightOptions {
+                planner,
+                ..FlightOptions::new(convexifier)
+            };
+            let log = fly(&scenario, &options).expect("a flight");
+            let name = format!("{} {}", convexifier.name(), planner.name());
+            for p in &log.track {
+                for o in &scenario.obstacles {
+                    assert!(!inside_convex(&o.vertices, *p), "{name}: inside {o:?} at {p:?}");
+                }
+            }
+            assert_eq!(log.summary.collisions, 0, "{name}: {:?}", log.summary);
+            if planner == Planner::Route {
+                assert!(log.summary.reached, "{name}: {:?}", log.summary);
             }
         }
-        assert_eq!(log.summary.collisions, 0, "{name}: {:?}", log.summary);
     }
 }
 
 /// Issue 11, field B: the orthogonal controller panicked (`f64::clamp` with
-/// crossed bounds in `OrthogonalConvexifier::region_after`).
+/// crossed bounds in `OrthogonalConvexifier::region_after`: the vehicle was
+/// inside an inflated obstacle whose nearest side lay outside the arena).
 #[test]
 fn field_b_is_flown_without_panic_or_collision() {
     let scenario = shipped_scenario("field_b");
-    for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
-        let name = convexifier.name();
-        let log = std::panic::catch_unwind(|| fly(&scenario, &FlightOptions::new(convexifier)))
-            .unwrap_or_else(|_| panic!("{name}: the flight panicked"));
-        assert_eq!(log.summary.collisions, 0, "{name}: {:?}", log.summary);
+    for planner in [Planner::None, Planner::Route] {
+        for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
+            let options = FlightOptions {
+                planner,
+                ..FlightOptions::new(convexifier)
+            };
+            let name = format!("{} {}", convexifier.name(), planner.name());
+            let log = std::panic::catch_unwind(|| fly(&scenario, &options).expect("a flight"))
+                .unwrap_or_else(|_| panic!("{name}: the flight panicked"));
+            assert_eq!(log.summary.collisions, 0, "{name}: {:?}", log.summary);
+            assert!(log.summary.reached, "{name}: {:?}", log.summary);
+        }
     }
 }

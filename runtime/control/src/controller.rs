@@ -20,15 +20,29 @@
 //! start, so the next solve starts cold instead of from the point whose
 //! residual grew. Every bad solve is counted.
 //!
-//! Nothing here allocates: plans and regions are fixed-size arrays and the
-//! obstacles are borrowed slices.
+//! Input that is not finite. A state estimate, target or obstacle with a
+//! NaN or infinite number is not used: the step *brakes* (the applied input
+//! becomes 0, so the vehicle's velocity decays to rest; the plan in force
+//! and the warm starts are dropped, since the loop's picture of the state is
+//! broken) and counts it ([`StepReport::braked`], the controllers'
+//! `braked_steps`). The next finite step starts afresh.
+//!
+//! Configurations are checked when a controller is made (a filter weight
+//! out of (0, 1], a convexifier's shape, a model whose outputs are not
+//! positions followed by velocities), so that a step cannot divide by zero,
+//! loop without end or index out of range. Nothing here panics, and nothing
+//! allocates: plans and regions are fixed-size arrays and the obstacles are
+//! borrowed.
 
+use crate::config::{ConfigError, check, in_left_open};
 use crate::disturbance::DisturbanceEstimator;
 use crate::estimator::AxisEstimate;
-use crate::geometry::{Rect, Segment, Vec2};
+use crate::geometry::{Rect, Vec2};
 use crate::linalg::{mat_t_vec, mat_vec};
+use crate::map::FaceMap;
 use crate::mpc::{
-    AXIS_NX, AxisMpc, Mpc, PLANAR_NX, PlanarMpc, Polytopes, PositionBounds, Setup, SolveStatus,
+    AXIS_NX, AxisMpc, Model, Mpc, PLANAR_NX, PlanarMpc, Polytopes, PositionBounds, Setup,
+    SolveStatus,
 };
 use crate::orthogonal::{Expansion, OperatingRectangle, OrthogonalConvexifier};
 use crate::polygon::{FACES, PolygonConfig, PolygonConvexifier, PolygonRegions};
@@ -48,6 +62,17 @@ pub struct ControllerConfig {
     pub disturbance_estimate: bool,
     /// Low-pass weight of a new prediction error, in (0, 1].
     pub disturbance_filter: f64,
+}
+
+impl ControllerConfig {
+    /// `disturbance_filter` in (0, 1].
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            in_left_open(self.disturbance_filter, 0.0, 1.0),
+            "ControllerConfig.disturbance_filter",
+            "a number in (0, 1]",
+        )
+    }
 }
 
 impl Default for ControllerConfig {
@@ -75,6 +100,30 @@ pub struct StepReport {
     /// The disturbance estimate's position and velocity parts (x, y).
     pub w_position: Vec2,
     pub w_velocity: Vec2,
+    /// The input was not finite, and the step braked instead (module doc).
+    pub braked: bool,
+}
+
+impl StepReport {
+    /// The report of a step that braked at `setpoint`.
+    fn brake(setpoint: Vec2) -> StepReport {
+        StepReport {
+            u: Vec2::ZERO,
+            setpoint,
+            solves: 0,
+            bad_solves: 0,
+            prediction_error: None,
+            w_position: Vec2::ZERO,
+            w_velocity: Vec2::ZERO,
+            braked: true,
+        }
+    }
+}
+
+fn estimates_finite(estimate: &[AxisEstimate; 2]) -> bool {
+    estimate
+        .iter()
+        .all(|e| e.p.is_finite() && e.v.is_finite() && e.a.is_finite())
 }
 
 /// The plan in force: the last good solve's inputs and (absolute) states.
@@ -118,8 +167,13 @@ impl<const NX: usize, const NU: usize, const H: usize> Plan<NX, NU, H> {
     /// Predicted state `i` steps from now (`i >= 0`), `x(elapsed + i)`, held
     /// at the plan's end; `None` for "now" right after the plan was made.
     fn predicted(&self, i: usize) -> Option<[f64; NX]> {
-        let j = self.elapsed + i;
-        (self.valid && j >= 1).then(|| self.states[(j - 1).min(H - 1)])
+        let j = self.elapsed.saturating_add(i);
+        if !self.valid || j == 0 {
+            return None;
+        }
+        self.states
+            .get((j - 1).min(H.saturating_sub(1)))
+            .copied()
     }
 }
 
@@ -132,10 +186,7 @@ struct SolverLoop<const NX: usize, const NU: usize, const H: usize> {
 }
 
 impl<const NX: usize, const NU: usize, const H: usize> SolverLoop<NX, NU, H> {
-    fn new<const NY: usize>(
-        model: &crate::mpc::Model<NX, NU, NY>,
-        config: &ControllerConfig,
-    ) -> Self {
+    fn new<const NY: usize>(model: &Model<NX, NU, NY>, config: &ControllerConfig) -> Self {
         SolverLoop {
             plan: Plan::EMPTY,
             previous: None,
@@ -152,10 +203,10 @@ impl<const NX: usize, const NU: usize, const H: usize> SolverLoop<NX, NU, H> {
     fn begin<const NY: usize>(
         &mut self,
         x0: &[f64; NX],
-        model: &crate::mpc::Model<NX, NU, NY>,
+        model: &Model<NX, NU, NY>,
     ) -> ([f64; NX], Option<[f64; NX]>) {
         if self.plan.valid {
-            self.plan.elapsed += 1;
+            self.plan.elapsed = self.plan.elapsed.saturating_add(1);
         }
         let predicted_now = self.plan.predicted(0);
         let w = match self.previous {
@@ -192,9 +243,14 @@ impl<const NX: usize, const NU: usize, const H: usize> SolverLoop<NX, NU, H> {
     }
 
     fn reset(&mut self) {
+        self.forget_plan();
+        self.disturbance.reset();
+    }
+
+    /// Drop the plan in force and the prediction chain (keeps `w`).
+    fn forget_plan(&mut self) {
         self.plan = Plan::EMPTY;
         self.previous = None;
-        self.disturbance.reset();
     }
 }
 
@@ -205,27 +261,52 @@ fn shifted<const NX: usize>(x: &[f64; NX], shift: &[f64; NX]) -> [f64; NX] {
 /// Orthogonal convexifier driving two per-axis solvers (paper II.A).
 pub struct OrthogonalController<S: AxisMpc<H>, const H: usize> {
     pub solvers: [S; 2],
-    pub convexifier: OrthogonalConvexifier,
-    pub config: ControllerConfig,
+    convexifier: OrthogonalConvexifier,
+    config: ControllerConfig,
     loops: [SolverLoop<AXIS_NX, 1, H>; 2],
     u: [f64; 2],
     region: Option<OperatingRectangle>,
+    braked_steps: u32,
 }
 
 impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
-    pub fn new(solvers: [S; 2], arena: Rect, config: ControllerConfig) -> Self {
+    /// Refuses an arena without interior or a configuration out of range.
+    pub fn new(solvers: [S; 2], arena: Rect, config: ControllerConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let [sx, sy] = &solvers;
         let loops = [
-            SolverLoop::new(solvers[0].model(), &config),
-            SolverLoop::new(solvers[1].model(), &config),
+            SolverLoop::new(sx.model(), &config),
+            SolverLoop::new(sy.model(), &config),
         ];
-        OrthogonalController {
+        Ok(OrthogonalController {
+            convexifier: OrthogonalConvexifier::new(arena)?,
             solvers,
-            convexifier: OrthogonalConvexifier::new(arena),
             config,
             loops,
             u: [0.0; 2],
             region: None,
+            braked_steps: 0,
+        })
+    }
+
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// Steps that braked on input that was not finite (module doc).
+    pub fn braked_steps(&self) -> u32 {
+        self.braked_steps
+    }
+
+    fn brake(&mut self, at: Vec2) -> StepReport {
+        for (s, l) in self.solvers.iter_mut().zip(self.loops.iter_mut()) {
+            s.reset();
+            l.forget_plan();
         }
+        self.u = [0.0; 2];
+        self.region = None;
+        self.braked_steps = self.braked_steps.saturating_add(1);
+        StepReport::brake(at)
     }
 
     /// The operating rectangle of the last step.
@@ -233,9 +314,9 @@ impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
         self.region.as_ref()
     }
 
-    /// The plan in force, axis `axis`: predicted position `i` steps ahead.
+    /// The plan in force, axis `axis` (0 or 1): predicted position `i` steps ahead.
     pub fn predicted_position(&self, axis: usize, i: usize) -> Option<f64> {
-        self.loops[axis].plan.predicted(i).map(|x| x[0])
+        self.loops.get(axis)?.plan.predicted(i).map(|x| x[0])
     }
 
     pub fn reset(&mut self) {
@@ -248,7 +329,8 @@ impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
     }
 
     /// One control step from the state estimate of each axis, towards
-    /// `target`, among inflated axis-aligned `obstacles`.
+    /// `target`, among inflated axis-aligned `obstacles`. Brakes when any
+    /// of them is not finite (module doc).
     pub fn step(
         &mut self,
         estimate: [AxisEstimate; 2],
@@ -256,6 +338,12 @@ impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
         obstacles: &[Rect],
     ) -> StepReport {
         let position = Vec2::new(estimate[0].p, estimate[1].p);
+        if !(estimates_finite(&estimate)
+            && target.is_finite()
+            && obstacles.iter().all(|o| o.min.is_finite() && o.max.is_finite()))
+        {
+            return self.brake(position);
+        }
         let previous = self.region.map_or(Expansion::None, |r| r.expansion);
         let region = self
             .convexifier
@@ -269,14 +357,18 @@ impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
             prediction_error: None,
             w_position: Vec2::ZERO,
             w_velocity: Vec2::ZERO,
+            braked: false,
         };
         let mut error = Vec2::ZERO;
         let mut have_error = true;
-        for axis in 0..2 {
-            let e = estimate[axis];
-            let x0 = [e.p, e.v, e.a, self.u[axis]];
-            let solver = &mut self.solvers[axis];
-            let lp = &mut self.loops[axis];
+        let axes = estimate
+            .iter()
+            .zip(self.solvers.iter_mut())
+            .zip(self.loops.iter_mut())
+            .zip(self.u.iter_mut())
+            .enumerate();
+        for (axis, (((e, solver), lp), u)) in axes {
+            let x0 = [e.p, e.v, e.a, *u];
             let (w, predicted_now) = lp.begin(&x0, solver.model());
             match predicted_now {
                 Some(p) => error.set(axis, x0[0] - p[0]),
@@ -304,8 +396,8 @@ impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
                 report.bad_solves += 1;
             }
             let du = lp.finish(solver, &status, &x0, &shift);
-            self.u[axis] += du[0];
-            report.u.set(axis, self.u[axis]);
+            *u += du[0];
+            report.u.set(axis, *u);
         }
         report.prediction_error = have_error.then_some(error);
         report
@@ -315,28 +407,64 @@ impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
 /// Non-orthogonal convexifier driving the planar solver (paper II.B).
 pub struct PolygonController<S: PlanarMpc<H>, const H: usize> {
     pub solver: S,
-    pub convexifier: PolygonConvexifier,
-    pub config: ControllerConfig,
+    convexifier: PolygonConvexifier,
+    config: ControllerConfig,
     lp: SolverLoop<PLANAR_NX, 2, H>,
     u: [f64; 2],
-    /// State indices of p_x and p_y (from C).
+    /// State indices of p_x and p_y (from C); v_x and v_y follow them.
     position_index: [usize; 2],
+    braked_steps: u32,
+}
+
+/// States per axis of the planar model: `(p v a u)`.
+const AXIS_BLOCK: usize = 4;
+
+/// The state layout the planar loop needs: each output row of `C` picks one
+/// state (a single entry 1) that starts a block `(p v a u)` of that axis,
+/// and the two blocks do not overlap; the index of each position.
+fn planar_positions(c: &[[f64; PLANAR_NX]; 2]) -> Result<[usize; 2], ConfigError> {
+    let error = ConfigError {
+        field: "PlanarMpc::model().c",
+        expected: "two rows, each a single 1 picking the position of a (p v a u) block of the state, the blocks apart",
+    };
+    let pick = |row: &[f64; PLANAR_NX]| {
+        let mut nonzero = row.iter().enumerate().filter(|(_, v)| **v != 0.0);
+        match (nonzero.next(), nonzero.next()) {
+            (Some((j, v)), None) if *v == 1.0 && j + AXIS_BLOCK <= PLANAR_NX => Some(j),
+            _ => None,
+        }
+    };
+    match (pick(&c[0]), pick(&c[1])) {
+        (Some(x), Some(y)) if x.abs_diff(y) >= AXIS_BLOCK => Ok([x, y]),
+        _ => Err(error),
+    }
 }
 
 impl<S: PlanarMpc<H>, const H: usize> PolygonController<S, H> {
-    pub fn new(solver: S, shape: PolygonConfig, config: ControllerConfig) -> Self {
+    /// Refuses a shape or configuration out of range and a model whose
+    /// outputs are not positions followed by velocities.
+    pub fn new(solver: S, shape: PolygonConfig, config: ControllerConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let position_index = planar_positions(&solver.model().c)?;
         let lp = SolverLoop::new(solver.model(), &config);
-        let c = &solver.model().c;
-        let position_index =
-            core::array::from_fn(|r| (0..PLANAR_NX).find(|&j| c[r][j] != 0.0).unwrap_or(0));
-        PolygonController {
+        Ok(PolygonController {
+            convexifier: PolygonConvexifier::new(shape)?,
             solver,
-            convexifier: PolygonConvexifier::new(shape),
             config,
             lp,
             u: [0.0; 2],
             position_index,
-        }
+            braked_steps: 0,
+        })
+    }
+
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// Steps that braked on input that was not finite (module doc).
+    pub fn braked_steps(&self) -> u32 {
+        self.braked_steps
     }
 
     pub fn reset(&mut self) {
@@ -348,31 +476,40 @@ impl<S: PlanarMpc<H>, const H: usize> PolygonController<S, H> {
 
     /// The plan in force: predicted position `i` steps ahead.
     pub fn predicted_position(&self, i: usize) -> Option<Vec2> {
-        self.lp
-            .plan
-            .predicted(i)
-            .map(|x| Vec2::new(x[self.position_index[0]], x[self.position_index[1]]))
+        let [ix, iy] = self.position_index;
+        let x = self.lp.plan.predicted(i)?;
+        Some(Vec2::new(*x.get(ix)?, *x.get(iy)?))
     }
 
     /// One control step from the state estimate of each axis, towards
-    /// `target`, among inflated obstacle `faces`; also returns the regions.
+    /// `target`, among the inflated obstacles of `map`; also returns the
+    /// regions (`None` when the step braked on input that was not finite).
     pub fn step(
         &mut self,
         estimate: [AxisEstimate; 2],
         target: Vec2,
-        faces: &[Segment],
-    ) -> (StepReport, PolygonRegions<H>) {
+        map: &FaceMap,
+    ) -> (StepReport, Option<PolygonRegions<H>>) {
         let position = Vec2::new(estimate[0].p, estimate[1].p);
-        let x0 = [
-            estimate[0].p,
-            estimate[0].v,
-            estimate[0].a,
-            self.u[0],
-            estimate[1].p,
-            estimate[1].v,
-            estimate[1].a,
-            self.u[1],
-        ];
+        if !(estimates_finite(&estimate) && target.is_finite()) {
+            self.solver.reset();
+            self.lp.forget_plan();
+            self.convexifier.reset();
+            self.u = [0.0; 2];
+            self.braked_steps = self.braked_steps.saturating_add(1);
+            return (StepReport::brake(position), None);
+        }
+        // The layout of `planar_positions`: (p v a u) per axis, in C's order.
+        let [ix, iy] = self.position_index;
+        let mut x0 = [0.0; PLANAR_NX];
+        for (index, (e, u)) in [ix, iy].into_iter().zip(estimate.iter().zip(self.u)) {
+            let block: [f64; AXIS_BLOCK] = [e.p, e.v, e.a, u];
+            for (k, value) in block.into_iter().enumerate() {
+                if let Some(slot) = x0.get_mut(index + k) {
+                    *slot = value;
+                }
+            }
+        }
         let (w, predicted_now) = self.lp.begin(&x0, self.solver.model());
         // Previous plan's positions for times t .. t+H-1 (step 6 of polygon.rs).
         let previous: Option<[Vec2; H]> = self
@@ -382,15 +519,15 @@ impl<S: PlanarMpc<H>, const H: usize> PolygonController<S, H> {
             .then(|| core::array::from_fn(|i| self.predicted_position(i).unwrap_or(position)));
         let regions = self
             .convexifier
-            .regions(position, target, previous.as_ref(), faces);
+            .regions(position, target, previous.as_ref(), map);
         let setpoint = [regions.setpoint.x, regions.setpoint.y];
         let target_state = self.solver.target_state(&setpoint, &w);
         let shift = match self.config.formulation {
             Formulation::Tracking => [0.0; PLANAR_NX],
             Formulation::Regulation => mat_t_vec(&self.solver.model().c, &setpoint),
         };
-        let shift_position =
-            Vec2::new(shift[self.position_index[0]], shift[self.position_index[1]]);
+        let at = |x: &[f64; PLANAR_NX], i: usize| x.get(i).copied().unwrap_or(0.0);
+        let shift_position = Vec2::new(at(&shift, ix), at(&shift, iy));
         let mut polytopes = Polytopes::<FACES, H>::open();
         for (k, quad) in regions.stages.iter().enumerate() {
             for (i, face) in quad.faces.iter().enumerate() {
@@ -405,18 +542,20 @@ impl<S: PlanarMpc<H>, const H: usize> PolygonController<S, H> {
         };
         let status = self.solver.solve(&setup, &polytopes);
         let du = self.lp.finish(&mut self.solver, &status, &x0, &shift);
-        self.u[0] += du[0];
-        self.u[1] += du[1];
-        let [ix, iy] = self.position_index;
+        for (u, d) in self.u.iter_mut().zip(du) {
+            *u += d;
+        }
         let report = StepReport {
             u: Vec2::new(self.u[0], self.u[1]),
             setpoint: regions.setpoint,
             solves: 1,
             bad_solves: u32::from(!status.good),
-            prediction_error: predicted_now.map(|p| Vec2::new(x0[ix] - p[ix], x0[iy] - p[iy])),
-            w_position: Vec2::new(w[ix], w[iy]),
-            w_velocity: Vec2::new(w[ix + 1], w[iy + 1]),
+            prediction_error: predicted_now
+                .map(|p| Vec2::new(at(&x0, ix) - at(&p, ix), at(&x0, iy) - at(&p, iy))),
+            w_position: Vec2::new(at(&w, ix), at(&w, iy)),
+            w_velocity: Vec2::new(at(&w, ix + 1), at(&w, iy + 1)),
+            braked: false,
         };
-        (report, regions)
+        (report, Some(regions))
     }
 }

@@ -8,24 +8,34 @@
 //! and kept at zero; that also keeps eq. 10 consistent, whose row for them
 //! reads `0 = w_i`.
 
-/// First-order low-pass estimate of `w`.
+use crate::math::clamp;
+
+/// First-order low-pass estimate of `w`. A prediction error that is not
+/// finite (or would make `w` so) is skipped: `w` keeps its last value.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DisturbanceEstimator<const NX: usize> {
     w: [f64; NX],
     /// Weight of a new prediction error, in (0, 1]; 1 means no filtering.
-    pub filter: f64,
+    filter: f64,
     /// Off: `w` stays zero.
     pub enabled: bool,
     exact: [bool; NX],
 }
 
 impl<const NX: usize> DisturbanceEstimator<NX> {
+    /// `filter` is limited to (0, 1] (NaN becomes 1, no filtering); the
+    /// controllers refuse a value outside it before they get here.
     pub fn new(a: &[[f64; NX]; NX], filter: f64, enabled: bool) -> Self {
+        let filter = if filter.is_nan() {
+            1.0
+        } else {
+            clamp(filter, f64::MIN_POSITIVE, 1.0)
+        };
         let exact =
             core::array::from_fn(|i| (0..NX).all(|j| a[i][j] == if i == j { 1.0 } else { 0.0 }));
         DisturbanceEstimator {
             w: [0.0; NX],
-            filter: filter.clamp(f64::MIN_POSITIVE, 1.0),
+            filter,
             enabled,
             exact,
         }
@@ -40,7 +50,10 @@ impl<const NX: usize> DisturbanceEstimator<NX> {
                 } else {
                     measured[i] - predicted[i]
                 };
-                self.w[i] += self.filter * (raw - self.w[i]);
+                let next = self.w[i] + self.filter * (raw - self.w[i]);
+                if next.is_finite() {
+                    self.w[i] = next;
+                }
             }
         }
         self.w

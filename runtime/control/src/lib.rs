@@ -11,19 +11,25 @@
 // Matrix and vector formulas read best with explicit indices.
 #![allow(clippy::needless_range_loop)]
 
+pub mod config;
 pub mod controller;
 pub mod disturbance;
 pub mod estimator;
 pub mod geometry;
 pub mod linalg;
-mod math;
+pub mod map;
+pub mod math;
 pub mod mpc;
 pub mod orthogonal;
 pub mod polygon;
+pub mod route;
 pub mod vehicle;
 
 pub use controller::{
     ControllerConfig, Formulation, OrthogonalController, PolygonController, StepReport,
 };
+pub use config::ConfigError;
 pub use geometry::{HalfPlane, Rect, Segment, Vec2};
+pub use map::FaceMap;
+pub use route::{Carrot, RouteConfig, RoutePlanner, RouteStatus};
 pub use mpc::{AxisMpc, Mpc, PlanarMpc, Polytopes, PositionBounds, Setup, SolveStatus};

@@ -1,4 +1,5 @@
-//! The few `f64` functions `core` lacks, through `libm` so the crate stays `no_std`.
+//! The few `f64` functions `core` lacks, through `libm` so the crate stays
+//! `no_std`, and a clamp that cannot panic.
 
 pub fn sqrt(x: f64) -> f64 {
     libm::sqrt(x)
@@ -14,4 +15,18 @@ pub fn sin(x: f64) -> f64 {
 
 pub fn cos(x: f64) -> f64 {
     libm::cos(x)
+}
+
+/// `x` limited to `[lo, hi]`. Unlike `f64::clamp` it never panics: with
+/// crossed bounds (`lo > hi`) the result is `hi` for any `x >= lo` and `lo`
+/// below it, and a NaN `x` stays NaN (callers check finiteness where it
+/// matters).
+pub fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
+    if x < lo {
+        lo
+    } else if x > hi {
+        hi
+    } else {
+        x
+    }
 }

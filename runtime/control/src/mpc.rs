@@ -1,6 +1,6 @@
 //! What the control loop needs from an MPC solver, whoever implements it
-//! (the generated modules through [`generated_axis_mpc!`] and
-//! [`generated_planar_mpc!`], or an adapter around the reference solver).
+//! (the generated modules through [`crate::generated_axis_mpc!`] and
+//! [`crate::generated_planar_mpc!`], or an adapter around the reference solver).
 //!
 //! Sizes are const generics so the loop stays allocation-free: `NX` states,
 //! `NU` decisions (input changes), `NY` outputs (positions), horizon `H`.
@@ -106,34 +106,26 @@ impl<const H: usize, T> PlanarMpc<H> for T where
 /// Wraps a generated per-axis module in a new type `$name` implementing
 /// [`AxisMpc`]. Assumes only the generator's module API: `Params` (with
 /// `zeroed()` and the fields `x0`, `w`, `target`, `lower_p`, `upper_p`),
-/// `Solver` (`new`, `solve`, `inputs`, `states`, `reset`), `Status`
-/// (`is_good()` and its fields), `target_state`, and the constants `A`, `B`,
-/// `C`, `NX`, `NU`, `NY`, `HORIZON`. The plan is copied out after each solve
-/// (so `inputs`/`states` may return arrays or references).
+/// `Solver` (`new`, `solve_with_iterations`, `inputs`, `states`, `reset`),
+/// `Status` (`is_good()` and its fields), `target_state`, and the constants
+/// `A`, `B`, `C`, `NX`, `NU`, `NY`, `HORIZON`, `ITERATIONS`,
+/// `MAX_ITERATIONS`. The plan is copied out after each solve (so
+/// `inputs`/`states` may return arrays or references).
+///
+/// Every solve runs `iterations()` Newton iterations: the spec's
+/// `ITERATIONS` until `set_iterations` changes it (1 to `MAX_ITERATIONS`;
+/// other counts are refused, never silently ignored).
 ///
 /// `fastmpc_control::generated_axis_mpc!(pub AxisSolver, fastmpc_generated::ardrone_axis);`
-///
-/// With a trailing `, with_iterations` the type also gets
-/// `set_iterations(n)`, which makes it call `Solver::solve_with_iterations`
-/// (an addition to that API) instead of `solve`.
 #[macro_export]
 macro_rules! generated_axis_mpc {
     ($vis:vis $name:ident, $($m:ident)::+) => {
         $crate::generated_mpc!(@wrap $vis $name, [$($m)::+], $crate::mpc::PositionBounds,
-            |solver, params, _iterations| solver.solve(&params),
-            |params, c| { params.lower_p = c.lower; params.upper_p = c.upper; });
-    };
-    ($vis:vis $name:ident, $($m:ident)::+, with_iterations) => {
-        $crate::generated_mpc!(@wrap $vis $name, [$($m)::+], $crate::mpc::PositionBounds,
-            |solver, params, iterations| match iterations {
-                Some(n) => solver.solve_with_iterations(&params, n),
-                None => solver.solve(&params),
-            },
             |params, c| { params.lower_p = c.lower; params.upper_p = c.upper; });
     };
 }
 
-/// Wraps a generated planar module (as [`generated_axis_mpc!`], with the
+/// Wraps a generated planar module (as [`crate::generated_axis_mpc!`], with the
 /// fields `polytope0_a` and `polytope0_b` instead of the position bounds)
 /// in a new type `$name` implementing [`PlanarMpc`].
 ///
@@ -143,33 +135,22 @@ macro_rules! generated_planar_mpc {
     ($vis:vis $name:ident, $($m:ident)::+) => {
         $crate::generated_mpc!(@wrap $vis $name, [$($m)::+],
             $crate::mpc::Polytopes<{ $crate::polygon::FACES }, { $($m)::+::HORIZON }>,
-            |solver, params, _iterations| solver.solve(&params),
-            |params, c| { params.polytope0_a = c.a; params.polytope0_b = c.b; });
-    };
-    ($vis:vis $name:ident, $($m:ident)::+, with_iterations) => {
-        $crate::generated_mpc!(@wrap $vis $name, [$($m)::+],
-            $crate::mpc::Polytopes<{ $crate::polygon::FACES }, { $($m)::+::HORIZON }>,
-            |solver, params, iterations| match iterations {
-                Some(n) => solver.solve_with_iterations(&params, n),
-                None => solver.solve(&params),
-            },
             |params, c| { params.polytope0_a = c.a; params.polytope0_b = c.b; });
     };
 }
 
-/// The shared body of [`generated_axis_mpc!`] and [`generated_planar_mpc!`].
+/// The shared body of [`crate::generated_axis_mpc!`] and [`crate::generated_planar_mpc!`].
 #[doc(hidden)]
 #[macro_export]
 macro_rules! generated_mpc {
     (@wrap $vis:vis $name:ident, [$($m:ident)::+], $constraints:ty,
-        |$solver:ident, $params:ident, $iterations:ident| $solve:expr,
         |$p:ident, $c:ident| $fill:block) => {
         /// A generated solver behind [`fastmpc_control::mpc::Mpc`].
         $vis struct $name {
             solver: $($m)::+::Solver,
             inputs: [[f64; $($m)::+::NU]; $($m)::+::HORIZON],
             states: [[f64; $($m)::+::NX]; $($m)::+::HORIZON],
-            iterations: ::core::option::Option<usize>,
+            iterations: usize,
         }
 
         #[allow(dead_code)]
@@ -182,13 +163,29 @@ macro_rules! generated_mpc {
                     solver: $($m)::+::Solver::new(),
                     inputs: [[0.0; $($m)::+::NU]; $($m)::+::HORIZON],
                     states: [[0.0; $($m)::+::NX]; $($m)::+::HORIZON],
-                    iterations: ::core::option::Option::None,
+                    iterations: $($m)::+::ITERATIONS,
                 }
             }
 
-            /// Newton iterations per solve (only with `with_iterations`).
-            pub fn set_iterations(&mut self, iterations: usize) {
-                self.iterations = ::core::option::Option::Some(iterations);
+            /// Newton iterations per solve from now on, 1 to `MAX_ITERATIONS`
+            /// (anything else is refused and changes nothing).
+            pub fn set_iterations(
+                &mut self,
+                iterations: usize,
+            ) -> ::core::result::Result<(), $crate::config::ConfigError> {
+                if iterations == 0 || iterations > $($m)::+::MAX_ITERATIONS {
+                    return ::core::result::Result::Err($crate::config::ConfigError {
+                        field: "set_iterations",
+                        expected: "1 to the module's MAX_ITERATIONS Newton iterations",
+                    });
+                }
+                self.iterations = iterations;
+                ::core::result::Result::Ok(())
+            }
+
+            /// Newton iterations per solve.
+            pub fn iterations(&self) -> usize {
+                self.iterations
             }
         }
 
@@ -220,18 +217,16 @@ macro_rules! generated_mpc {
                 setup: &$crate::mpc::Setup<{ $($m)::+::NX }>,
                 constraints: &Self::Constraints,
             ) -> $crate::mpc::SolveStatus {
-                let mut $params = $($m)::+::Params::zeroed();
-                $params.x0 = setup.x0;
-                $params.w = setup.w;
-                $params.target = setup.target;
+                let mut params = $($m)::+::Params::zeroed();
+                params.x0 = setup.x0;
+                params.w = setup.w;
+                params.target = setup.target;
                 {
-                    let $p = &mut $params;
+                    let $p = &mut params;
                     let $c = constraints;
                     $fill
                 }
-                let $iterations = self.iterations;
-                let $solver = &mut self.solver;
-                let status = $solve;
+                let status = self.solver.solve_with_iterations(&params, self.iterations);
                 #[allow(clippy::clone_on_copy)]
                 {
                     self.inputs = self.solver.inputs().clone();

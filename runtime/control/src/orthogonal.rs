@@ -10,10 +10,14 @@
 //!    on the other axis. The result's interior meets no obstacle: an obstacle
 //!    not separated in x (it straddles `r_x`) is separated in y, unless the
 //!    vehicle is inside it.
-//! 2. **Vehicle inside an inflated obstacle** (the paper does not say): the
-//!    construction starts from the nearest point of that obstacle's boundary
-//!    instead, so the rectangle stays obstacle-free and the soft position
-//!    bounds pull the vehicle out.
+//! 2. **Vehicle inside an inflated obstacle or outside the arena** (the
+//!    paper does not say): the construction starts from the nearest point
+//!    that is in the arena and outside every obstacle instead
+//!    ([`crate::geometry::nearest_free_point`]: overlapping obstacles and
+//!    walls included), so the rectangle stays obstacle-free, its sides stay
+//!    in order (`min <= max`), and the soft position bounds pull the vehicle
+//!    out. When no point is free the rectangle is that clamped position
+//!    alone and the setpoint is it: the vehicle holds still.
 //! 3. **Expansion towards the destination.** The primary axis is the one
 //!    along which `|target - r|` is larger (x on a tie); in the loop, the
 //!    previous step's expansion axis stays primary until the other axis's
@@ -30,7 +34,8 @@
 //! 4. **Setpoint.** The target if it is inside the (expanded) rectangle, else
 //!    the rectangle's nearest point to it (the target clamped to it).
 
-use crate::geometry::{Rect, Vec2};
+use crate::config::{ConfigError, check};
+use crate::geometry::{ConvexObstacles, Rect, Vec2, nearest_free_point};
 
 /// How much further the target must be along the other axis before the
 /// primary axis changes from the previous step's expansion axis (m).
@@ -62,13 +67,24 @@ pub struct OperatingRectangle {
 /// Builds [`OperatingRectangle`]s inside an arena.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OrthogonalConvexifier {
-    /// The flyable area (already shrunk by the margin).
-    pub arena: Rect,
+    arena: Rect,
 }
 
 impl OrthogonalConvexifier {
-    pub fn new(arena: Rect) -> Self {
-        OrthogonalConvexifier { arena }
+    /// `arena` is the flyable area (already shrunk by the margin): finite,
+    /// with `min` below `max` on both axes.
+    pub fn new(arena: Rect) -> Result<Self, ConfigError> {
+        check(
+            arena.is_valid() && arena.min.x < arena.max.x && arena.min.y < arena.max.y,
+            "OrthogonalConvexifier.arena",
+            "finite corners with min below max on both axes",
+        )?;
+        Ok(OrthogonalConvexifier { arena })
+    }
+
+    /// The flyable area.
+    pub fn arena(&self) -> Rect {
+        self.arena
     }
 
     /// The operating rectangle for a vehicle at `position` heading for
@@ -88,6 +104,16 @@ impl OrthogonalConvexifier {
         previous: Expansion,
     ) -> OperatingRectangle {
         let r = self.reference_point(position, obstacles);
+        if obstacles.any_contains(r, 0.0) {
+            // No free point: hold still (step 2).
+            let here = Rect::new(r, r);
+            return OperatingRectangle {
+                rect: here,
+                initial: here,
+                expansion: Expansion::None,
+                setpoint: r,
+            };
+        }
         let initial = self.initial(r, obstacles);
         let (dx, dy) = ((target.x - r.x).abs(), (target.y - r.y).abs());
         let primary = match previous {
@@ -113,30 +139,19 @@ impl OrthogonalConvexifier {
             rect,
             initial,
             expansion,
-            setpoint: rect.clamp(target),
+            setpoint: rect.nearest_point(target),
         }
     }
 
-    /// `position`, or the nearest boundary point of the first inflated
-    /// obstacle that contains it (step 2 above).
+    /// `position`, or the nearest point in the arena outside every
+    /// obstacle (step 2 above). Eq. 2-5 from a point in the arena that no
+    /// obstacle strictly contains give `min <= r <= max` on both axes.
     fn reference_point(&self, position: Vec2, obstacles: &[Rect]) -> Vec2 {
-        let mut r = self.arena.clamp(position);
-        if let Some(o) = obstacles.iter().find(|o| o.contains_strictly(r)) {
-            let exits = [
-                (r.x - o.min.x, Vec2::new(o.min.x, r.y)),
-                (o.max.x - r.x, Vec2::new(o.max.x, r.y)),
-                (r.y - o.min.y, Vec2::new(r.x, o.min.y)),
-                (o.max.y - r.y, Vec2::new(r.x, o.max.y)),
-            ];
-            let mut best = exits[0];
-            for e in exits {
-                if e.0 < best.0 {
-                    best = e;
-                }
-            }
-            r = best.1;
+        let r = self.arena.nearest_point(position);
+        if !obstacles.any_contains(r, 0.0) {
+            return r;
         }
-        r
+        nearest_free_point(position, self.arena, obstacles, 0.0).unwrap_or(r)
     }
 
     /// Eq. 2-5 from reference point `r`.

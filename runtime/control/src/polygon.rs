@@ -47,11 +47,29 @@
 //!    paper's cone "towards the setpoint"), or keeps the chosen heading when
 //!    its centre is within [`MIN_TURN_DISTANCE`] of it. All are shrunk
 //!    against the same visible faces and the sensing disc about `p`.
+//! 7. **Centres inside an obstacle** (the paper does not say): a region is
+//!    shaped about its centre and shrunk until no face enters it, so about a
+//!    centre inside an inflated obstacle it would lie wholly inside that
+//!    obstacle, and the soft rows would hold the vehicle there (issue 11's
+//!    field A: the vehicle slipped into an inflated obstacle in a narrow
+//!    wedge and then wandered into the true one). Every centre (the vehicle
+//!    for stage 1, the previous plan's positions for the others) that is
+//!    inside an obstacle of the map or outside its arena is moved to the
+//!    nearest point [`ESCAPE_CLEARANCE`] outside every obstacle
+//!    ([`crate::geometry::nearest_free_point`]); the rows then pull the
+//!    vehicle out. With no free point at all the centre stays.
 
+use crate::config::{ConfigError, check, in_left_open};
 use crate::geometry::{
-    HalfPlane, Segment, Vec2, nearest_point_of_convex_polygon, ray_exit_from_disc,
+    ConvexObstacles, HalfPlane, Segment, Vec2, nearest_free_point,
+    nearest_point_of_convex_polygon, ray_exit_from_disc,
 };
+use crate::map::FaceMap;
 use crate::math::{cos, sin, sqrt};
+
+/// How far outside every obstacle a region centre that was inside one is
+/// moved (m, step 7): far enough for a region of a few centimetres.
+pub const ESCAPE_CLEARANCE: f64 = 0.02;
 
 /// Below this distance from the setpoint a stage keeps the chosen heading
 /// instead of turning towards the setpoint (m).
@@ -60,19 +78,54 @@ pub const MIN_TURN_DISTANCE: f64 = 0.1;
 /// Faces of every region (rows of the planar solver's polytope per stage).
 pub const FACES: usize = 4;
 
-/// Shape and search parameters.
+/// Shape and search parameters, checked by [`PolygonConvexifier::new`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PolygonConfig {
-    /// Sensing radius `R` (m); the paper uses 2 m.
+    /// Sensing radius `R` (m), in (0, 1000]; the paper uses 2 m.
     pub sensing_radius: f64,
-    /// Half-angle `theta` of the cone at its apex (rad), in (0, 80 deg).
+    /// Half-angle `theta` of the cone at its apex (rad), in (0, 80 deg].
     pub half_angle: f64,
     /// Rear extension `e` (m): how far behind the centre the apex lies, in (0, R).
     pub rear_extension: f64,
-    /// Angle between neighbouring candidate headings (rad).
+    /// Angle between neighbouring candidate headings (rad), in [1 deg, 180 deg]
+    /// (so at most 180 candidates either way).
     pub heading_step: f64,
-    /// Score bonus of the previous heading (m).
+    /// Score bonus of the previous heading (m), finite and non-negative.
     pub hysteresis: f64,
+}
+
+impl PolygonConfig {
+    /// Every field in its range (see the fields).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let r = self.sensing_radius;
+        check(
+            in_left_open(r, 0.0, 1000.0),
+            "PolygonConfig.sensing_radius",
+            "a number in (0, 1000] m",
+        )?;
+        check(
+            in_left_open(self.half_angle, 0.0, 80f64.to_radians()),
+            "PolygonConfig.half_angle",
+            "an angle in (0, 80 deg]",
+        )?;
+        check(
+            in_left_open(self.rear_extension, 0.0, r) && self.rear_extension < r,
+            "PolygonConfig.rear_extension",
+            "a length in (0, sensing_radius)",
+        )?;
+        check(
+            self.heading_step.is_finite()
+                && self.heading_step >= 1f64.to_radians()
+                && self.heading_step <= core::f64::consts::PI,
+            "PolygonConfig.heading_step",
+            "an angle in [1 deg, 180 deg]",
+        )?;
+        check(
+            self.hysteresis.is_finite() && self.hysteresis >= 0.0,
+            "PolygonConfig.hysteresis",
+            "a finite, non-negative length",
+        )
+    }
 }
 
 impl Default for PolygonConfig {
@@ -119,7 +172,7 @@ pub struct PolygonRegions<const H: usize> {
 /// Builds [`PolygonRegions`]; remembers the last heading.
 #[derive(Clone, Debug)]
 pub struct PolygonConvexifier {
-    pub config: PolygonConfig,
+    config: PolygonConfig,
     last_heading: Option<Vec2>,
 }
 
@@ -134,11 +187,18 @@ struct Template {
 }
 
 impl PolygonConvexifier {
-    pub fn new(config: PolygonConfig) -> Self {
-        PolygonConvexifier {
+    /// Refuses a configuration out of range (a zero heading step would make
+    /// the heading search loop without end).
+    pub fn new(config: PolygonConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        Ok(PolygonConvexifier {
             config,
             last_heading: None,
-        }
+        })
+    }
+
+    pub fn config(&self) -> &PolygonConfig {
+        &self.config
     }
 
     /// Forget the previous heading.
@@ -148,21 +208,27 @@ impl PolygonConvexifier {
 
     /// The regions for a vehicle at `position` heading for `target`.
     /// `previous_plan` holds the previous plan's predicted positions
-    /// `x(1..=H)` (absolute frame), `faces` every obstacle face (inflated).
+    /// `x(1..=H)` (absolute frame); `map` the inflated obstacles and the
+    /// walls. Inputs are expected finite (the controller checks them).
     pub fn regions<const H: usize>(
         &mut self,
         position: Vec2,
         target: Vec2,
         previous_plan: Option<&[Vec2; H]>,
-        faces: &[Segment],
+        map: &FaceMap,
     ) -> PolygonRegions<H> {
-        let heading = self.choose_heading(position, target, faces);
+        let faces = map.faces();
+        let centre = free_centre(position, map);
+        let heading = self.choose_heading(centre, position, target, faces);
         self.last_heading = Some(heading);
-        let first = self.shaped(position, position, heading, faces);
+        let first = self.shaped(centre, position, heading, faces);
         let setpoint = nearest_point_of_convex_polygon(&first.vertices, target);
         let mut stages = [first; H];
         for (k, stage) in stages.iter_mut().enumerate().skip(1) {
-            let centre = previous_plan.map_or(position, |plan| plan[k]);
+            let planned = previous_plan
+                .and_then(|plan| plan.get(k).copied())
+                .unwrap_or(position);
+            let centre = free_centre(planned, map);
             let towards = (setpoint - centre)
                 .unit(MIN_TURN_DISTANCE)
                 .unwrap_or(heading);
@@ -175,19 +241,20 @@ impl PolygonConvexifier {
         }
     }
 
-    /// Step 4.
-    fn choose_heading(&self, p: Vec2, target: Vec2, faces: &[Segment]) -> Vec2 {
+    /// Step 4, for the region about `p` seen from `sensor`.
+    fn choose_heading(&self, p: Vec2, sensor: Vec2, target: Vec2, faces: &[Segment]) -> Vec2 {
         let to_target = (target - p)
             .unit(1e-9)
             .or(self.last_heading)
             .unwrap_or(Vec2::new(1.0, 0.0));
         let score = |d: Vec2| {
-            let q = self.shaped(p, p, d, faces);
+            let q = self.shaped(p, sensor, d, faces);
             (nearest_point_of_convex_polygon(&q.vertices, target) - target).norm()
         };
         let mut best = to_target;
         let mut best_score = score(to_target);
         let step = self.config.heading_step;
+        // At most 180 (the step is at least 1 deg, checked in `new`).
         let turns = (core::f64::consts::PI / step) as usize;
         for i in 1..=turns {
             for sign in [1.0, -1.0] {
@@ -273,6 +340,15 @@ impl PolygonConvexifier {
             reach,
         }
     }
+}
+
+/// Step 7: `p`, or the nearest point [`ESCAPE_CLEARANCE`] clear of every
+/// obstacle when `p` is inside one or outside the arena.
+fn free_centre(p: Vec2, map: &FaceMap) -> Vec2 {
+    if map.arena().contains(p) && !map.any_contains(p, 0.0) {
+        return p;
+    }
+    nearest_free_point(p, map.arena(), map, ESCAPE_CLEARANCE).unwrap_or(p)
 }
 
 /// `min over the segment of the gauge g` (step 3a): the largest scale at

@@ -1,13 +1,14 @@
 //! The control loop's solver traits implemented by the reference solver
-//! (`fastmpc_codegen::reference::ReferenceSolver`, run-time sizes). It lets
-//! the runtime fly before the generated modules exist, and it is the only
-//! solver whose Newton iteration count can change at run time (Fig. 7).
+//! (`fastmpc_codegen::reference::ReferenceSolver`, run-time sizes), on the
+//! shipped specs; and what the runtime reads from those specs (the
+//! velocity limit the scenarios must match).
 
 use fastmpc_codegen::Problem;
 use fastmpc_codegen::params::Params;
 use fastmpc_codegen::problem::{Value, Var};
 use fastmpc_codegen::reference::{ReferenceSolver, Status};
 use fastmpc_codegen::target::{target_matrix, target_state_with};
+use fastmpc_control::ConfigError;
 use fastmpc_control::mpc::{
     AXIS_NX, Model, Mpc, PLANAR_NX, Polytopes, PositionBounds, Setup, SolveStatus,
 };
@@ -15,10 +16,10 @@ use fastmpc_control::polygon::FACES;
 use nalgebra::{DMatrix, DVector};
 
 /// The shipped per-axis spec.
-pub const AXIS_SPEC: &str = include_str!("../../generated/models/ardrone_axis.toml");
+pub const AXIS_SPEC: &str = include_str!("../../../generated/models/ardrone_axis.toml");
 pub const AXIS_SPEC_NAME: &str = "generated/models/ardrone_axis.toml";
 /// The shipped planar spec.
-pub const PLANAR_SPEC: &str = include_str!("../../generated/models/ardrone_planar.toml");
+pub const PLANAR_SPEC: &str = include_str!("../../../generated/models/ardrone_planar.toml");
 pub const PLANAR_SPEC_NAME: &str = "generated/models/ardrone_planar.toml";
 
 /// The problems of the shipped specs.
@@ -109,6 +110,18 @@ impl<const NX: usize, const NU: usize, const NY: usize, const H: usize> Core<NX,
         })
     }
 
+    /// Newton iterations per solve, as the generated wrappers take them.
+    fn set_iterations(&mut self, iterations: usize) -> Result<(), ConfigError> {
+        if iterations == 0 || iterations > super::MAX_ITERATIONS {
+            return Err(ConfigError {
+                field: "set_iterations",
+                expected: "1 to MAX_ITERATIONS Newton iterations",
+            });
+        }
+        self.iterations = iterations;
+        Ok(())
+    }
+
     fn target_state(&self, setpoint: &[f64; NY], w: &[f64; NX]) -> [f64; NX] {
         let x = target_state_with(
             &self.target,
@@ -163,9 +176,10 @@ impl<const H: usize> ReferenceAxis<H> {
         })
     }
 
-    /// Newton iterations per solve (the spec's by default).
-    pub fn set_iterations(&mut self, iterations: usize) {
-        self.core.iterations = iterations;
+    /// Newton iterations per solve (the spec's by default), 1 to
+    /// [`super::MAX_ITERATIONS`]; anything else is refused.
+    pub fn set_iterations(&mut self, iterations: usize) -> Result<(), ConfigError> {
+        self.core.set_iterations(iterations)
     }
 }
 
@@ -221,8 +235,9 @@ impl<const H: usize> ReferencePlanar<H> {
         })
     }
 
-    pub fn set_iterations(&mut self, iterations: usize) {
-        self.core.iterations = iterations;
+    /// As [`ReferenceAxis::set_iterations`].
+    pub fn set_iterations(&mut self, iterations: usize) -> Result<(), ConfigError> {
+        self.core.set_iterations(iterations)
     }
 }
 

@@ -1,0 +1,273 @@
+//! `fastmpc sweep`: many seeded random fields ([`crate::fields`]), each
+//! flown by the chosen convexifiers with and without the route planner, in
+//! parallel on all cores (rayon). A panic in a flight is caught and counted
+//! (it is a defect: the target is none), never the end of the sweep.
+//!
+//! Per convexifier and planner the summary gives the reached share,
+//! collisions (entries into true obstacles, and the flights with any), the
+//! panics caught, flights that could not start, bad statuses, steps that
+//! braked on input that was not finite, and the time to target over its
+//! lower bound (the shortest free path at the inflated margin over the
+//! velocity limit) for the flights that reached it: median, 90th
+//! percentile and worst.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::fields::{self, Field};
+use crate::flight::{self, Convexifier, FlightOptions, FlightSummary, Planner};
+
+/// What to sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepOptions {
+    pub fields: usize,
+    pub seed: u64,
+    /// Every field disturbed (wind, push, gain error); else calm air.
+    pub disturbed: bool,
+    pub convexifiers: Vec<Convexifier>,
+    pub planners: Vec<Planner>,
+}
+
+/// How one flight of the sweep ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    Flown(FlightSummary),
+    /// The flight panicked; the message.
+    Panicked(String),
+    /// The flight could not start; the error.
+    Failed(String),
+}
+
+/// One flight of the sweep.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepFlight {
+    pub field: usize,
+    pub convexifier: String,
+    pub planner: String,
+    pub lower_bound_s: f64,
+    /// Time to target over the lower bound, for a flight that reached it.
+    pub time_ratio: Option<f64>,
+    pub outcome: Outcome,
+}
+
+impl SweepFlight {
+    pub fn summary(&self) -> Option<&FlightSummary> {
+        match &self.outcome {
+            Outcome::Flown(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// Whether the flight is a failure: not reached, a collision, a panic.
+    pub fn failed(&self) -> bool {
+        self.summary().is_none_or(|s| !s.reached || s.collisions > 0)
+    }
+
+    /// How bad it went, for picking the worst flights: failures first
+    /// (collisions, then panics, then not reaching), then the time ratio.
+    pub fn badness(&self) -> (u8, f64) {
+        match &self.outcome {
+            Outcome::Panicked(_) | Outcome::Failed(_) => (3, 0.0),
+            Outcome::Flown(s) if s.collisions > 0 => (4, f64::from(s.collisions)),
+            Outcome::Flown(s) if !s.reached => (2, 0.0),
+            Outcome::Flown(_) => (1, self.time_ratio.unwrap_or(0.0)),
+        }
+    }
+}
+
+/// One row of the summary: a convexifier with or without the planner.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepRow {
+    pub convexifier: String,
+    pub planner: String,
+    pub flights: usize,
+    pub reached: usize,
+    pub reached_share: f64,
+    /// Entries into true obstacles, summed, and the flights with any.
+    pub collisions: u64,
+    pub colliding_flights: usize,
+    pub panics: usize,
+    pub failed_to_start: usize,
+    pub bad_statuses: u64,
+    pub braked_steps: u64,
+    pub median_time_ratio: Option<f64>,
+    pub p90_time_ratio: Option<f64>,
+    pub worst_time_ratio: Option<f64>,
+}
+
+/// The sweep's result (also its JSON form).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepResult {
+    pub seed: u64,
+    pub fields: usize,
+    pub disturbed: bool,
+    pub rows: Vec<SweepRow>,
+    pub flights: Vec<SweepFlight>,
+}
+
+/// The fields of a sweep, generated in parallel.
+pub fn make_fields(options: &SweepOptions) -> Result<Vec<Field>, String> {
+    (0..options.fields)
+        .into_par_iter()
+        .map(|i| fields::field(options.seed, i, options.disturbed))
+        .collect()
+}
+
+/// Fly every field with every convexifier and planner; `progress` is called
+/// after each flight (from any thread).
+pub fn run(
+    options: &SweepOptions,
+    fields: &[Field],
+    progress: &(dyn Fn() + Sync),
+) -> SweepResult {
+    let mut jobs = Vec::new();
+    for f in fields {
+        for &c in &options.convexifiers {
+            for &p in &options.planners {
+                jobs.push((f, c, p));
+            }
+        }
+    }
+    let flights: Vec<SweepFlight> = jobs
+        .par_iter()
+        .map(|&(f, c, p)| {
+            let flight = fly_one(f, c, p);
+            progress();
+            flight
+        })
+        .collect();
+    let mut rows = Vec::new();
+    for &c in &options.convexifiers {
+        for &p in &options.planners {
+            let of: Vec<&SweepFlight> = flights
+                .iter()
+                .filter(|f| f.convexifier == c.name() && f.planner == p.name())
+                .collect();
+            rows.push(row(c, p, &of));
+        }
+    }
+    SweepResult {
+        seed: options.seed,
+        fields: fields.len(),
+        disturbed: options.disturbed,
+        rows,
+        flights,
+    }
+}
+
+/// The options a sweep flies one field with.
+pub fn flight_options(convexifier: Convexifier, planner: Planner) -> FlightOptions {
+    FlightOptions {
+        planner,
+        ..FlightOptions::new(convexifier)
+    }
+}
+
+fn fly_one(field: &Field, convexifier: Convexifier, planner: Planner) -> SweepFlight {
+    let options = flight_options(convexifier, planner);
+    let result = catch_unwind(AssertUnwindSafe(|| flight::fly(&field.scenario, &options)));
+    let outcome = match result {
+        Ok(Ok(log)) => Outcome::Flown(log.summary),
+        Ok(Err(e)) => Outcome::Failed(e),
+        Err(payload) => Outcome::Panicked(
+            payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic without a message".to_string()),
+        ),
+    };
+    let time_ratio = match &outcome {
+        Outcome::Flown(s) => s.time_to_target_s.map(|t| t / field.lower_bound_s),
+        _ => None,
+    };
+    SweepFlight {
+        field: field.index,
+        convexifier: convexifier.name().to_string(),
+        planner: planner.name().to_string(),
+        lower_bound_s: field.lower_bound_s,
+        time_ratio,
+        outcome,
+    }
+}
+
+/// The `q`-quantile of sorted values (nearest rank).
+fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let rank = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    Some(sorted[rank - 1])
+}
+
+fn row(convexifier: Convexifier, planner: Planner, flights: &[&SweepFlight]) -> SweepRow {
+    let summaries: Vec<&FlightSummary> = flights.iter().filter_map(|f| f.summary()).collect();
+    let mut ratios: Vec<f64> = flights.iter().filter_map(|f| f.time_ratio).collect();
+    ratios.sort_by(f64::total_cmp);
+    let reached = summaries.iter().filter(|s| s.reached).count();
+    SweepRow {
+        convexifier: convexifier.name().to_string(),
+        planner: planner.name().to_string(),
+        flights: flights.len(),
+        reached,
+        reached_share: reached as f64 / flights.len().max(1) as f64,
+        collisions: summaries.iter().map(|s| u64::from(s.collisions)).sum(),
+        colliding_flights: summaries.iter().filter(|s| s.collisions > 0).count(),
+        panics: flights
+            .iter()
+            .filter(|f| matches!(f.outcome, Outcome::Panicked(_)))
+            .count(),
+        failed_to_start: flights
+            .iter()
+            .filter(|f| matches!(f.outcome, Outcome::Failed(_)))
+            .count(),
+        bad_statuses: summaries.iter().map(|s| u64::from(s.bad_statuses)).sum(),
+        braked_steps: summaries.iter().map(|s| u64::from(s.braked_steps)).sum(),
+        median_time_ratio: quantile(&ratios, 0.5),
+        p90_time_ratio: quantile(&ratios, 0.9),
+        worst_time_ratio: ratios.last().copied(),
+    }
+}
+
+/// The summary as a text table, one row per convexifier and planner.
+pub fn table(result: &SweepResult) -> String {
+    let ratio = |r: Option<f64>| r.map_or("-".to_string(), |v| format!("{v:.2}"));
+    let mut out = format!(
+        "{} {} fields, seed {}\n{:<11} {:<7} {:>8} {:>10} {:>10} {:>7} {:>10} {:>7} {:>7} {:>7} {:>7}\n",
+        result.fields,
+        if result.disturbed { "disturbed" } else { "calm" },
+        result.seed,
+        "convexifier",
+        "planner",
+        "reached",
+        "collisions",
+        "(flights)",
+        "panics",
+        "bad stat.",
+        "braked",
+        "median",
+        "p90",
+        "worst",
+    );
+    for r in &result.rows {
+        out.push_str(&format!(
+            "{:<11} {:<7} {:>7.1}% {:>10} {:>10} {:>7} {:>10} {:>7} {:>7} {:>7} {:>7}\n",
+            r.convexifier,
+            r.planner,
+            100.0 * r.reached_share,
+            r.collisions,
+            r.colliding_flights,
+            r.panics + r.failed_to_start,
+            r.bad_statuses,
+            r.braked_steps,
+            ratio(r.median_time_ratio),
+            ratio(r.p90_time_ratio),
+            ratio(r.worst_time_ratio),
+        ));
+    }
+    out.push_str("(time ratio: time to target over shortest free path / velocity limit, reached flights)\n");
+    out
+}
