@@ -91,7 +91,10 @@ fn mm(x: f64) -> f64 {
 /// One draw as scenario text, or `None` when it does not make a field
 /// (a polygon that is not convex once rounded, no free start or target).
 fn draw(rng: &mut ChaCha8Rng, index: usize, disturbed: bool) -> Option<String> {
-    let (w, h) = (mm(rng.random_range(5.0..=8.0)), mm(rng.random_range(5.0..=6.0)));
+    let (w, h) = (
+        mm(rng.random_range(5.0..=8.0)),
+        mm(rng.random_range(5.0..=6.0)),
+    );
     let mut obstacles = Vec::new();
     let mut body = String::new();
     let _ = writeln!(body, "target_tolerance_m = 0.05");
@@ -110,7 +113,10 @@ fn draw(rng: &mut ChaCha8Rng, index: usize, disturbed: bool) -> Option<String> {
         )));
     }
     for _ in 0..rng.random_range(0..=3) {
-        let c = Vec2::new(rng.random_range(0.3..w - 0.3), rng.random_range(0.3..h - 0.3));
+        let c = Vec2::new(
+            rng.random_range(0.3..w - 0.3),
+            rng.random_range(0.3..h - 0.3),
+        );
         let a = rng.random_range(0.1..=0.6);
         let b = a * rng.random_range(0.15..=1.0);
         let turn: f64 = rng.random_range(0.0..std::f64::consts::TAU);
@@ -184,7 +190,11 @@ impl Grid {
         let grown: Vec<Obstacle> = obstacles.iter().map(|o| o.inflated(grow)).collect();
         let boxes: Vec<Rect> = obstacles
             .iter()
-            .map(|o| o.inflated(MARGIN_M).bounding_box().inflated(SOLVABLE_EXTRA_M))
+            .map(|o| {
+                o.inflated(MARGIN_M)
+                    .bounding_box()
+                    .inflated(SOLVABLE_EXTRA_M)
+            })
             .collect();
         let room = arena.inflated(-grow);
         let size = arena.max - arena.min;

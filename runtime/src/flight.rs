@@ -280,9 +280,10 @@ impl<S: PlanarMpc<H>, const H: usize> Autopilot for PolygonPilot<S, H> {
         // the controller brakes (a target that is not finite).
         let (report, regions) = match self.navigator.map.view() {
             Ok(map) => self.controller.step(estimate, carrot, &map),
-            Err(_) => self
-                .controller
-                .step(estimate, Vec2::new(f64::NAN, f64::NAN), &FaceMap::empty()),
+            Err(_) => {
+                self.controller
+                    .step(estimate, Vec2::new(f64::NAN, f64::NAN), &FaceMap::empty())
+            }
         };
         let region = regions.map_or(Region::None, |r| Region::Quad(r.stages[0].vertices));
         (report, region)

@@ -191,7 +191,9 @@ impl Obstacle {
             // The bevel's outward direction: the bisector of the normals, or
             // along the incoming edge for a corner too sharp to have one.
             let sum = n1 + n2;
-            let out = sum.unit(1e-9).unwrap_or_else(|| edge((i + n - 1) % n) * (1.0 / edge((i + n - 1) % n).norm()));
+            let out = sum
+                .unit(1e-9)
+                .unwrap_or_else(|| edge((i + n - 1) % n) * (1.0 / edge((i + n - 1) % n).norm()));
             let bevel = (out, out.dot(v) + margin);
             for side in [n1, n2] {
                 let offset = (side, side.dot(v) + margin);
@@ -208,7 +210,8 @@ impl Obstacle {
 /// Where the lines `n1 . x = o1` and `n2 . x = o2` cross (`None` if parallel).
 fn crossing((n1, o1): (Vec2, f64), (n2, o2): (Vec2, f64)) -> Option<Vec2> {
     let det = n1.cross(n2);
-    (det.abs() > 1e-12).then(|| Vec2::new((o1 * n2.y - o2 * n1.y) / det, (n1.x * o2 - n2.x * o1) / det))
+    (det.abs() > 1e-12)
+        .then(|| Vec2::new((o1 * n2.y - o2 * n1.y) / det, (n1.x * o2 - n2.x * o1) / det))
 }
 
 /// A [`FaceMap`]'s storage: obstacle faces grouped by obstacle (each

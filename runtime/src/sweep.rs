@@ -63,7 +63,8 @@ impl SweepFlight {
 
     /// Whether the flight is a failure: not reached, a collision, a panic.
     pub fn failed(&self) -> bool {
-        self.summary().is_none_or(|s| !s.reached || s.collisions > 0)
+        self.summary()
+            .is_none_or(|s| !s.reached || s.collisions > 0)
     }
 
     /// How bad it went, for picking the worst flights: failures first
@@ -118,11 +119,7 @@ pub fn make_fields(options: &SweepOptions) -> Result<Vec<Field>, String> {
 
 /// Fly every field with every convexifier and planner; `progress` is called
 /// after each flight (from any thread).
-pub fn run(
-    options: &SweepOptions,
-    fields: &[Field],
-    progress: &(dyn Fn() + Sync),
-) -> SweepResult {
+pub fn run(options: &SweepOptions, fields: &[Field], progress: &(dyn Fn() + Sync)) -> SweepResult {
     let mut jobs = Vec::new();
     for f in fields {
         for &c in &options.convexifiers {
@@ -238,7 +235,11 @@ pub fn table(result: &SweepResult) -> String {
     let mut out = format!(
         "{} {} fields, seed {}\n{:<11} {:<7} {:>8} {:>10} {:>10} {:>7} {:>10} {:>7} {:>7} {:>7} {:>7}\n",
         result.fields,
-        if result.disturbed { "disturbed" } else { "calm" },
+        if result.disturbed {
+            "disturbed"
+        } else {
+            "calm"
+        },
         result.seed,
         "convexifier",
         "planner",
@@ -268,6 +269,8 @@ pub fn table(result: &SweepResult) -> String {
             ratio(r.worst_time_ratio),
         ));
     }
-    out.push_str("(time ratio: time to target over shortest free path / velocity limit, reached flights)\n");
+    out.push_str(
+        "(time ratio: time to target over shortest free path / velocity limit, reached flights)\n",
+    );
     out
 }

@@ -4,8 +4,8 @@
 //! the route planner from random states, degenerate obstacles and input that
 //! is not finite (issue 11, item 1).
 
+use fastmpc_control::Vec2;
 use fastmpc_control::controller::{ControllerConfig, PolygonController};
-use fastmpc_control::estimator::AxisEstimate;
 use fastmpc_control::mpc::{Model, Mpc, PLANAR_NX, Polytopes, Setup, SolveStatus};
 use fastmpc_control::polygon::{FACES, PolygonConfig, PolygonConvexifier};
 
@@ -97,10 +97,6 @@ impl Mpc<PLANAR_NX, 2, 2, 20> for OddOutputs {
     fn reset(&mut self) {}
 }
 
-fn at_rest(p: f64) -> AxisEstimate {
-    AxisEstimate { p, v: 0.0, a: 0.0 }
-}
-
 /// Defect 8: a model whose position rows are not followed by a velocity
 /// state made `PolygonController::step` index out of range (`w[iy + 1]`);
 /// such a model is refused when the controller is made.
@@ -118,8 +114,12 @@ fn polygon_controller_refuses_a_model_without_its_state_layout() {
         .planar()
         .expect("a solver");
     assert!(
-        PolygonController::new(shipped, PolygonConfig::default(), ControllerConfig::default())
-            .is_ok()
+        PolygonController::new(
+            shipped,
+            PolygonConfig::default(),
+            ControllerConfig::default()
+        )
+        .is_ok()
     );
 }
 
@@ -130,13 +130,55 @@ fn configurations_out_of_range_are_refused() {
     let shape = PolygonConfig::default();
     assert!(PolygonConvexifier::new(shape).is_ok());
     let bad_shapes = [
-        ("PolygonConfig.heading_step", PolygonConfig { heading_step: 0.0, ..shape }),
-        ("PolygonConfig.heading_step", PolygonConfig { heading_step: f64::NAN, ..shape }),
-        ("PolygonConfig.heading_step", PolygonConfig { heading_step: -0.1, ..shape }),
-        ("PolygonConfig.sensing_radius", PolygonConfig { sensing_radius: 0.0, ..shape }),
-        ("PolygonConfig.rear_extension", PolygonConfig { rear_extension: 2.0, ..shape }),
-        ("PolygonConfig.half_angle", PolygonConfig { half_angle: 2.0, ..shape }),
-        ("PolygonConfig.hysteresis", PolygonConfig { hysteresis: f64::INFINITY, ..shape }),
+        (
+            "PolygonConfig.heading_step",
+            PolygonConfig {
+                heading_step: 0.0,
+                ..shape
+            },
+        ),
+        (
+            "PolygonConfig.heading_step",
+            PolygonConfig {
+                heading_step: f64::NAN,
+                ..shape
+            },
+        ),
+        (
+            "PolygonConfig.heading_step",
+            PolygonConfig {
+                heading_step: -0.1,
+                ..shape
+            },
+        ),
+        (
+            "PolygonConfig.sensing_radius",
+            PolygonConfig {
+                sensing_radius: 0.0,
+                ..shape
+            },
+        ),
+        (
+            "PolygonConfig.rear_extension",
+            PolygonConfig {
+                rear_extension: 2.0,
+                ..shape
+            },
+        ),
+        (
+            "PolygonConfig.half_angle",
+            PolygonConfig {
+                half_angle: 2.0,
+                ..shape
+            },
+        ),
+        (
+            "PolygonConfig.hysteresis",
+            PolygonConfig {
+                hysteresis: f64::INFINITY,
+                ..shape
+            },
+        ),
     ];
     for (field, bad) in bad_shapes {
         let error = PolygonConvexifier::new(bad).err().expect("refused");
@@ -153,19 +195,27 @@ fn configurations_out_of_range_are_refused() {
             planar.err().map(|e| e.field),
             Some("ControllerConfig.disturbance_filter")
         );
-        let axes = [solvers.axis().expect("a solver"), solvers.axis().expect("a solver")];
-        let orthogonal =
-            fastmpc_control::OrthogonalController::new(axes, unit_arena(), config);
+        let axes = [
+            solvers.axis().expect("a solver"),
+            solvers.axis().expect("a solver"),
+        ];
+        let orthogonal = fastmpc_control::OrthogonalController::new(axes, unit_arena(), config);
         assert_eq!(
             orthogonal.err().map(|e| e.field),
             Some("ControllerConfig.disturbance_filter")
         );
     }
     let empty = fastmpc_control::Rect::new(Vec2::new(1.0, 1.0), Vec2::new(1.0, 3.0));
-    let axes = [solvers.axis().expect("a solver"), solvers.axis().expect("a solver")];
+    let axes = [
+        solvers.axis().expect("a solver"),
+        solvers.axis().expect("a solver"),
+    ];
     let orthogonal =
         fastmpc_control::OrthogonalController::new(axes, empty, ControllerConfig::default());
-    assert_eq!(orthogonal.err().map(|e| e.field), Some("OrthogonalConvexifier.arena"));
+    assert_eq!(
+        orthogonal.err().map(|e| e.field),
+        Some("OrthogonalConvexifier.arena")
+    );
     use fastmpc_control::estimator::{AxisKalman, EstimatorConfig};
     use fastmpc_control::vehicle::AxisDynamics;
     let estimator = EstimatorConfig {
@@ -173,7 +223,9 @@ fn configurations_out_of_range_are_refused() {
         ..EstimatorConfig::default()
     };
     assert_eq!(
-        AxisKalman::new(&AxisDynamics::AR_DRONE, &estimator).err().map(|e| e.field),
+        AxisKalman::new(&AxisDynamics::AR_DRONE, &estimator)
+            .err()
+            .map(|e| e.field),
         Some("EstimatorConfig.dt")
     );
     use fastmpc_control::route::{RouteConfig, RoutePlanner};

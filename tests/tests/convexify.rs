@@ -350,12 +350,7 @@ fn convexifiers_do_not_allocate() {
     let plan = [Vec2::new(2.0, 2.0); 20];
     let before = allocations();
     let r = orthogonal.region(Vec2::new(0.3, 0.3), Vec2::new(4.5, 4.5), &rects);
-    let q = polygon.regions::<20>(
-        Vec2::new(2.0, 2.0),
-        Vec2::new(4.5, 4.5),
-        Some(&plan),
-        &map,
-    );
+    let q = polygon.regions::<20>(Vec2::new(2.0, 2.0), Vec2::new(4.5, 4.5), Some(&plan), &map);
     let after = allocations();
     assert_eq!(after - before, 0);
     // The work was done (keeps the calls from being optimised away).
@@ -374,7 +369,10 @@ fn control_steps_and_the_route_planner_do_not_allocate() {
     let map = FaceMap::new(&faces, &ends, arena).expect("a valid map");
     let generated = fastmpc::solvers::SolverChoice::GENERATED;
     let mut orthogonal = OrthogonalController::new(
-        [generated.axis().expect("a solver"), generated.axis().expect("a solver")],
+        [
+            generated.axis().expect("a solver"),
+            generated.axis().expect("a solver"),
+        ],
         arena,
         ControllerConfig::default(),
     )
@@ -398,7 +396,15 @@ fn control_steps_and_the_route_planner_do_not_allocate() {
         moved += a.u.x.abs() + b.u.y.abs();
     }
     let after = allocations();
-    assert_eq!(after - before, 0, "allocations in 80 control steps and 40 planner steps");
-    assert!(planner.plans() >= 2, "the planner planned {} times", planner.plans());
+    assert_eq!(
+        after - before,
+        0,
+        "allocations in 80 control steps and 40 planner steps"
+    );
+    assert!(
+        planner.plans() >= 2,
+        "the planner planned {} times",
+        planner.plans()
+    );
     assert!(moved > 0.0, "the controllers commanded something");
 }

@@ -216,7 +216,10 @@ fn reference_solver_flies_when_asked_and_agrees_with_the_generated_one() {
 }
 
 fn shipped_scenario(name: &str) -> Scenario {
-    let path = format!("{}/../runtime/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../runtime/scenarios/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
     Scenario::load(std::path::Path::new(&path)).unwrap_or_else(|e| panic!("{e}"))
 }
 
@@ -238,7 +241,10 @@ fn field_a_is_flown_without_collision() {
             let name = format!("{} {}", convexifier.name(), planner.name());
             for p in &log.track {
                 for o in &scenario.obstacles {
-                    assert!(!inside_convex(&o.vertices, *p), "{name}: inside {o:?} at {p:?}");
+                    assert!(
+                        !inside_convex(&o.vertices, *p),
+                        "{name}: inside {o:?} at {p:?}"
+                    );
                 }
             }
             assert_eq!(log.summary.collisions, 0, "{name}: {:?}", log.summary);

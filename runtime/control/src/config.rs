@@ -22,8 +22,16 @@ impl fmt::Display for ConfigError {
 impl core::error::Error for ConfigError {}
 
 /// `Ok` when `ok`, else the error for `field`.
-pub(crate) fn check(ok: bool, field: &'static str, expected: &'static str) -> Result<(), ConfigError> {
-    if ok { Ok(()) } else { Err(ConfigError { field, expected }) }
+pub(crate) fn check(
+    ok: bool,
+    field: &'static str,
+    expected: &'static str,
+) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError { field, expected })
+    }
 }
 
 /// Whether `x` is finite and in `(lo, hi]`.

@@ -171,9 +171,7 @@ impl<const NX: usize, const NU: usize, const H: usize> Plan<NX, NU, H> {
         if !self.valid || j == 0 {
             return None;
         }
-        self.states
-            .get((j - 1).min(H.saturating_sub(1)))
-            .copied()
+        self.states.get((j - 1).min(H.saturating_sub(1))).copied()
     }
 }
 
@@ -271,7 +269,11 @@ pub struct OrthogonalController<S: AxisMpc<H>, const H: usize> {
 
 impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
     /// Refuses an arena without interior or a configuration out of range.
-    pub fn new(solvers: [S; 2], arena: Rect, config: ControllerConfig) -> Result<Self, ConfigError> {
+    pub fn new(
+        solvers: [S; 2],
+        arena: Rect,
+        config: ControllerConfig,
+    ) -> Result<Self, ConfigError> {
         config.validate()?;
         let [sx, sy] = &solvers;
         let loops = [
@@ -340,7 +342,9 @@ impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
         let position = Vec2::new(estimate[0].p, estimate[1].p);
         if !(estimates_finite(&estimate)
             && target.is_finite()
-            && obstacles.iter().all(|o| o.min.is_finite() && o.max.is_finite()))
+            && obstacles
+                .iter()
+                .all(|o| o.min.is_finite() && o.max.is_finite()))
         {
             return self.brake(position);
         }
@@ -443,7 +447,11 @@ fn planar_positions(c: &[[f64; PLANAR_NX]; 2]) -> Result<[usize; 2], ConfigError
 impl<S: PlanarMpc<H>, const H: usize> PolygonController<S, H> {
     /// Refuses a shape or configuration out of range and a model whose
     /// outputs are not positions followed by velocities.
-    pub fn new(solver: S, shape: PolygonConfig, config: ControllerConfig) -> Result<Self, ConfigError> {
+    pub fn new(
+        solver: S,
+        shape: PolygonConfig,
+        config: ControllerConfig,
+    ) -> Result<Self, ConfigError> {
         config.validate()?;
         let position_index = planar_positions(&solver.model().c)?;
         let lp = SolverLoop::new(solver.model(), &config);

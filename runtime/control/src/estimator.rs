@@ -35,7 +35,11 @@ impl EstimatorConfig {
     /// non-negative.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let non_negative = |x: f64| x.is_finite() && x >= 0.0;
-        check(in_left_open(self.dt, 0.0, 1.0), "EstimatorConfig.dt", "a time in (0, 1] s")?;
+        check(
+            in_left_open(self.dt, 0.0, 1.0),
+            "EstimatorConfig.dt",
+            "a time in (0, 1] s",
+        )?;
         check(
             non_negative(self.position_std),
             "EstimatorConfig.position_std",
@@ -92,7 +96,9 @@ impl AxisKalman {
     pub fn new(dynamics: &AxisDynamics, config: &EstimatorConfig) -> Result<Self, ConfigError> {
         config.validate()?;
         check(
-            [dynamics.gain, dynamics.t1, dynamics.t2].iter().all(|x| x.is_finite())
+            [dynamics.gain, dynamics.t1, dynamics.t2]
+                .iter()
+                .all(|x| x.is_finite())
                 && dynamics.t2 > 0.0,
             "AxisDynamics",
             "finite coefficients with t2 > 0",

@@ -400,10 +400,22 @@ pub fn nearest_free_point<O: ConvexObstacles + ?Sized>(
         return None;
     }
     let walls = [
-        HalfPlane { normal: Vec2::new(1.0, 0.0), offset: inner.max.x },
-        HalfPlane { normal: Vec2::new(0.0, 1.0), offset: inner.max.y },
-        HalfPlane { normal: Vec2::new(-1.0, 0.0), offset: -inner.min.x },
-        HalfPlane { normal: Vec2::new(0.0, -1.0), offset: -inner.min.y },
+        HalfPlane {
+            normal: Vec2::new(1.0, 0.0),
+            offset: inner.max.x,
+        },
+        HalfPlane {
+            normal: Vec2::new(0.0, 1.0),
+            offset: inner.max.y,
+        },
+        HalfPlane {
+            normal: Vec2::new(-1.0, 0.0),
+            offset: -inner.min.x,
+        },
+        HalfPlane {
+            normal: Vec2::new(0.0, -1.0),
+            offset: -inner.min.y,
+        },
     ];
     let grown = (0..obstacles.obstacle_count()).flat_map(|i| {
         (0..obstacles.half_plane_count(i)).filter_map(move |k| {

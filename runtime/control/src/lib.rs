@@ -25,11 +25,11 @@ pub mod polygon;
 pub mod route;
 pub mod vehicle;
 
+pub use config::ConfigError;
 pub use controller::{
     ControllerConfig, Formulation, OrthogonalController, PolygonController, StepReport,
 };
-pub use config::ConfigError;
 pub use geometry::{HalfPlane, Rect, Segment, Vec2};
 pub use map::FaceMap;
-pub use route::{Carrot, RouteConfig, RoutePlanner, RouteStatus};
 pub use mpc::{AxisMpc, Mpc, PlanarMpc, Polytopes, PositionBounds, Setup, SolveStatus};
+pub use route::{Carrot, RouteConfig, RoutePlanner, RouteStatus};

@@ -61,8 +61,8 @@
 
 use crate::config::{ConfigError, check, in_left_open};
 use crate::geometry::{
-    ConvexObstacles, HalfPlane, Segment, Vec2, nearest_free_point,
-    nearest_point_of_convex_polygon, ray_exit_from_disc,
+    ConvexObstacles, HalfPlane, Segment, Vec2, nearest_free_point, nearest_point_of_convex_polygon,
+    ray_exit_from_disc,
 };
 use crate::map::FaceMap;
 use crate::math::{cos, sin, sqrt};

@@ -104,13 +104,21 @@ impl RouteConfig {
             "RouteConfig.lookahead",
             "a length in (0, 1000] m",
         )?;
-        check(self.replan_steps >= 1, "RouteConfig.replan_steps", "at least 1")?;
+        check(
+            self.replan_steps >= 1,
+            "RouteConfig.replan_steps",
+            "at least 1",
+        )?;
         check(
             self.stall_progress.is_finite() && self.stall_progress >= 0.0,
             "RouteConfig.stall_progress",
             "a finite, non-negative length",
         )?;
-        check(self.stall_steps >= 1, "RouteConfig.stall_steps", "at least 1")
+        check(
+            self.stall_steps >= 1,
+            "RouteConfig.stall_steps",
+            "at least 1",
+        )
     }
 }
 
@@ -257,10 +265,8 @@ impl RoutePlanner {
             self.bar_first_node(map, faces);
         }
         let news = self.news;
-        let due = !self.planned
-            || news
-            || stalled
-            || self.steps_since_plan >= self.config.replan_steps;
+        let due =
+            !self.planned || news || stalled || self.steps_since_plan >= self.config.replan_steps;
         if due {
             self.plan(position, target, map);
         }

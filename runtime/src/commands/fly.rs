@@ -99,10 +99,12 @@ pub fn run(args: &FlyArgs) -> Result<(), String> {
         Some(path) => Scenario::load(path).map_err(|e| e.to_string())?,
         None => Scenario::default_scenario(),
     };
-    let file = args.scenario.as_ref().map_or(
-        fastmpc::scenario::DEFAULT_SCENARIO_NAME.to_string(),
-        |p| p.display().to_string(),
-    );
+    let file = args
+        .scenario
+        .as_ref()
+        .map_or(fastmpc::scenario::DEFAULT_SCENARIO_NAME.to_string(), |p| {
+            p.display().to_string()
+        });
     check_velocity_limit(&scenario, &file)?;
     let flights = args
         .convexifier

@@ -117,13 +117,26 @@ fn write_out(
     });
     for (k, f) in ranked.iter().take(worst).enumerate() {
         let field = &fields[f.field];
-        let stem = format!("worst_{}_field_{}_{}_{}", k + 1, f.field, f.convexifier, f.planner);
+        let stem = format!(
+            "worst_{}_field_{}_{}_{}",
+            k + 1,
+            f.field,
+            f.convexifier,
+            f.planner
+        );
         write(&format!("{stem}.toml"), &field.toml)?;
         let convexifier = result_convexifier(f)?;
-        let planner = if f.planner == "route" { Planner::Route } else { Planner::None };
+        let planner = if f.planner == "route" {
+            Planner::Route
+        } else {
+            Planner::None
+        };
         // A flight that panicked has no log to plot; its scenario file is written.
         if let Ok(Ok(log)) = std::panic::catch_unwind(|| {
-            flight::fly(&field.scenario, &sweep::flight_options(convexifier, planner))
+            flight::fly(
+                &field.scenario,
+                &sweep::flight_options(convexifier, planner),
+            )
         }) {
             plots::route_named(out, &format!("{stem}_route"), &field.scenario, &[log], 2.0)?;
         }
