@@ -274,6 +274,7 @@ pub fn shortest_path(scenario: &Scenario) -> f64 {
     };
     let config = RouteConfig {
         clearance: 1e-6,
+        edge_clearance: 0.0,
         known_map: true,
         ..RouteConfig::default()
     };

@@ -9,6 +9,7 @@ use fastmpc_control::controller::{
 };
 use fastmpc_control::estimator::{AxisEstimate, AxisKalman, EstimatorConfig};
 use fastmpc_control::mpc::{AxisMpc, PlanarMpc};
+use fastmpc_control::orthogonal::SIDE_ROOM;
 use fastmpc_control::polygon::PolygonConfig;
 use fastmpc_control::route::{RouteConfig, RoutePlanner};
 use fastmpc_control::vehicle::AxisDynamics;
@@ -91,6 +92,19 @@ impl FlightOptions {
             stop_after_reached_s: Some(3.0),
             solver: SolverKind::Generated,
             iterations: None,
+        }
+    }
+
+    /// The controller's configuration for this planner: flying with the
+    /// route planner, the orthogonal convexifier also moves a side that a
+    /// target lies next to (`orthogonal.rs`, step 3).
+    fn controller_config(&self) -> ControllerConfig {
+        match self.planner {
+            Planner::Route => ControllerConfig {
+                side_room: SIDE_ROOM,
+                ..self.controller
+            },
+            Planner::None => self.controller,
         }
     }
 
@@ -329,7 +343,7 @@ pub fn fly_orthogonal<S: AxisMpc<H> + Kind, const H: usize>(
         controller: OrthogonalController::new(
             [Timed::new(sx), Timed::new(sy)],
             scenario.flyable_arena(),
-            options.controller,
+            options.controller_config(),
         )
         .map_err(|e| e.to_string())?,
         obstacles: scenario.inflated_rectangles(),

@@ -8,7 +8,7 @@ use std::cell::Cell;
 
 use fastmpc_control::FaceMap;
 use fastmpc_control::geometry::{Rect, Segment, Vec2};
-use fastmpc_control::orthogonal::{Expansion, OrthogonalConvexifier};
+use fastmpc_control::orthogonal::{Expansion, OrthogonalConvexifier, SIDE_ROOM};
 use fastmpc_control::polygon::{PolygonConfig, PolygonConvexifier, Quad};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -70,11 +70,21 @@ fn overlap_area(a: &Rect, b: &Rect) -> f64 {
     if w > 0.0 && h > 0.0 { w * h } else { 0.0 }
 }
 
+/// Which side an expansion moves: the one facing a target outside the
+/// range, else (with a side room) the nearer one, within `SIDE_ROOM`.
+fn moves_up(t: f64, lo: f64, hi: f64) -> bool {
+    t > hi || (t >= lo && hi - t < SIDE_ROOM && hi - t <= t - lo)
+}
+
 #[test]
 fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let arena = ARENA.inflated(-MARGIN);
-    let convexifier = OrthogonalConvexifier::new(arena).expect("a valid arena");
+    // With the side room of flights with the planner (without it, the
+    // target inside the range never moves a side).
+    let convexifier = OrthogonalConvexifier::new(arena)
+        .expect("a valid arena")
+        .with_side_room(SIDE_ROOM);
     let mut expanded = 0;
     let mut checked = 0;
     for _field in 0..300 {
@@ -131,7 +141,7 @@ fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
                 Expansion::X => {
                     expanded += 1;
                     assert_eq!((r.min.y, r.max.y), (e.min.y, e.max.y));
-                    assert!(if target.x > e.max.x {
+                    assert!(if moves_up(target.x, e.min.x, e.max.x) {
                         r.max.x > e.max.x && r.min.x == e.min.x
                     } else {
                         r.min.x < e.min.x && r.max.x == e.max.x
@@ -140,7 +150,7 @@ fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
                 Expansion::Y => {
                     expanded += 1;
                     assert_eq!((r.min.x, r.max.x), (e.min.x, e.max.x));
-                    assert!(if target.y > e.max.y {
+                    assert!(if moves_up(target.y, e.min.y, e.max.y) {
                         r.max.y > e.max.y && r.min.y == e.min.y
                     } else {
                         r.min.y < e.min.y && r.max.y == e.max.y

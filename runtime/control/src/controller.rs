@@ -62,15 +62,23 @@ pub struct ControllerConfig {
     pub disturbance_estimate: bool,
     /// Low-pass weight of a new prediction error, in (0, 1].
     pub disturbance_filter: f64,
+    /// The orthogonal convexifier's `side_room` (m, finite, >= 0; 0 is the
+    /// paper's rule): see `orthogonal.rs`, step 3.
+    pub side_room: f64,
 }
 
 impl ControllerConfig {
-    /// `disturbance_filter` in (0, 1].
+    /// `disturbance_filter` in (0, 1], `side_room` finite and >= 0.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check(
             in_left_open(self.disturbance_filter, 0.0, 1.0),
             "ControllerConfig.disturbance_filter",
             "a number in (0, 1]",
+        )?;
+        check(
+            self.side_room.is_finite() && self.side_room >= 0.0,
+            "ControllerConfig.side_room",
+            "a finite, non-negative length",
         )
     }
 }
@@ -81,6 +89,7 @@ impl Default for ControllerConfig {
             formulation: Formulation::Tracking,
             disturbance_estimate: true,
             disturbance_filter: 0.2,
+            side_room: 0.0,
         }
     }
 }
@@ -281,7 +290,7 @@ impl<S: AxisMpc<H>, const H: usize> OrthogonalController<S, H> {
             SolverLoop::new(sy.model(), &config),
         ];
         Ok(OrthogonalController {
-            convexifier: OrthogonalConvexifier::new(arena)?,
+            convexifier: OrthogonalConvexifier::new(arena)?.with_side_room(config.side_room),
             solvers,
             config,
             loops,

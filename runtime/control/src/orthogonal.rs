@@ -31,6 +31,14 @@
 //!    rectangle's range on that axis, or the side cannot move by more than
 //!    [`MIN_EXPANSION`]. Then the other axis is tried the same way; if
 //!    neither moves, there is no expansion. One expansion at most.
+//!    **A target next to a side** (the paper does not say; off unless
+//!    [`OrthogonalConvexifier::with_side_room`] sets it, as flights with the
+//!    route planner do): when nothing expanded because the target already
+//!    lies within the rectangle, but within `side_room` of a side, the
+//!    nearest such side that can move is moved out the same way. Otherwise a side set by an obstacle far along
+//!    the other axis (eq. 2-5 count it whatever its extent) holds the
+//!    target against the soft bound, whose barrier keeps the vehicle
+//!    centimetres short of it, for good.
 //! 4. **Setpoint.** The target if it is inside the (expanded) rectangle, else
 //!    the rectangle's nearest point to it (the target clamped to it).
 
@@ -43,6 +51,9 @@ pub const AXIS_HYSTERESIS: f64 = 0.1;
 
 /// Smallest outward move of a side that counts as an expansion (m).
 pub const MIN_EXPANSION: f64 = 1e-6;
+
+/// The `side_room` flights with the route planner use (m, step 3).
+pub const SIDE_ROOM: f64 = 0.15;
 
 /// Which axis the rectangle was expanded along.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -68,6 +79,7 @@ pub struct OperatingRectangle {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OrthogonalConvexifier {
     arena: Rect,
+    side_room: f64,
 }
 
 impl OrthogonalConvexifier {
@@ -79,7 +91,22 @@ impl OrthogonalConvexifier {
             "OrthogonalConvexifier.arena",
             "finite corners with min below max on both axes",
         )?;
-        Ok(OrthogonalConvexifier { arena })
+        Ok(OrthogonalConvexifier {
+            arena,
+            side_room: 0.0,
+        })
+    }
+
+    /// Move a side out when the target lies within `side_room` of it inside
+    /// the rectangle (step 3); 0, the default, is the paper's rule. A value
+    /// that is not finite or is negative counts as 0.
+    pub fn with_side_room(mut self, side_room: f64) -> Self {
+        self.side_room = if side_room.is_finite() && side_room > 0.0 {
+            side_room
+        } else {
+            0.0
+        };
+        self
     }
 
     /// The flyable area.
@@ -124,16 +151,42 @@ impl OrthogonalConvexifier {
         };
         let mut rect = initial;
         let mut expansion = Expansion::None;
-        for axis in [primary, 1 - primary] {
-            if let Some(expanded) = self.expand(&initial, axis, target, obstacles) {
-                rect = expanded;
-                expansion = if axis == 0 {
-                    Expansion::X
-                } else {
-                    Expansion::Y
-                };
-                break;
-            }
+        let axes = [primary, 1 - primary];
+        let towards = axes.into_iter().find_map(|axis| {
+            let t = target.get(axis);
+            let outward = if t > initial.max_along(axis) {
+                true
+            } else if t < initial.min_along(axis) {
+                false
+            } else {
+                return None;
+            };
+            Some(axis).zip(self.push_side(&initial, axis, outward, obstacles))
+        });
+        let beside = || {
+            // The sides within `side_room` of the target, nearest first.
+            let t = target;
+            let mut sides = [
+                (initial.max.x - t.x, 0, true),
+                (t.x - initial.min.x, 0, false),
+                (initial.max.y - t.y, 1, true),
+                (t.y - initial.min.y, 1, false),
+            ];
+            sides.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            sides
+                .into_iter()
+                .filter(|(gap, _, _)| *gap >= 0.0 && *gap < self.side_room)
+                .find_map(|(_, axis, outward)| {
+                    Some(axis).zip(self.push_side(&initial, axis, outward, obstacles))
+                })
+        };
+        if let Some((axis, expanded)) = towards.or_else(beside) {
+            rect = expanded;
+            expansion = if axis == 0 {
+                Expansion::X
+            } else {
+                Expansion::Y
+            };
         }
         OperatingRectangle {
             rect,
@@ -173,18 +226,24 @@ impl OrthogonalConvexifier {
         rect
     }
 
-    /// `rect` with its side facing `target` along `axis` moved out as far as
-    /// the obstacles and the arena allow, or `None` when it cannot move.
-    fn expand(&self, rect: &Rect, axis: usize, target: Vec2, obstacles: &[Rect]) -> Option<Rect> {
+    /// `rect` with its upper (`outward`) or lower side along `axis` moved
+    /// out as far as the obstacles and the arena allow, or `None` when it
+    /// cannot move by more than [`MIN_EXPANSION`].
+    fn push_side(
+        &self,
+        rect: &Rect,
+        axis: usize,
+        outward: bool,
+        obstacles: &[Rect],
+    ) -> Option<Rect> {
         let other = 1 - axis;
-        let t = target.get(axis);
         let (lo_o, hi_o) = (rect.min_along(other), rect.max_along(other));
-        let overlaps_other = |o: &Rect| o.min_along(other) < hi_o && o.max_along(other) > lo_o;
+        let overlaps_other = |o: &&Rect| o.min_along(other) < hi_o && o.max_along(other) > lo_o;
         let mut out = *rect;
-        if t > rect.max_along(axis) {
+        if outward {
             let side = rect.max_along(axis);
             let mut limit = self.arena.max_along(axis);
-            for o in obstacles.iter().filter(|o| overlaps_other(o)) {
+            for o in obstacles.iter().filter(overlaps_other) {
                 if o.min_along(axis) >= side - MIN_EXPANSION {
                     limit = limit.min(o.min_along(axis));
                 }
@@ -193,10 +252,10 @@ impl OrthogonalConvexifier {
                 return None;
             }
             out.max.set(axis, limit);
-        } else if t < rect.min_along(axis) {
+        } else {
             let side = rect.min_along(axis);
             let mut limit = self.arena.min_along(axis);
-            for o in obstacles.iter().filter(|o| overlaps_other(o)) {
+            for o in obstacles.iter().filter(overlaps_other) {
                 if o.max_along(axis) <= side + MIN_EXPANSION {
                     limit = limit.max(o.max_along(axis));
                 }
@@ -205,8 +264,6 @@ impl OrthogonalConvexifier {
                 return None;
             }
             out.min.set(axis, limit);
-        } else {
-            return None;
         }
         Some(out)
     }

@@ -6,17 +6,24 @@
 //!    `known_map`); what has not been seen is free (optimistic). The walls
 //!    are always known.
 //! 2. **Graph.** A visibility graph: besides the start and the goal, every
-//!    known obstacle face gives two nodes, its ends moved out along its
-//!    outward normal by `clearance`. At a corner the two nodes of its faces
-//!    cut it like a bevel, so a route never hugs a sharp (mitred) spike.
-//!    Nodes inside an obstacle or outside the arena are left out; an edge is
-//!    a segment between two nodes that meets no known face or wall.
+//!    known obstacle face gives three nodes: its two ends moved out along
+//!    its outward normal by `clearance`, and its first end moved out by
+//!    `clearance` along the bisector of its and the previous face's
+//!    normals. So each corner has three nodes round it, and a route turns a
+//!    sharp (mitred) corner on a circle-like path instead of a spike. Nodes
+//!    inside a known obstacle or outside the arena are left out. An edge is
+//!    a segment between two nodes that stays `edge_clearance` from every
+//!    known face and wall (a gap narrower than twice that is closed: a
+//!    convexifier could not fly through it); edges from the start or to the
+//!    goal need only half their own distance to the nearest face, if less,
+//!    so a vehicle next to a wall still has a route.
 //! 3. **Search.** A* with the straight-line distance to the goal as the
 //!    heuristic (admissible, so the route is the shortest in the graph);
 //!    edges are tested when a node is expanded, not beforehand.
 //! 4. **Carrot.** The convexifier's target is the farthest point along the
 //!    route, at most `lookahead` along it, that the vehicle can see (the
-//!    segment from the vehicle to it meets no known face): a route vertex,
+//!    segment from the vehicle to it keeps the start's edge clearance): a
+//!    route vertex,
 //!    or the farthest seen point of the leg after the last seen vertex
 //!    (bisection). So a convexifier never heads for a point behind an
 //!    obstacle it knows of.
@@ -24,9 +31,10 @@
 //!    view, every `replan_steps` steps, and when progress stalls (the length
 //!    left along the route has not dropped by `stall_progress` in
 //!    `stall_steps` steps). A stall also bars the route's first node from
-//!    the next plans (up to [`MAX_BARRED`] nodes, forgotten when a face
-//!    comes into view), so the planner tries another way round, like the
-//!    paper's list of explored polytopes.
+//!    the next plans (up to [`MAX_BARRED`] nodes), or, on a straight route,
+//!    the straight line; bars are forgotten when a face comes into view.
+//!    So the planner tries another way round, like the paper's list of
+//!    explored polytopes.
 //!
 //! `no_std`, no allocation: the graph lives in fixed-capacity arrays
 //! ([`MAX_FACES`] obstacle faces); a map with more obstacle faces than that
@@ -41,8 +49,10 @@ use crate::map::FaceMap;
 
 /// Most obstacle faces the planner handles (walls are not counted).
 pub const MAX_FACES: usize = 256;
-/// Nodes: the start, the goal and two per obstacle face.
-pub const MAX_NODES: usize = 2 + 2 * MAX_FACES;
+/// Nodes per obstacle face (module doc, step 2).
+const NODES_PER_FACE: usize = 3;
+/// Nodes: the start, the goal and three per obstacle face.
+pub const MAX_NODES: usize = 2 + NODES_PER_FACE * MAX_FACES;
 /// Most route points kept (the route's length is computed in full).
 pub const MAX_ROUTE: usize = 64;
 /// Most nodes barred after stalls at once.
@@ -59,6 +69,9 @@ const GOAL: usize = 1;
 pub struct RouteConfig {
     /// How far outside the (inflated) faces the route's corners lie (m), in [0, 1].
     pub clearance: f64,
+    /// How far every leg of the route stays from the faces (m), in
+    /// [0, `clearance`]; 0 lets legs touch them.
+    pub edge_clearance: f64,
     /// Faces within this distance of the vehicle become known (m), in (0, 1000].
     pub sensing_radius: f64,
     /// Know every face from the start (the scenario's `known_map`).
@@ -76,7 +89,8 @@ pub struct RouteConfig {
 impl Default for RouteConfig {
     fn default() -> Self {
         RouteConfig {
-            clearance: 0.1,
+            clearance: 0.15,
+            edge_clearance: 0.1,
             sensing_radius: 2.0,
             known_map: false,
             lookahead: 2.0,
@@ -93,6 +107,13 @@ impl RouteConfig {
             self.clearance.is_finite() && (0.0..=1.0).contains(&self.clearance),
             "RouteConfig.clearance",
             "a length in [0, 1] m",
+        )?;
+        check(
+            self.edge_clearance.is_finite()
+                && self.edge_clearance >= 0.0
+                && self.edge_clearance <= self.clearance,
+            "RouteConfig.edge_clearance",
+            "a length in [0, clearance] m",
         )?;
         check(
             in_left_open(self.sensing_radius, 0.0, 1000.0),
@@ -156,6 +177,8 @@ pub struct RoutePlanner {
     news: bool,
     barred: [usize; MAX_BARRED],
     barred_count: usize,
+    /// The straight line from the start to the goal is barred.
+    direct_barred: bool,
     route: [Vec2; MAX_ROUTE],
     route_len: usize,
     route_length: f64,
@@ -172,6 +195,7 @@ pub struct RoutePlanner {
     parent: [u16; MAX_NODES],
     closed: [bool; MAX_NODES],
     usable: [bool; MAX_NODES],
+    points: [Vec2; MAX_NODES],
 }
 
 impl RoutePlanner {
@@ -183,6 +207,7 @@ impl RoutePlanner {
             news: true,
             barred: [0; MAX_BARRED],
             barred_count: 0,
+            direct_barred: false,
             route: [Vec2::ZERO; MAX_ROUTE],
             route_len: 0,
             route_length: 0.0,
@@ -197,6 +222,7 @@ impl RoutePlanner {
             parent: [0; MAX_NODES],
             closed: [false; MAX_NODES],
             usable: [false; MAX_NODES],
+            points: [Vec2::ZERO; MAX_NODES],
         })
     }
 
@@ -303,7 +329,10 @@ impl RoutePlanner {
             self.status = RouteStatus::NoRoute;
             return f64::INFINITY;
         }
-        if self.sees(start, target, map, faces) {
+        let ends = self
+            .end_clearance(start, map, faces)
+            .min(self.end_clearance(target, map, faces));
+        if !self.direct_barred && self.sees(start, target, ends, map, faces) {
             self.status = RouteStatus::Direct;
             self.push_route(&[start, target]);
             self.route_length = (target - start).norm();
@@ -323,6 +352,7 @@ impl RoutePlanner {
                 *known = true;
                 self.news = true;
                 self.barred_count = 0;
+                self.direct_barred = false;
             }
         }
     }
@@ -333,14 +363,30 @@ impl RoutePlanner {
         f >= faces || self.knows(f)
     }
 
-    /// Whether the segment `a b` meets no known face (walls included).
-    fn sees(&self, a: Vec2, b: Vec2, map: &FaceMap, faces: usize) -> bool {
+    /// Whether the segment `a b` meets no known face (walls included) and
+    /// stays `clearance` from them.
+    fn sees(&self, a: Vec2, b: Vec2, clearance: f64, map: &FaceMap, faces: usize) -> bool {
         let s = Segment::new(a, b);
         map.faces()
             .iter()
             .enumerate()
             .filter(|(f, _)| self.face_known(*f, faces))
-            .all(|(_, face)| !s.intersects(face))
+            .all(|(_, face)| {
+                !s.intersects(face) && (clearance <= 0.0 || distance(&s, face) >= clearance)
+            })
+    }
+
+    /// The clearance an edge from `p` (the start or the goal) needs: the
+    /// edge clearance, or half of `p`'s own distance to the known faces.
+    fn end_clearance(&self, p: Vec2, map: &FaceMap, faces: usize) -> f64 {
+        let nearest = map
+            .faces()
+            .iter()
+            .enumerate()
+            .filter(|(f, _)| self.face_known(*f, faces))
+            .map(|(_, face)| face.distance_to(p))
+            .fold(f64::INFINITY, f64::min);
+        self.config.edge_clearance.min(0.5 * nearest)
     }
 
     /// Whether `p` is free of the obstacles the planner has seen part of
@@ -368,34 +414,47 @@ impl RoutePlanner {
             START => Some(start),
             GOAL => Some(goal),
             _ => {
-                let f = (n - 2) / 2;
+                let f = (n - 2) / NODES_PER_FACE;
                 if !self.knows(f) {
                     return None;
                 }
                 let face = map.faces().get(f)?;
                 let normal = face.outward_normal()?;
-                let end = if n % 2 == 0 { face.a } else { face.b };
-                Some(end + normal * self.config.clearance)
+                let c = self.config.clearance;
+                match (n - 2) % NODES_PER_FACE {
+                    0 => Some(face.a + normal * c),
+                    1 => Some(face.b + normal * c),
+                    _ => {
+                        // The corner at `a`, shared with the previous face.
+                        let previous = previous_face(map, f)?;
+                        let before = map.faces().get(previous)?.outward_normal()?;
+                        let bisector = (before + normal).unit(1e-9)?;
+                        Some(face.a + bisector * c)
+                    }
+                }
             }
         }
     }
 
     fn search(&mut self, start: Vec2, goal: Vec2, map: &FaceMap, faces: usize) {
-        let nodes = 2 + 2 * faces;
+        let nodes = 2 + NODES_PER_FACE * faces;
+        let start_clearance = self.end_clearance(start, map, faces);
+        let goal_clearance = self.end_clearance(goal, map, faces);
         for n in 0..MAX_NODES {
+            let point = self.node(n, start, goal, map);
             let usable = n < nodes
                 && !self.is_barred(n)
-                && self
-                    .node(n, start, goal, map)
-                    .is_some_and(|p| n < 2 || self.free_of_known(p, map));
-            if let (Some(u), Some(c), Some(closed)) = (
+                && point.is_some_and(|p| n < 2 || self.free_of_known(p, map));
+            if let (Some(u), Some(c), Some(closed), Some(slot)) = (
                 self.usable.get_mut(n),
                 self.cost.get_mut(n),
                 self.closed.get_mut(n),
+                self.points.get_mut(n),
             ) {
                 *u = usable;
                 *c = f64::INFINITY;
                 *closed = false;
+                *slot = point.unwrap_or(Vec2::ZERO);
             }
         }
         if let Some(c) = self.cost.get_mut(START) {
@@ -412,7 +471,7 @@ impl RoutePlanner {
                 if !open || !g.is_finite() {
                     continue;
                 }
-                if let Some(p) = self.node(n, start, goal, map) {
+                if let Some(&p) = self.points.get(n) {
                     let f = g + heuristic(p);
                     if best.is_none_or(|(bf, _, _)| f < bf) {
                         best = Some((f, n, p));
@@ -424,7 +483,7 @@ impl RoutePlanner {
                 return;
             };
             if u == GOAL {
-                self.reconstruct(start, goal, map);
+                self.reconstruct();
                 return;
             }
             if let Some(c) = self.closed.get_mut(u) {
@@ -433,16 +492,23 @@ impl RoutePlanner {
             let gu = self.cost.get(u).copied().unwrap_or(f64::INFINITY);
             for v in 0..nodes {
                 let candidate = self.usable.get(v).copied().unwrap_or(false)
-                    && !self.closed.get(v).copied().unwrap_or(true);
+                    && !self.closed.get(v).copied().unwrap_or(true)
+                    && !(self.direct_barred && u == START && v == GOAL);
                 if !candidate {
                     continue;
                 }
-                let Some(pv) = self.node(v, start, goal, map) else {
+                let Some(&pv) = self.points.get(v) else {
                     continue;
                 };
                 let g = gu + (pv - pu).norm();
+                let clearance = match (u, v) {
+                    (START, GOAL) | (GOAL, START) => start_clearance.min(goal_clearance),
+                    (START, _) | (_, START) => start_clearance,
+                    (GOAL, _) | (_, GOAL) => goal_clearance,
+                    _ => self.config.edge_clearance,
+                };
                 if g < self.cost.get(v).copied().unwrap_or(f64::NEG_INFINITY)
-                    && self.sees(pu, pv, map, faces)
+                    && self.sees(pu, pv, clearance, map, faces)
                 {
                     if let (Some(c), Some(parent)) = (self.cost.get_mut(v), self.parent.get_mut(v))
                     {
@@ -456,7 +522,7 @@ impl RoutePlanner {
     }
 
     /// The route from the parents of the goal back to the start.
-    fn reconstruct(&mut self, start: Vec2, goal: Vec2, map: &FaceMap) {
+    fn reconstruct(&mut self) {
         // Walk back once to count, so the kept points are the first ones.
         let mut count = 1;
         let mut n = GOAL;
@@ -469,8 +535,8 @@ impl RoutePlanner {
         let mut index = count;
         while index > 0 {
             index -= 1;
-            if let (Some(slot), Some(p)) = (points.get_mut(index), self.node(n, start, goal, map)) {
-                *slot = p;
+            if let (Some(slot), Some(p)) = (points.get_mut(index), self.points.get(n)) {
+                *slot = *p;
             }
             if n == START {
                 break;
@@ -497,6 +563,7 @@ impl RoutePlanner {
         let Some(&first) = route.first() else {
             return (p, 0.0);
         };
+        let clearance = self.end_clearance(p, map, faces);
         // The farthest seen route vertex within the lookahead.
         let mut along = 0.0;
         let mut seen = 0;
@@ -507,7 +574,7 @@ impl RoutePlanner {
             if along > self.config.lookahead {
                 break;
             }
-            if self.sees(p, *v, map, faces) {
+            if self.sees(p, *v, clearance, map, faces) {
                 seen = i;
             }
         }
@@ -518,7 +585,7 @@ impl RoutePlanner {
             let (mut lo, mut hi) = (0.0, 1.0);
             for _ in 0..CARROT_BISECTIONS {
                 let mid = 0.5 * (lo + hi);
-                if self.sees(p, base + (next - base) * mid, map, faces) {
+                if self.sees(p, base + (next - base) * mid, clearance, map, faces) {
                     lo = mid;
                 } else {
                     hi = mid;
@@ -552,10 +619,14 @@ impl RoutePlanner {
     /// Bar the first node of the route after the start (when the bars are
     /// full, the oldest goes).
     fn bar_first_node(&mut self, map: &FaceMap, faces: usize) {
+        if self.status == RouteStatus::Direct {
+            self.direct_barred = true;
+            return;
+        }
         let Some(&next) = self.route().get(1) else {
             return;
         };
-        for n in 2..2 + 2 * faces {
+        for n in 2..2 + NODES_PER_FACE * faces {
             let here = self.node(n, Vec2::ZERO, Vec2::ZERO, map);
             if here == Some(next) && !self.is_barred(n) {
                 if self.barred_count == MAX_BARRED {
@@ -570,6 +641,29 @@ impl RoutePlanner {
             }
         }
     }
+}
+
+/// The face before `f` round its obstacle (the last one for its first).
+fn previous_face(map: &FaceMap, f: usize) -> Option<usize> {
+    let i = map.obstacle_of(f)?;
+    let first = match i.checked_sub(1) {
+        Some(j) => (0..=j).map(|k| map.obstacle(k).len()).sum(),
+        None => 0,
+    };
+    let count = map.obstacle(i).len();
+    if f == first {
+        Some(first + count - 1)
+    } else {
+        f.checked_sub(1)
+    }
+}
+
+/// Distance between two segments that do not cross.
+fn distance(s: &Segment, t: &Segment) -> f64 {
+    s.distance_to(t.a)
+        .min(s.distance_to(t.b))
+        .min(t.distance_to(s.a))
+        .min(t.distance_to(s.b))
 }
 
 /// Obstacle faces of the map (those before the walls).
