@@ -68,13 +68,15 @@ impl SweepFlight {
     }
 
     /// How bad it went, for picking the worst flights: failures first
-    /// (collisions, then panics, then not reaching), then the time ratio.
-    pub fn badness(&self) -> (u8, f64) {
+    /// (collisions, then panics, then not reaching; with the planner before
+    /// without, since it should not fail), then the time ratio.
+    pub fn badness(&self) -> (u8, bool, f64) {
+        let planned = self.planner == Planner::Route.name();
         match &self.outcome {
-            Outcome::Panicked(_) | Outcome::Failed(_) => (3, 0.0),
-            Outcome::Flown(s) if s.collisions > 0 => (4, f64::from(s.collisions)),
-            Outcome::Flown(s) if !s.reached => (2, 0.0),
-            Outcome::Flown(_) => (1, self.time_ratio.unwrap_or(0.0)),
+            Outcome::Panicked(_) | Outcome::Failed(_) => (3, planned, 0.0),
+            Outcome::Flown(s) if s.collisions > 0 => (4, planned, f64::from(s.collisions)),
+            Outcome::Flown(s) if !s.reached => (2, planned, 0.0),
+            Outcome::Flown(_) => (1, planned, self.time_ratio.unwrap_or(0.0)),
         }
     }
 }

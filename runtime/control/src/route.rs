@@ -509,13 +509,11 @@ impl RoutePlanner {
                 };
                 if g < self.cost.get(v).copied().unwrap_or(f64::NEG_INFINITY)
                     && self.sees(pu, pv, clearance, map, faces)
+                    && let (Some(c), Some(parent)) = (self.cost.get_mut(v), self.parent.get_mut(v))
                 {
-                    if let (Some(c), Some(parent)) = (self.cost.get_mut(v), self.parent.get_mut(v))
-                    {
-                        *c = g;
-                        // Fits: MAX_NODES is below u16::MAX.
-                        *parent = u as u16;
-                    }
+                    *c = g;
+                    // Fits: MAX_NODES is below u16::MAX.
+                    *parent = u as u16;
                 }
             }
         }

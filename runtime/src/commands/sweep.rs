@@ -113,7 +113,7 @@ fn write_out(
     let mut ranked: Vec<&SweepFlight> = result.flights.iter().collect();
     ranked.sort_by(|a, b| {
         let (ka, kb) = (a.badness(), b.badness());
-        kb.0.cmp(&ka.0).then(kb.1.total_cmp(&ka.1))
+        (kb.0, kb.1).cmp(&(ka.0, ka.1)).then(kb.2.total_cmp(&ka.2))
     });
     for (k, f) in ranked.iter().take(worst).enumerate() {
         let field = &fields[f.field];
