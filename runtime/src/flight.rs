@@ -186,10 +186,18 @@ pub struct FlightLog {
 trait Autopilot {
     fn step(&mut self, estimate: [AxisEstimate; 2], target: Vec2) -> (StepReport, Region);
     fn take_solve_time(&mut self) -> Duration;
-    fn solver(&self) -> SolverKind;
     fn braked_steps(&self) -> u32;
-    /// The convexifier's target of the last step (the carrot), if a planner set it.
-    fn carrot(&self) -> Option<Vec2>;
+    fn navigator(&self) -> &Navigator;
+
+    /// The solver implementation in the loop.
+    fn solver(&self) -> SolverKind {
+        self.navigator().solver
+    }
+
+    /// The convexifier's target of the last step (the carrot or the target).
+    fn carrot(&self) -> Option<Vec2> {
+        self.navigator().last
+    }
 }
 
 /// The planner (when flying with one) and the map it plans over.
@@ -198,10 +206,17 @@ struct Navigator {
     map: FaceMapData,
     /// The last carrot.
     last: Option<Vec2>,
+    /// The solver implementation flying (for the summary).
+    solver: SolverKind,
 }
 
 impl Navigator {
-    fn new(options: &FlightOptions, scenario: &Scenario, map: FaceMapData) -> Result<Self, String> {
+    fn new(
+        options: &FlightOptions,
+        scenario: &Scenario,
+        map: FaceMapData,
+        solver: SolverKind,
+    ) -> Result<Self, String> {
         let planner = match options.planner {
             Planner::None => None,
             Planner::Route => Some(
@@ -218,6 +233,7 @@ impl Navigator {
             planner,
             map,
             last: None,
+            solver,
         })
     }
 
@@ -242,7 +258,6 @@ struct OrthogonalPilot<S: AxisMpc<H>, const H: usize> {
     controller: OrthogonalController<Timed<S>, H>,
     obstacles: Vec<Rect>,
     navigator: Navigator,
-    kind: SolverKind,
 }
 
 impl<S: AxisMpc<H>, const H: usize> Autopilot for OrthogonalPilot<S, H> {
@@ -266,23 +281,18 @@ impl<S: AxisMpc<H>, const H: usize> Autopilot for OrthogonalPilot<S, H> {
             .sum()
     }
 
-    fn solver(&self) -> SolverKind {
-        self.kind
-    }
-
     fn braked_steps(&self) -> u32 {
         self.controller.braked_steps()
     }
 
-    fn carrot(&self) -> Option<Vec2> {
-        self.navigator.last
+    fn navigator(&self) -> &Navigator {
+        &self.navigator
     }
 }
 
 struct PolygonPilot<S: PlanarMpc<H>, const H: usize> {
     controller: PolygonController<Timed<S>, H>,
     navigator: Navigator,
-    kind: SolverKind,
 }
 
 impl<S: PlanarMpc<H>, const H: usize> Autopilot for PolygonPilot<S, H> {
@@ -307,16 +317,12 @@ impl<S: PlanarMpc<H>, const H: usize> Autopilot for PolygonPilot<S, H> {
         self.controller.solver.take_elapsed()
     }
 
-    fn solver(&self) -> SolverKind {
-        self.kind
-    }
-
     fn braked_steps(&self) -> u32 {
         self.controller.braked_steps()
     }
 
-    fn carrot(&self) -> Option<Vec2> {
-        self.navigator.last
+    fn navigator(&self) -> &Navigator {
+        &self.navigator
     }
 }
 
@@ -347,8 +353,7 @@ pub fn fly_orthogonal<S: AxisMpc<H> + Kind, const H: usize>(
         )
         .map_err(|e| e.to_string())?,
         obstacles: scenario.inflated_rectangles(),
-        navigator: Navigator::new(options, scenario, scenario.rectangle_map())?,
-        kind,
+        navigator: Navigator::new(options, scenario, scenario.rectangle_map(), kind)?,
     };
     let mut log = run(scenario, Convexifier::Orthogonal, options, &mut pilot)?;
     (log.summary.plans, log.summary.stalls) = pilot.navigator.counts();
@@ -369,8 +374,7 @@ pub fn fly_polygon<S: PlanarMpc<H> + Kind, const H: usize>(
     let mut pilot = PolygonPilot {
         controller: PolygonController::new(Timed::new(solver), shape, options.controller)
             .map_err(|e| e.to_string())?,
-        navigator: Navigator::new(options, scenario, scenario.polygon_map())?,
-        kind,
+        navigator: Navigator::new(options, scenario, scenario.polygon_map(), kind)?,
     };
     let mut log = run(scenario, Convexifier::Polygon, options, &mut pilot)?;
     (log.summary.plans, log.summary.stalls) = pilot.navigator.counts();

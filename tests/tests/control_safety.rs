@@ -181,7 +181,7 @@ fn configurations_out_of_range_are_refused() {
         ),
     ];
     for (field, bad) in bad_shapes {
-        let error = PolygonConvexifier::new(bad).err().expect("refused");
+        let error = PolygonConvexifier::new(bad).expect_err("refused");
         assert_eq!(error.field, field, "{bad:?}");
     }
     let solvers = fastmpc::solvers::SolverChoice::GENERATED;
