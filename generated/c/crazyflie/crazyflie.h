@@ -46,12 +46,14 @@ extern "C" {
 #define CRAZYFLIE_KAPPA 0.01
 /* kappa * p: bound on the suboptimality of the barrier solution. */
 #define CRAZYFLIE_GAP_BOUND 3.2
+/* Largest ||r_p|| of a returned point whose status is OK (else PRIMAL_RESIDUAL). */
+#define CRAZYFLIE_PRIMAL_TOLERANCE 1e-6
 /* Floating-point operations of one Newton iteration (one line-search trial). */
-#define CRAZYFLIE_FLOPS_PER_ITERATION 42536UL
+#define CRAZYFLIE_FLOPS_PER_ITERATION 42816UL
 /* Floating-point operations of one solve with ITERATIONS iterations. */
-#define CRAZYFLIE_FLOPS_PER_SOLVE 218979UL
+#define CRAZYFLIE_FLOPS_PER_SOLVE 220456UL
 /* Size of the workspace struct in bytes (doubles only, no padding). */
-#define CRAZYFLIE_WORKSPACE_BYTES 65032UL
+#define CRAZYFLIE_WORKSPACE_BYTES 65080UL
 /* Run-time box bounds in the params. */
 #define CRAZYFLIE_N_BOUNDS 0
 /* Doubles in the params, in the order of the params_from_values function. */
@@ -167,18 +169,34 @@ typedef struct {
     double status_finite;
     /* Newton iterations done. */
     double status_iterations;
+    /* 1 while every pivot of this iteration's factorisation is positive and finite. */
+    double factored;
+    /* 1 when every iteration's factorisation gave a direction. */
+    double status_factored;
+    /* 1 once an iteration of this solve moved the point. */
+    double moved;
+    /* 1 when the parameters are finite and the run-time bounds do not cross. */
+    double params_ok;
+    /* ||r||^2 at the starting point. */
+    double start2;
+    /* the solve's status code (StatusCode as a number). */
+    double status_code;
 } crazyflie_workspace;
 
-/* Outcome codes, bit flags in crazyflie_status.code (0 is OK). */
+/* How a solve ended, in crazyflie_status.code: the most serious that applies. */
 typedef enum {
-    /* Finite, no line search capped, and the residual did not grow. */
-    CRAZYFLIE_OK = 0,
-    /* A line search hit its cap of backtracking steps. */
-    CRAZYFLIE_LINE_SEARCH_CAPPED = 1,
-    /* The solution (z, s, nu) is not finite. */
-    CRAZYFLIE_NOT_FINITE = 2,
-    /* ||r|| at the end is larger than at the start of the solve. */
-    CRAZYFLIE_RESIDUAL_GREW = 4
+    /* Finite, moved, primal residual within tolerance, residual not grown. */
+    CRAZYFLIE_STATUS_OK = 0,
+    /* ||r_p|| (dynamics and terminal rows) at the returned point is above PRIMAL_TOLERANCE (solver.primal_tolerance). */
+    CRAZYFLIE_STATUS_PRIMAL_RESIDUAL = 1,
+    /* The residual norm at the returned point is above the start's. */
+    CRAZYFLIE_STATUS_RESIDUAL_GREW = 2,
+    /* No iteration moved the point: the solve returned its start (the next solve starts cold). */
+    CRAZYFLIE_STATUS_STALLED = 3,
+    /* The solution or its residual is not finite (the next solve starts cold). */
+    CRAZYFLIE_STATUS_NOT_FINITE = 4,
+    /* A parameter is not finite or run-time bounds cross: nothing computed, the warm start kept. */
+    CRAZYFLIE_STATUS_INVALID_PARAMS = 5
 } crazyflie_status_code;
 
 /* How a solve went. */
@@ -197,7 +215,9 @@ typedef struct {
     double gap_bound;
     /* 1 when the solution (z, s, nu) is finite, else 0. */
     int finite;
-    /* CRAZYFLIE_OK, or the OR of the other crazyflie_status_code flags. */
+    /* 1 when every iteration's factorisation gave a direction, else 0. */
+    int factored;
+    /* One of the CRAZYFLIE_STATUS_* codes (crazyflie_status_code). */
     int code;
 } crazyflie_status;
 
@@ -248,11 +268,16 @@ void crazyflie_start(crazyflie_workspace *ws, const crazyflie_params *p);
 void crazyflie_iterate(crazyflie_workspace *ws, const crazyflie_params *p);
 /* The status of a solve: residual norms at the returned point and whether it is finite. */
 void crazyflie_finish(crazyflie_workspace *ws, const crazyflie_params *p);
+/* Whether the parameters can be solved for: all finite, run-time bounds not crossed (`solve` runs it first and does nothing else when they cannot). */
+void crazyflie_check_params(crazyflie_workspace *ws, const crazyflie_params *p);
 
 /* The status of the last solve (after crazyflie_finish). */
 crazyflie_status crazyflie_last_status(const crazyflie_workspace *ws);
 
-/* Finite, and the residual did not grow over the solve. */
+/*
+ * 1 when the first input may be applied (code CRAZYFLIE_STATUS_OK, or
+ * CRAZYFLIE_STATUS_PRIMAL_RESIDUAL: not converged yet, still the best move), else 0.
+ */
 int crazyflie_status_is_good(const crazyflie_status *s);
 
 /* The first decision du(0), to apply now. */
