@@ -97,8 +97,20 @@ fn compile_c(model: &Accepted, spec: &Path, opt: u32, out: &Path) -> Result<(), 
     model
         .write_c_folder(&config, &folder)
         .map_err(|e| e.to_string())?;
+    // The bench mirrors `<prefix>_status` and reads the params and workspace
+    // as doubles; these sizes let it check that layout before the first call
+    // (a mirror that drifted from the header would corrupt the stack).
+    let layout = folder.join(format!("{prefix}_layout.c"));
+    let layout_c = format!(
+        "#include \"{prefix}.h\"\n\
+         unsigned long {prefix}_status_bytes(void) {{ return sizeof({prefix}_status); }}\n\
+         unsigned long {prefix}_params_bytes(void) {{ return sizeof({prefix}_params); }}\n\
+         unsigned long {prefix}_workspace_bytes(void) {{ return sizeof({prefix}_workspace); }}\n"
+    );
+    std::fs::write(&layout, layout_c).map_err(|e| format!("{}: {e}", layout.display()))?;
     cc::Build::new()
         .file(folder.join(format!("{prefix}.c")))
+        .file(&layout)
         .include(&folder)
         .opt_level(opt)
         .debug(false)

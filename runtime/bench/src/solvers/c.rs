@@ -11,7 +11,7 @@
 //! bench instances before timing it (see `check_against_rust`), which would
 //! catch a layout that differs.
 
-use std::ffi::{c_int, c_uint};
+use std::ffi::{c_int, c_uint, c_ulong};
 
 use fastmpc_codegen::Problem;
 
@@ -30,6 +30,7 @@ pub struct Status {
     pub line_search_capped: c_int,
     pub gap_bound: f64,
     pub finite: c_int,
+    pub factored: c_int,
     pub code: c_int,
 }
 
@@ -71,6 +72,29 @@ pub trait CApi {
     fn solve(workspace: &mut [f64], params: &[f64]) -> Status;
     /// `<prefix>_inputs` and `<prefix>_states` into z order.
     fn z(workspace: &[f64]) -> Vec<f64>;
+    /// `sizeof` of the C status, params and workspace structs (from the
+    /// layout file `runtime/bench/build.rs` compiles beside the solver).
+    fn c_sizes() -> [usize; 3];
+
+    /// Whether the mirrors here have the sizes of the C structs; checked
+    /// before the first call, since a `Status` that drifted from the header
+    /// would have the C write past it.
+    fn check_layout() -> Result<(), String> {
+        let rust = [
+            size_of::<Status>(),
+            Self::PARAMS_DOUBLES * 8,
+            Self::WORKSPACE_DOUBLES * 8,
+        ];
+        let c = Self::c_sizes();
+        if rust == c {
+            Ok(())
+        } else {
+            Err(format!(
+                "the bench's mirrors of the C structs (status, params, workspace) \
+                 are {rust:?} bytes, the emitted header's {c:?}"
+            ))
+        }
+    }
 }
 
 /// The FFI of one prefix; the sizes come from the generated Rust module of
@@ -80,7 +104,7 @@ macro_rules! c_api {
         pub mod $name {
             use $rust as generated;
 
-            use super::{CApi, Status};
+            use super::{CApi, Status, c_ulong};
 
             unsafe extern "C" {
                 #[link_name = concat!($prefix, "_init")]
@@ -91,6 +115,12 @@ macro_rules! c_api {
                 fn inputs(ws: *const f64, du: *mut f64);
                 #[link_name = concat!($prefix, "_states")]
                 fn states(ws: *const f64, x: *mut f64);
+                #[link_name = concat!($prefix, "_status_bytes")]
+                fn status_bytes() -> c_ulong;
+                #[link_name = concat!($prefix, "_params_bytes")]
+                fn params_bytes() -> c_ulong;
+                #[link_name = concat!($prefix, "_workspace_bytes")]
+                fn workspace_bytes() -> c_ulong;
             }
 
             pub struct Api;
@@ -114,6 +144,12 @@ macro_rules! c_api {
                     assert_eq!(params.len(), Self::PARAMS_DOUBLES);
                     // SAFETY: both buffers have the sizes of their C structs.
                     unsafe { solve(workspace.as_mut_ptr(), params.as_ptr()) }
+                }
+
+                fn c_sizes() -> [usize; 3] {
+                    // SAFETY: the layout functions take nothing and return sizeof.
+                    let sizes = unsafe { [status_bytes(), params_bytes(), workspace_bytes()] };
+                    sizes.map(|bytes| bytes as usize)
                 }
 
                 fn z(workspace: &[f64]) -> Vec<f64> {
@@ -261,6 +297,7 @@ impl<A: CApi> StepSolver for CBench<A> {
     }
 
     fn push(&mut self, problem: &Problem, instance: &Instance) -> Result<usize, String> {
+        A::check_layout()?;
         let params = flat_params(problem, &instance.params);
         if params.len() != A::PARAMS_DOUBLES {
             return Err(format!(
@@ -285,5 +322,33 @@ impl<A: CApi> StepSolver for CBench<A> {
 
     fn z(&self) -> Vec<f64> {
         A::z(&self.workspace)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every C row's mirrors have the sizes of the emitted structs.
+    #[test]
+    fn mirrors_have_the_sizes_of_the_emitted_structs() {
+        fn check<A: CApi>() -> Result<(), String> {
+            A::check_layout()
+        }
+        let checks = [
+            check::<axis_t10_o2::Api>(),
+            check::<axis_t20_o3::Api>(),
+            check::<axis_t30_o2::Api>(),
+            check::<axis_t60_o3::Api>(),
+            check::<planar_o2::Api>(),
+            check::<masses_o3::Api>(),
+            check::<crazyflie_t10_o2::Api>(),
+            check::<crazyflie_t20_o3::Api>(),
+        ];
+        for check in checks {
+            assert_eq!(check, Ok(()));
+        }
+        // The status holds unsigned iterations, four doubles and four ints.
+        assert_eq!(size_of::<Status>(), axis_t10_o2::Api::c_sizes()[0]);
     }
 }
