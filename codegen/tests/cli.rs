@@ -512,3 +512,33 @@ fn every_command_refuses_a_bad_spec_with_the_same_message() {
         std::fs::remove_file(spec).ok();
     }
 }
+
+/// `inspect` reports both factorisations of the Newton step, and the one
+/// `auto` chose is the one with fewer flops per iteration among those that
+/// apply; with a state that has no weight and no row, Schur does not apply
+/// (it says why) and `auto` takes Riccati.
+#[test]
+fn inspect_reports_both_factorizations_and_autos_choice() {
+    fn flops(info: &Value, f: &str) -> Option<u64> {
+        info["factorizations"][f]["flops_per_iteration"].as_u64()
+    }
+    for name in MODELS {
+        let info = json(&["inspect", &model(name)]);
+        let (schur, riccati) = (flops(&info, "schur"), flops(&info, "riccati"));
+        let (schur, riccati) = (schur.expect(name), riccati.expect(name));
+        let cheaper = if riccati < schur { "riccati" } else { "schur" };
+        assert_eq!(info["settings"]["factorization"], cheaper, "{name}");
+    }
+    let axis = std::fs::read_to_string(model("ardrone_axis")).unwrap();
+    let semi_definite = axis.replace("q = [1.0, 0.2, 0.01, 0.05]", "q = [1.0, 0.2, 0.0, 0.05]");
+    assert_ne!(semi_definite, axis);
+    let spec = temp_file("semi-definite.toml", &semi_definite);
+    let info = json(&["inspect", spec.to_str().unwrap()]);
+    assert_eq!(info["settings"]["factorization"], "riccati");
+    assert!(flops(&info, "riccati").is_some());
+    let refused = info["factorizations"]["schur"]["refused"].as_str().unwrap();
+    assert!(
+        refused.contains("`a` at stage 1 has no cost and no constraint row"),
+        "{refused}"
+    );
+}

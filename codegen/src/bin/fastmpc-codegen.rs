@@ -9,12 +9,13 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 
-use fastmpc_codegen::describe::Options;
+use fastmpc_codegen::describe::{Options, describe_with};
 use fastmpc_codegen::emit::c;
 use fastmpc_codegen::instance::export::export_qp;
 use fastmpc_codegen::instance::params_file::{bound_name, default_params, load_params};
 use fastmpc_codegen::reference::{ReferenceSolver, Status};
 use fastmpc_codegen::spec::model::rows_of;
+use fastmpc_codegen::spec::problem::Factorization;
 use fastmpc_codegen::{Params, Problem, pipeline};
 
 #[derive(Debug, Parser)]
@@ -228,6 +229,23 @@ fn read_params(problem: &Problem, file: Option<&Path>) -> Result<Params, String>
     }
 }
 
+/// Both factorisations of the Newton step for `problem`: flops of one
+/// iteration, or why the factorisation does not apply; `settings.factorization`
+/// is the one the generated solver uses (auto resolved).
+fn factorizations(problem: &Problem) -> Value {
+    let one = |f: Factorization| match describe_with(problem, Options::default(), f) {
+        Ok(program) => json!({
+            "flops_per_iteration": program.flops(program.layout.iterate),
+            "workspace_bytes": program.workspace_bytes(),
+        }),
+        Err(e) => json!({ "refused": e.to_string() }),
+    };
+    json!({
+        "schur": one(Factorization::Schur),
+        "riccati": one(Factorization::Riccati),
+    })
+}
+
 fn inspect(problem: &Problem) -> Value {
     let stage_rows: Vec<Value> = (0..=problem.horizon)
         .map(|k| {
@@ -270,24 +288,21 @@ fn inspect(problem: &Problem) -> Value {
             "beta": s.beta,
             "max_backtracks": s.max_backtracks,
             "warm_start": s.warm_start,
+            "factorization": s.factorization.name(),
+            "primal_tolerance": s.primal_tolerance,
         },
+        "factorizations": factorizations(problem),
         "a": rows_of(&problem.model.a),
         "b": rows_of(&problem.model.b),
         "c": rows_of(&problem.model.c),
     })
 }
 
-/// One word for the outcome of a solve.
-fn outcome(status: &Status) -> &'static str {
-    if !status.finite {
-        "not_finite"
-    } else if status.line_search_capped {
-        "line_search_capped"
-    } else if !status.is_good() {
-        "residual_grew"
-    } else {
-        "ok"
-    }
+/// One word for the outcome of a solve: its status code in lower case, the
+/// generated solvers' `StatusCode` (`ok`, `primal_residual`, `residual_grew`,
+/// `stalled`, `not_finite`, `invalid_params`).
+fn outcome(status: &Status) -> String {
+    status.code.c_name().to_ascii_lowercase()
 }
 
 fn solve(
@@ -313,6 +328,7 @@ fn solve(
         "start_residual": status.start_residual,
         "line_search_capped": status.line_search_capped,
         "finite": status.finite,
+        "factored": status.factored,
         "gap_bound": status.gap_bound,
         "kappa": kappa,
         "x": vectors(solver.states()),
