@@ -11,7 +11,7 @@ use fastmpc_control::estimator::{AxisEstimate, AxisKalman, EstimatorConfig};
 use fastmpc_control::mpc::{AxisMpc, PlanarMpc};
 use fastmpc_control::orthogonal::SIDE_ROOM;
 use fastmpc_control::polygon::PolygonConfig;
-use fastmpc_control::route::{RouteConfig, RoutePlanner};
+use fastmpc_control::route::{RouteConfig, RoutePlanner, RouteStatus};
 use fastmpc_control::vehicle::AxisDynamics;
 use fastmpc_control::{FaceMap, Rect, Vec2};
 use serde::Serialize;
@@ -136,6 +136,8 @@ pub struct Sample {
     pub estimate: Vec2,
     /// The convexifier's target: the planner's carrot, or the target.
     pub carrot: Vec2,
+    /// How the planner's last plan went (None without the planner).
+    pub route: Option<RouteStatus>,
     pub setpoint: Vec2,
     pub u: Vec2,
     pub prediction_error: Option<Vec2>,
@@ -197,6 +199,11 @@ trait Autopilot {
     /// The convexifier's target of the last step (the carrot or the target).
     fn carrot(&self) -> Option<Vec2> {
         self.navigator().last
+    }
+
+    /// How the planner's last plan went (None without the planner).
+    fn route_status(&self) -> Option<RouteStatus> {
+        self.navigator().planner.as_ref().map(RoutePlanner::status)
     }
 }
 
@@ -445,6 +452,7 @@ fn run(
                     velocity: vehicle.ground_velocity(),
                     estimate: Vec2::new(estimate[0].p, estimate[1].p),
                     carrot,
+                    route: pilot.route_status(),
                     setpoint: report.setpoint,
                     u: report.u,
                     prediction_error: report.prediction_error,

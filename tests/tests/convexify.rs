@@ -86,6 +86,7 @@ fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
         .expect("a valid arena")
         .with_side_room(SIDE_ROOM);
     let mut expanded = 0;
+    let mut corners = 0;
     let mut checked = 0;
     for _field in 0..300 {
         let n = rng.random_range(1..10);
@@ -135,12 +136,28 @@ fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
                 }
             }
             assert_eq!(region.initial, e);
-            // The expansion moves only the side facing the target, outwards.
+            // The expansion moves the side facing the target, outwards; the
+            // other axis keeps its sides, or moves out one within
+            // `SIDE_ROOM` of a target in its range (a target in a corner).
+            let other_axis = |lo: f64, hi: f64, r_lo: f64, r_hi: f64, t: f64| -> bool {
+                if (r_lo, r_hi) == (lo, hi) {
+                    return false;
+                }
+                assert!(t >= lo && t <= hi, "{r:?} from {e:?}, target {target:?}");
+                assert!(
+                    (r_hi > hi && r_lo == lo && hi - t < SIDE_ROOM)
+                        || (r_lo < lo && r_hi == hi && t - lo < SIDE_ROOM),
+                    "{r:?} from {e:?}, target {target:?}"
+                );
+                true
+            };
             match region.expansion {
                 Expansion::None => assert_eq!(r, e),
                 Expansion::X => {
                     expanded += 1;
-                    assert_eq!((r.min.y, r.max.y), (e.min.y, e.max.y));
+                    if other_axis(e.min.y, e.max.y, r.min.y, r.max.y, target.y) {
+                        corners += 1;
+                    }
                     assert!(if moves_up(target.x, e.min.x, e.max.x) {
                         r.max.x > e.max.x && r.min.x == e.min.x
                     } else {
@@ -149,7 +166,9 @@ fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
                 }
                 Expansion::Y => {
                     expanded += 1;
-                    assert_eq!((r.min.x, r.max.x), (e.min.x, e.max.x));
+                    if other_axis(e.min.x, e.max.x, r.min.x, r.max.x, target.x) {
+                        corners += 1;
+                    }
                     assert!(if moves_up(target.y, e.min.y, e.max.y) {
                         r.max.y > e.max.y && r.min.y == e.min.y
                     } else {
@@ -165,6 +184,7 @@ fn operating_rectangle_never_overlaps_an_inflated_obstacle() {
         expanded > 1000,
         "only {expanded} of {checked} regions were expanded"
     );
+    assert!(corners > 0, "no target in a corner among {checked} regions");
 }
 
 /// Random convex obstacles: rotated rectangles and triangles, as faces

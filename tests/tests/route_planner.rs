@@ -6,7 +6,7 @@
 //! disturbed) arrives without a collision or a panic.
 
 use fastmpc::fields;
-use fastmpc::flight::{Convexifier, Planner};
+use fastmpc::flight::{self, Convexifier, Planner};
 use fastmpc::scenario::Scenario;
 use fastmpc::sweep::{self, SweepOptions};
 use fastmpc_control::Vec2;
@@ -128,6 +128,91 @@ fn an_unknown_map_is_free_until_sensed() {
     known.carrot(s.start, s.target, &view);
     assert_eq!(known.status(), RouteStatus::Route);
     assert!(known.route().len() > 2);
+}
+
+/// A face in view shows its whole obstacle: the far faces too (so the
+/// route can turn round the far corners), not the obstacles out of view.
+#[test]
+fn an_obstacle_is_known_whole_once_a_face_is_in_view() {
+    let toml = r#"
+name = "one_in_view"
+duration_s = 10.0
+start = [1.0, 2.0]
+target = [5.0, 2.0]
+sensing_radius_m = 1.0
+margin_m = 0.125
+velocity_limit_mps = 0.5
+[arena]
+min = [0.0, 0.0]
+max = [6.0, 4.0]
+[[rectangles]]
+min = [2.0, 1.0]
+max = [4.0, 3.0]
+[[rectangles]]
+min = [5.2, 3.2]
+max = [5.6, 3.6]
+"#;
+    let s = Scenario::parse(toml, "one_in_view").expect("a valid scenario");
+    let map = s.polygon_map();
+    let view = map.view().expect("a valid map");
+    let mut planner = RoutePlanner::new(RouteConfig {
+        sensing_radius: s.sensing_radius_m,
+        ..RouteConfig::default()
+    })
+    .expect("a planner");
+    // The near face is 0.875 m away, the far one 3.125 m, the other
+    // obstacle about 4 m.
+    planner.carrot(s.start, s.target, &view);
+    assert!((0..4).all(|f| planner.knows(f)));
+    assert!((4..8).all(|f| !planner.knows(f)));
+    // Round the obstacle (inflated: x 1.875..4.125, y 0.875..3.125), over
+    // or under it, by its far corners.
+    assert_eq!(planner.status(), RouteStatus::Route);
+    let route = planner.route();
+    assert!(route.len() >= 4, "{route:?}");
+    assert!(
+        route
+            .iter()
+            .any(|p| p.x > 4.125 && (p.y < 0.875 || p.y > 3.125)),
+        "{route:?}"
+    );
+    // Longer than over the top with the corners only: 2 * 1.125 up and
+    // down plus 2.25 along.
+    assert!(planner.route_length() > 2.0 * 1.125f64.hypot(0.875) + 2.25);
+}
+
+/// Disturbed fields of seed 2027 that did not arrive with the planner
+/// before (issue 11's disturbed sweep): 18, the planner found no route
+/// past half-seen obstacles and the vehicle headed straight for the target
+/// into a pocket (both convexifiers); 596 (orthogonal), the same round a
+/// cluster whose far side was out of view; 825 (orthogonal), the target
+/// 2 cm from two sides of the rectangle, one moved out, the other's
+/// barrier held the vehicle 6 cm short.
+#[test]
+fn previously_failing_disturbed_fields_arrive() {
+    let flights = [
+        (18, Convexifier::Orthogonal),
+        (18, Convexifier::Polygon),
+        (596, Convexifier::Orthogonal),
+        (825, Convexifier::Orthogonal),
+    ];
+    for (index, convexifier) in flights {
+        let field = fields::field(2027, index, true).expect("a field");
+        let options = sweep::flight_options(convexifier, Planner::Route);
+        let log = flight::fly(&field.scenario, &options).expect("a flight");
+        let s = &log.summary;
+        let name = format!("field {index} {}", convexifier.name());
+        assert!(s.reached, "{name}: {s:?}");
+        assert_eq!(s.collisions, 0, "{name}: {s:?}");
+        // The cause in 18 and 596: no route found where there was one.
+        let lost = log
+            .samples
+            .iter()
+            .filter(|x| x.route == Some(RouteStatus::NoRoute));
+        assert_eq!(lost.count(), 0, "{name}");
+        let ratio = s.time_to_target_s.expect("reached") / field.lower_bound_s;
+        assert!(ratio < 2.0, "{name}: time ratio {ratio}");
+    }
 }
 
 #[test]

@@ -35,10 +35,15 @@
 //!    [`OrthogonalConvexifier::with_side_room`] sets it, as flights with the
 //!    route planner do): when nothing expanded because the target already
 //!    lies within the rectangle, but within `side_room` of a side, the
-//!    nearest such side that can move is moved out the same way. Otherwise a side set by an obstacle far along
-//!    the other axis (eq. 2-5 count it whatever its extent) holds the
-//!    target against the soft bound, whose barrier keeps the vehicle
-//!    centimetres short of it, for good.
+//!    nearest such side that can move is moved out the same way; and after
+//!    either expansion, a side along the other axis within `side_room` of
+//!    the target is moved out too (a target in a corner has two). Otherwise
+//!    a side set by an obstacle far along the other axis (eq. 2-5 count it
+//!    whatever its extent) holds the target against the soft bound, whose
+//!    log barrier (kappa = 0.01 against the position weight) keeps the
+//!    vehicle about 8 cm from it: 6 cm short of a target 2 cm from the
+//!    side, outside the 5 cm tolerance, for good (issue 11's disturbed
+//!    sweep, field 825 of seed 2027).
 //! 4. **Setpoint.** The target if it is inside the (expanded) rectangle, else
 //!    the rectangle's nearest point to it (the target clamped to it).
 
@@ -163,30 +168,39 @@ impl OrthogonalConvexifier {
             };
             Some(axis).zip(self.push_side(&initial, axis, outward, obstacles))
         });
-        let beside = || {
-            // The sides within `side_room` of the target, nearest first.
+        // The sides of `rect` within `side_room` of the target (along
+        // `axis` only, when given), nearest first: the first that can move,
+        // moved out.
+        let beside = |rect: &Rect, only: Option<usize>| {
             let t = target;
             let mut sides = [
-                (initial.max.x - t.x, 0, true),
-                (t.x - initial.min.x, 0, false),
-                (initial.max.y - t.y, 1, true),
-                (t.y - initial.min.y, 1, false),
+                (rect.max.x - t.x, 0, true),
+                (t.x - rect.min.x, 0, false),
+                (rect.max.y - t.y, 1, true),
+                (t.y - rect.min.y, 1, false),
             ];
             sides.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
             sides
                 .into_iter()
-                .filter(|(gap, _, _)| *gap >= 0.0 && *gap < self.side_room)
+                .filter(|(gap, axis, _)| {
+                    *gap >= 0.0 && *gap < self.side_room && only.is_none_or(|a| a == *axis)
+                })
                 .find_map(|(_, axis, outward)| {
-                    Some(axis).zip(self.push_side(&initial, axis, outward, obstacles))
+                    Some(axis).zip(self.push_side(rect, axis, outward, obstacles))
                 })
         };
-        if let Some((axis, expanded)) = towards.or_else(beside) {
+        if let Some((axis, expanded)) = towards.or_else(|| beside(&initial, None)) {
             rect = expanded;
             expansion = if axis == 0 {
                 Expansion::X
             } else {
                 Expansion::Y
             };
+            // A target in a corner: the side next to it along the other
+            // axis moves out too.
+            if let Some((_, again)) = beside(&rect, Some(1 - axis)) {
+                rect = again;
+            }
         }
         OperatingRectangle {
             rect,

@@ -1,10 +1,15 @@
 //! The route planner above the convexifiers (the paper's future work,
 //! sections II and V: dead ends "fixed by a higher-level planner").
 //!
-//! 1. **Map.** The planner knows a face of the [`FaceMap`] once the vehicle
-//!    has been within the sensing radius of it (or from the start with
-//!    `known_map`); what has not been seen is free (optimistic). The walls
-//!    are always known.
+//! 1. **Map.** The planner knows an obstacle of the [`FaceMap`], all its
+//!    faces, once the vehicle has been within the sensing radius of one of
+//!    them (or from the start with `known_map`); what has not been seen is
+//!    free (optimistic). The walls are always known. Knowing faces one by
+//!    one would leave a half-seen obstacle open on its far side, with no
+//!    nodes at its far corners: a route round it would have to cut through
+//!    it, within the edge clearance of the seen faces' ends, and the planner
+//!    found no route at all where there was one (issue 11's disturbed
+//!    sweep: most of the flights that did not arrive).
 //! 2. **Graph.** A visibility graph: besides the start and the goal, every
 //!    known obstacle face gives three nodes: its two ends moved out along
 //!    its outward normal by `clearance`, and its first end moved out by
@@ -26,11 +31,21 @@
 //!    route vertex,
 //!    or the farthest seen point of the leg after the last seen vertex
 //!    (bisection). So a convexifier never heads for a point behind an
-//!    obstacle it knows of.
+//!    obstacle it knows of. **Backing off:** a vehicle closer than half
+//!    the edge clearance to a known face (and farther than `clearance`
+//!    from the target) heads instead for the point `clearance` out from
+//!    the nearest point of that face. Any carrot
+//!    along the route from there is seen along a line grazing the face;
+//!    the polygon convexifier's region about a vehicle with an obstacle
+//!    just behind or beside it is a sliver a few centimetres long (its
+//!    rear reaches 1 m back), whose barrier holds the vehicle where it is:
+//!    a vehicle carried 2 cm from the corner of an inflated obstacle by a
+//!    replan stayed there for good (calm sweep of seed 2026, field 578).
 //! 5. **Replanning** from the vehicle's position when a face comes into
 //!    view, every `replan_steps` steps, and when progress stalls (the length
 //!    left along the route has not dropped by `stall_progress` in
-//!    `stall_steps` steps). A stall also bars the route's first node from
+//!    `stall_steps` steps; never within `stall_progress` of the goal). A
+//!    stall also bars the route's first node from
 //!    the next plans (up to [`MAX_BARRED`] nodes), or, on a straight route,
 //!    the straight line; bars are forgotten when a face comes into view.
 //!    So the planner tries another way round, like the paper's list of
@@ -296,10 +311,16 @@ impl RoutePlanner {
         if due {
             self.plan(position, target, map);
         }
-        let (point, remaining) = match self.status {
+        let (mut point, remaining) = match self.status {
             RouteStatus::Direct | RouteStatus::Route => self.follow(position, map, faces),
             _ => (target, (target - position).norm()),
         };
+        // Not next to the target, which may itself lie by a face.
+        if (target - position).norm() > self.config.clearance
+            && let Some(away) = self.back_off(position, map, faces)
+        {
+            point = away;
+        }
         // A new route restarts the stall clock.
         self.watch_progress(remaining, stalled || news || !self.planned);
         Carrot {
@@ -342,14 +363,29 @@ impl RoutePlanner {
         self.route_length
     }
 
-    /// Mark the faces within the sensing radius of `p` as known; news
-    /// also lifts the bars of earlier stalls.
+    /// Mark the obstacles with a face within the sensing radius of `p` as
+    /// known, every face of them (module doc, step 1); news also lifts the
+    /// bars of earlier stalls.
     fn sense(&mut self, p: Vec2, map: &FaceMap, faces: usize) {
         let r = self.config.sensing_radius;
-        let seen = map.faces().iter().take(faces).zip(self.known.iter_mut());
-        for (face, known) in seen {
-            if !*known && face.distance_to(p) <= r {
-                *known = true;
+        let mut first = 0;
+        for i in 0..map.obstacle_count() {
+            let count = map.obstacle(i).len();
+            let end = (first + count).min(faces);
+            let range = first..end;
+            first += count;
+            let Some(known) = self.known.get_mut(range.clone()) else {
+                continue;
+            };
+            if known.iter().all(|k| *k) {
+                continue;
+            }
+            let in_view = map
+                .faces()
+                .get(range)
+                .is_some_and(|fs| fs.iter().any(|face| face.distance_to(p) <= r));
+            if in_view {
+                known.iter_mut().for_each(|k| *k = true);
                 self.news = true;
                 self.barred_count = 0;
                 self.direct_barred = false;
@@ -379,14 +415,45 @@ impl RoutePlanner {
     /// The clearance an edge from `p` (the start or the goal) needs: the
     /// edge clearance, or half of `p`'s own distance to the known faces.
     fn end_clearance(&self, p: Vec2, map: &FaceMap, faces: usize) -> f64 {
-        let nearest = map
-            .faces()
+        self.config
+            .edge_clearance
+            .min(0.5 * self.nearest_known_face(p, map, faces))
+    }
+
+    /// Distance from `p` to the nearest known face (walls included).
+    fn nearest_known_face(&self, p: Vec2, map: &FaceMap, faces: usize) -> f64 {
+        self.nearest_known(p, map, faces)
+            .map_or(f64::INFINITY, |(d, _)| d)
+    }
+
+    /// The nearest known face to `p` (walls included): its distance and
+    /// the face.
+    fn nearest_known(&self, p: Vec2, map: &FaceMap, faces: usize) -> Option<(f64, Segment)> {
+        map.faces()
             .iter()
             .enumerate()
             .filter(|(f, _)| self.face_known(*f, faces))
-            .map(|(_, face)| face.distance_to(p))
-            .fold(f64::INFINITY, f64::min);
-        self.config.edge_clearance.min(0.5 * nearest)
+            .map(|(_, face)| (face.distance_to(p), *face))
+            .fold(None, |best, (d, face)| match best {
+                Some((bd, _)) if bd <= d => best,
+                _ => Some((d, face)),
+            })
+    }
+
+    /// The backing-off carrot (module doc, step 4): for a vehicle at `p`
+    /// closer than half the edge clearance to a known face (and outside
+    /// every known obstacle), the point `clearance` out from the face's
+    /// nearest point, away from it.
+    fn back_off(&self, p: Vec2, map: &FaceMap, faces: usize) -> Option<Vec2> {
+        let (d, face) = self.nearest_known(p, map, faces)?;
+        // Inside an obstacle or out of the arena "away from the nearest
+        // point" points the wrong way; the convexifiers lead out of there.
+        if d >= 0.5 * self.config.edge_clearance || !self.free_of_known(p, map) {
+            return None;
+        }
+        let nearest = face.nearest_point(p);
+        let away = (p - nearest).unit(1e-9).or_else(|| face.outward_normal())?;
+        Some(nearest + away * self.config.clearance)
     }
 
     /// Whether `p` is free of the obstacles the planner has seen part of
@@ -602,7 +669,10 @@ impl RoutePlanner {
 
     /// Stall detection (module doc, step 5).
     fn watch_progress(&mut self, remaining: f64, restart: bool) {
-        if restart || remaining < self.best_remaining - self.config.stall_progress {
+        // Within `stall_progress` of the goal that much progress cannot be
+        // made: no stall there (barring the last leg would fly away from it).
+        let progress = self.config.stall_progress;
+        if restart || remaining <= progress || remaining < self.best_remaining - progress {
             self.best_remaining = remaining;
             self.stall_clock = 0;
         } else {
