@@ -166,16 +166,12 @@ max = [5.6, 3.6]
     assert!((0..4).all(|f| planner.knows(f)));
     assert!((4..8).all(|f| !planner.knows(f)));
     // Round the obstacle (inflated: x 1.875..4.125, y 0.875..3.125), over
-    // or under it, by its far corners.
+    // or under it, by a node of its far face (0.15 m out), which knowing
+    // only the near face would not give.
     assert_eq!(planner.status(), RouteStatus::Route);
     let route = planner.route();
     assert!(route.len() >= 4, "{route:?}");
-    assert!(
-        route
-            .iter()
-            .any(|p| p.x > 4.125 && (p.y < 0.875 || p.y > 3.125)),
-        "{route:?}"
-    );
+    assert!(route.iter().any(|p| p.x > 4.2), "{route:?}");
     // Longer than over the top with the corners only: 2 * 1.125 up and
     // down plus 2.25 along.
     assert!(planner.route_length() > 2.0 * 1.125f64.hypot(0.875) + 2.25);
@@ -258,9 +254,9 @@ fn a_sweep_of_100_fields_arrives_without_collision_or_panic() {
             assert_eq!(row.flights, 50, "{name}");
             assert_eq!(row.panics + row.failed_to_start, 0, "{name}: {row:?}");
             assert_eq!(row.collisions, 0, "{name}: {row:?}");
-            // The 1000-field sweeps of the README reach 99.5 % or more; 50
-            // fields may miss 2 (seed 101's calm polygon row does).
-            assert!(row.reached >= 48, "{name}: {row:?}");
+            // The 1000-field sweeps of the README reach 99.5 % or more;
+            // these 50 all arrive today, one miss is let pass.
+            assert!(row.reached >= 49, "{name}: {row:?}");
             let median = row.median_time_ratio.expect("reached flights");
             assert!(median < 1.5, "{name}: median time ratio {median}");
         }
