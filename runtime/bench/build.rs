@@ -1,15 +1,22 @@
 //! The benchmark's solvers (`fastmpc-bench`), generated into OUT_DIR:
 //!
 //! - the axis model at the bench-only horizons T = 10, 30, 60: the shipped
-//!   `generated/models/ardrone_axis.toml` with another `name` and `horizon`
-//!   (derived here, so the horizons cannot drift apart from the shipped
-//!   spec), as specs in `OUT_DIR/bench-models/` and Rust modules in OUT_DIR;
-//! - the emitted C of every bench problem, compiled twice (gcc -O2 and -O3,
-//!   both with -ffp-contract=off) into static libraries whose symbols carry
-//!   the prefixes `<name>_o2` and `<name>_o3`, so both link into one binary.
+//!   `generated/models/ardrone_axis.toml` with another `name` and `horizon`;
+//! - every shipped spec with each factorisation named instead of `auto`:
+//!   `<name>_schur` and `<name>_riccati` (`[solver] factorization`), so the
+//!   bench times both side by side (auto's pick is one of them);
+//!
+//!   all derived here, so they cannot drift apart from the shipped specs,
+//!   as specs in `OUT_DIR/bench-models/` and Rust modules in OUT_DIR (what
+//!   `fastmpc_codegen::Builder` writes: `pipeline::load` and `rust_module`);
+//! - the emitted C of every bench problem, compiled with gcc -O2 and -O3
+//!   (the factorisation variants at -O2 only), all with -ffp-contract=off,
+//!   into static libraries whose symbols carry the prefixes `<name>_o2` and
+//!   `<name>_o3`, so all of them link into one binary.
 
 use std::path::{Path, PathBuf};
 
+use fastmpc_codegen::describe::Options;
 use fastmpc_codegen::emit::c;
 use fastmpc_codegen::pipeline::{self, Accepted};
 
@@ -23,8 +30,12 @@ const SHIPPED: [&str; 5] = [
     "crazyflie",
     "crazyflie_t20",
 ];
-/// gcc optimisation levels of the C rows.
+/// The factorisations every shipped spec is derived with (`auto` picks one).
+const FACTORIZATIONS: [&str; 2] = ["schur", "riccati"];
+/// gcc optimisation levels of the C rows of the specs as they are.
 const C_OPT_LEVELS: [u32; 2] = [2, 3];
+/// The same for the factorisation variants (what the Schur/Riccati rows need).
+const VARIANT_C_OPT_LEVELS: [u32; 1] = [2];
 
 fn main() {
     if let Err(message) = run() {
@@ -37,46 +48,86 @@ fn run() -> Result<(), String> {
     let out = PathBuf::from(std::env::var_os("OUT_DIR").ok_or("OUT_DIR is not set")?);
     let models = Path::new("../../generated/models");
     println!("cargo:rerun-if-changed=build.rs");
-
-    let axis_spec = models.join("ardrone_axis.toml");
     let spec_dir = out.join("bench-models");
     std::fs::create_dir_all(&spec_dir).map_err(|e| format!("{}: {e}", spec_dir.display()))?;
-    let mut specs: Vec<PathBuf> = SHIPPED
-        .iter()
-        .map(|name| models.join(format!("{name}.toml")))
-        .collect();
-    let mut builder = fastmpc_codegen::Builder::new();
+
+    for name in SHIPPED {
+        let spec = models.join(format!("{name}.toml"));
+        println!("cargo:rerun-if-changed={}", spec.display());
+        // The shipped modules are `fastmpc_generated`'s; only their C is built here.
+        let model = load(&spec)?;
+        for opt in C_OPT_LEVELS {
+            compile_c(&model, &spec, opt, &out)?;
+        }
+        for factorization in FACTORIZATIONS {
+            let variant = format!("{name}_{factorization}");
+            let path = spec_dir.join(format!("{variant}.toml"));
+            let what = format!("name and `solver.factorization = \"{factorization}\"`");
+            write_derived(&spec, &path, &what, |table| {
+                table.insert("name".into(), variant.clone().into());
+                solver_table(table)?.insert("factorization".into(), factorization.into());
+                Ok(())
+            })?;
+            generate(&path, &VARIANT_C_OPT_LEVELS, &out)?;
+        }
+    }
+
+    let axis_spec = models.join("ardrone_axis.toml");
     for horizon in AXIS_HORIZONS {
         let path = spec_dir.join(format!("ardrone_axis_t{horizon}.toml"));
-        write_axis_at_horizon(&axis_spec, horizon, &path)?;
-        builder = builder.spec(&path);
-        specs.push(path);
-    }
-    builder.generate().map_err(|e| e.to_string())?;
-
-    for spec in &specs {
-        println!("cargo:rerun-if-changed={}", spec.display());
-        let model = pipeline::load(spec, Default::default()).map_err(|e| e.to_string())?;
-        for opt in C_OPT_LEVELS {
-            compile_c(&model, spec, opt, &out)?;
-        }
+        write_derived(&axis_spec, &path, "name and horizon", |table| {
+            table.insert("name".into(), format!("ardrone_axis_t{horizon}").into());
+            table.insert("horizon".into(), (horizon as i64).into());
+            Ok(())
+        })?;
+        generate(&path, &C_OPT_LEVELS, &out)?;
     }
     Ok(())
 }
 
-/// The shipped axis spec with `name = "ardrone_axis_t<T>"` and `horizon = T`.
-fn write_axis_at_horizon(spec: &Path, horizon: usize, path: &Path) -> Result<(), String> {
+/// Validate and describe `spec` (the message names the file and field).
+fn load(spec: &Path) -> Result<Accepted, String> {
+    pipeline::load(spec, Options::default()).map_err(|e| e.to_string())
+}
+
+/// The Rust module `OUT_DIR/<name>.rs` of the derived `spec` and its C at `levels`.
+fn generate(spec: &Path, levels: &[u32], out: &Path) -> Result<(), String> {
+    println!("cargo:rerun-if-changed={}", spec.display());
+    let model = load(spec)?;
+    let module = model
+        .rust_module(&spec.display().to_string())
+        .map_err(|e| e.to_string())?;
+    let path = out.join(format!("{}.rs", model.problem.name));
+    std::fs::write(&path, module).map_err(|e| format!("{}: {e}", path.display()))?;
+    for &opt in levels {
+        compile_c(&model, spec, opt, out)?;
+    }
+    Ok(())
+}
+
+/// The `[solver]` table of a spec, created when the spec has none.
+fn solver_table(table: &mut toml::Table) -> Result<&mut toml::Table, String> {
+    table
+        .entry("solver")
+        .or_insert_with(|| toml::Table::new().into())
+        .as_table_mut()
+        .ok_or_else(|| "field `solver`: expected a table".to_string())
+}
+
+/// `spec` with the edits of `edit` (which change only `what`) at `path`.
+fn write_derived(
+    spec: &Path,
+    path: &Path,
+    what: &str,
+    edit: impl FnOnce(&mut toml::Table) -> Result<(), String>,
+) -> Result<(), String> {
     let text = std::fs::read_to_string(spec).map_err(|e| format!("{}: {e}", spec.display()))?;
     let mut table: toml::Table = text
         .parse()
         .map_err(|e| format!("{}: {e}", spec.display()))?;
-    table.insert(
-        "name".into(),
-        toml::Value::String(format!("ardrone_axis_t{horizon}")),
-    );
-    table.insert("horizon".into(), toml::Value::Integer(horizon as i64));
+    edit(&mut table).map_err(|e| format!("{}: {e}", spec.display()))?;
     let derived = format!(
-        "# Derived by runtime/bench/build.rs from {} (only name and horizon differ).\n{}",
+        "# Derived by runtime/bench/build.rs from {} (only {what} differ).\n{}",
         spec.display(),
         toml::to_string(&table).map_err(|e| e.to_string())?
     );
@@ -88,7 +139,6 @@ fn write_axis_at_horizon(spec: &Path, horizon: usize, path: &Path) -> Result<(),
     }
     std::fs::write(path, derived).map_err(|e| format!("{}: {e}", path.display()))
 }
-
 /// Emit the C of `model` with the prefix `<name>_o<opt>` and compile it at `-O<opt>`.
 fn compile_c(model: &Accepted, spec: &Path, opt: u32, out: &Path) -> Result<(), String> {
     let prefix = format!("{}_o{opt}", model.problem.name);

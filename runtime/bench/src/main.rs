@@ -7,7 +7,8 @@
 //!
 //! - [`problems`]: the bench problems (the axis model at T = 10, 20, 30, 60,
 //!   the planar model at T = 20, the masses at T = 30, the quadrotor at
-//!   T = 10 and 20) and their specs;
+//!   T = 10 and 20) and their specs, the shipped ones also with each
+//!   factorisation named (`<name>_schur`, `<name>_riccati`);
 //! - [`instances`]: each problem's closed-loop scenario, and the sequence of
 //!   realistic instances every solver of the timing table replays in order
 //!   (so its warm start is its own solution of the previous step);
@@ -15,13 +16,15 @@
 //! - [`timing`]: the interleaved measurement, medians;
 //! - [`callgrind`]: instructions per step under valgrind;
 //! - [`quality`]: each solver closing its own loop, the K sweep;
-//! - [`report`]: the tables, the JSON and the derived ratios.
+//! - [`report`]: the tables, the JSON and the derived ratios;
+//! - [`factorizations`]: Schur against Riccati on the shipped specs.
 
 use std::process::ExitCode;
 
 use clap::Parser;
 
 mod callgrind;
+mod factorizations;
 mod generated;
 mod instances;
 mod problems;
@@ -34,7 +37,6 @@ mod violation;
 use instances::{Instance, Scenario, closed_loop};
 use problems::ProblemId;
 use report::{LoopRow, Row};
-use solvers::rust::flops_per_solve;
 use solvers::{SolverId, StepSolver};
 use timing::Plan;
 
@@ -116,9 +118,10 @@ fn run(args: &BenchArgs) -> Result<(), String> {
         block: 10,
     };
 
-    let (mut rows, mut notes) = (Vec::new(), Vec::new());
+    let (mut rows, mut notes, mut factored) = (Vec::new(), Vec::new(), Vec::new());
     if args.only != Some(Table::ClosedLoop) {
         (rows, notes) = timing_table(args, steps, plan)?;
+        factored = factorizations::rows(&rows)?;
     }
     let (mut loops, mut loop_notes) = (Vec::new(), Vec::new());
     if args.only != Some(Table::Timing) {
@@ -126,7 +129,7 @@ fn run(args: &BenchArgs) -> Result<(), String> {
     }
 
     if args.json {
-        println!("{}", report::json(&rows, &loops));
+        println!("{}", report::json(&rows, &factored, &loops));
         return Ok(());
     }
     if !rows.is_empty() {
@@ -137,6 +140,7 @@ fn run(args: &BenchArgs) -> Result<(), String> {
             plan.rounds
         );
         print!("{}", report::text(&rows, &notes));
+        print!("\n{}", factorizations::text(&factored));
     }
     if !loops.is_empty() {
         println!(
@@ -164,7 +168,7 @@ fn timing_table(
         );
         let spec = problem.load()?;
         let instances = closed_loop(problem, &spec, steps);
-        notes.push(check_c_against_rust(problem, &spec, &instances)?);
+        notes.extend(check_c_against_rust(problem, &spec, &instances)?);
 
         let mut ids = Vec::new();
         let mut benches: Vec<Box<dyn StepSolver>> = Vec::new();
@@ -198,7 +202,7 @@ fn timing_table(
                 id: problem,
                 solver_id: id,
                 samples: m.seconds.len(),
-                flops_per_solve: id.is_generated().then(|| flops_per_solve(problem)),
+                flops_per_solve: id.flops(problem).map(|f| f.solve),
             });
         }
     }
@@ -219,7 +223,8 @@ fn timing_table(
 }
 
 /// The closed-loop tables on every shipped model: each solver of the
-/// timing table but `clarabel+setup` (the same loop as `clarabel`) closes
+/// timing table but `clarabel+setup` (the same loop as `clarabel`) and the
+/// factorisation variants (the same Newton step as `generated-rust`) closes
 /// its own loop, and the generated Rust at K = 2..10 (with
 /// `check_reference`, the reference at the same K beside it).
 fn closed_loop_tables(
@@ -234,7 +239,7 @@ fn closed_loop_tables(
         let scenario = Scenario::new(problem, &spec, steps);
         let table: Vec<(SolverId, Box<dyn StepSolver>)> = SolverId::ALL
             .into_iter()
-            .filter(|id| *id != SolverId::ClarabelSetup)
+            .filter(|id| *id != SolverId::ClarabelSetup && !id.is_variant())
             .filter_map(|id| solvers::make(id, problem).ok().map(|s| (id, s)))
             .collect();
         let loops = quality::run_problem(problem, &spec, &scenario, table, check_reference)
@@ -262,49 +267,101 @@ fn closed_loop_tables(
 
 /// The generated C (both levels) and the generated Rust agree on the bench
 /// instances (they print one solver description; bit for bit expected with
-/// -ffp-contract=off): catches a params layout the FFI gets wrong.
+/// -ffp-contract=off): catches a params layout the FFI gets wrong. On the
+/// shipped specs also each factorisation variant's C at -O2 and its Rust,
+/// and the spec as it is and the variant of `auto`'s pick; Schur and
+/// Riccati (one Newton step, other roundings) only report their difference.
 fn check_c_against_rust(
     problem: ProblemId,
     spec: &fastmpc_codegen::Problem,
     instances: &[Instance],
-) -> Result<String, String> {
+) -> Result<Vec<String>, String> {
     let steps = instances.len().min(CHECKED_STEPS);
-    let mut rust = solvers::make(SolverId::GeneratedRust, problem)?;
-    rust.prepare(spec, instances)?;
-    let mut worst: f64 = 0.0;
-    for level in [2, 3] {
-        let mut c = solvers::make(SolverId::GeneratedC(level), problem)?;
-        c.prepare(spec, instances)?;
-        rust.reset();
-        c.reset();
-        for index in 0..steps {
-            rust.step(index);
-            c.step(index);
-            let (zr, zc) = (rust.z(), c.z());
-            let scale = zr.iter().fold(1.0f64, |m, x| m.max(x.abs()));
-            let diff = zr
-                .iter()
-                .zip(&zc)
-                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-            if diff.is_nan() || diff > 1e-12 * scale {
-                return Err(format!(
-                    "{}: the generated C at -O{level} differs from the generated Rust at step \
-                     {index} by {diff:.3e}: the FFI params layout or the build is wrong",
-                    problem.key()
-                ));
-            }
-            worst = worst.max(diff / scale);
+    let mut pairs = vec![
+        (SolverId::GeneratedRust, SolverId::GeneratedC(2)),
+        (SolverId::GeneratedRust, SolverId::GeneratedC(3)),
+    ];
+    if problem.is_shipped() {
+        let auto = problem.auto_factorization()?;
+        pairs.push((SolverId::GeneratedRust, SolverId::FactoredRust(auto)));
+        for f in factorizations::BOTH {
+            pairs.push((SolverId::FactoredRust(f), SolverId::FactoredC(f)));
         }
     }
-    Ok(format!(
-        "check {}: generated C (-O2, -O3) = generated Rust on {steps} steps, largest relative \
+    let mut worst: f64 = 0.0;
+    for (a, b) in pairs {
+        let (diff, index) = largest_difference(problem, spec, instances, steps, a, b)?;
+        if diff.is_nan() || diff > 1e-12 {
+            return Err(format!(
+                "{}: {} differs from {} at step {index} by {diff:.3e} (relative): the FFI \
+                 params layout or the build is wrong",
+                problem.key(),
+                b.name(),
+                a.name()
+            ));
+        }
+        worst = worst.max(diff);
+    }
+    let mut notes = vec![format!(
+        "check {}: generated C (-O2, -O3) = generated Rust{} on {steps} steps, largest relative \
          difference {worst:.1e}",
-        problem.key()
-    ))
+        problem.key(),
+        if problem.is_shipped() {
+            ", each factorisation's C -O2 = its Rust, the spec = its variant of auto's pick,"
+        } else {
+            ""
+        }
+    )];
+    if problem.is_shipped() {
+        let [schur, riccati] = factorizations::BOTH.map(SolverId::FactoredRust);
+        let (diff, _) = largest_difference(problem, spec, instances, steps, schur, riccati)?;
+        notes.push(format!(
+            "check {}: Schur and Riccati (the same Newton step, other roundings) differ by at \
+             most {diff:.1e} (relative) on {steps} steps",
+            problem.key()
+        ));
+    }
+    Ok(notes)
+}
+
+/// The largest difference of `z` between rows `a` and `b` over the first
+/// `steps` instances (each warm-started from its own previous step),
+/// relative to `a`'s largest entry (at least 1), and the step where it is.
+fn largest_difference(
+    problem: ProblemId,
+    spec: &fastmpc_codegen::Problem,
+    instances: &[Instance],
+    steps: usize,
+    a: SolverId,
+    b: SolverId,
+) -> Result<(f64, usize), String> {
+    let mut a = solvers::make(a, problem)?;
+    let mut b = solvers::make(b, problem)?;
+    a.prepare(spec, instances)?;
+    b.prepare(spec, instances)?;
+    let mut worst = (0.0f64, 0);
+    for index in 0..steps {
+        a.step(index);
+        b.step(index);
+        let (za, zb) = (a.z(), b.z());
+        let scale = za.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+        let diff = za
+            .iter()
+            .zip(&zb)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+            / scale;
+        if diff.is_nan() {
+            return Ok((diff, index));
+        }
+        if diff > worst.0 {
+            worst = (diff, index);
+        }
+    }
+    Ok(worst)
 }
 
 /// Instructions per step for the generated rows (every problem; quick: the
-/// axis model at T = 20) and for every row of the axis model at T = 20 (not
+/// axis model at T = 20, not its factorisation variants) and for every row of the axis model at T = 20 (not
 /// in quick mode).
 fn count_instructions(rows: &mut [Row], quick: bool) -> Result<(), String> {
     for row in rows.iter_mut() {

@@ -4,9 +4,14 @@
 //! model at T = 10, 30 and 60 is the shipped axis spec with another name and
 //! horizon, written by `runtime/bench/build.rs` into `OUT_DIR/bench-models/`.
 //! The quadrotor is shipped at both of its horizons (`crazyflie.toml`,
-//! `crazyflie_t20.toml`).
+//! `crazyflie_t20.toml`). Every shipped spec also exists with each
+//! factorisation named (`<name>_schur`, `<name>_riccati`: the shipped spec
+//! with `[solver] factorization` set, derived by the same build script).
 
 use fastmpc_codegen::Problem;
+use fastmpc_codegen::describe::Program;
+use fastmpc_codegen::pipeline;
+use fastmpc_codegen::spec::problem::Factorization;
 
 /// One problem of the benchmark.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -56,6 +61,11 @@ impl ProblemId {
         ProblemId::CrazyflieT10,
         ProblemId::CrazyflieT20,
     ];
+
+    /// Whether this is a shipped spec (one with factorisation variants).
+    pub fn is_shipped(self) -> bool {
+        ProblemId::SHIPPED.contains(&self)
+    }
 
     /// The model's name (the JSON's `problem`).
     pub fn model(self) -> &'static str {
@@ -150,6 +160,105 @@ impl ProblemId {
                 "generated/models/crazyflie_t20.toml",
             ),
         }
+    }
+
+    /// The text and file of the shipped spec's variant with factorisation
+    /// `f` (`None` for the bench-only horizons and for `auto`).
+    fn variant_spec(self, f: Factorization) -> Option<(&'static str, &'static str)> {
+        Some(match (self, f) {
+            (ProblemId::AxisT20, Factorization::Schur) => (
+                include_str!(concat!(
+                    env!("OUT_DIR"),
+                    "/bench-models/ardrone_axis_schur.toml"
+                )),
+                "OUT_DIR/bench-models/ardrone_axis_schur.toml",
+            ),
+            (ProblemId::AxisT20, Factorization::Riccati) => (
+                include_str!(concat!(
+                    env!("OUT_DIR"),
+                    "/bench-models/ardrone_axis_riccati.toml"
+                )),
+                "OUT_DIR/bench-models/ardrone_axis_riccati.toml",
+            ),
+            (ProblemId::Planar, Factorization::Schur) => (
+                include_str!(concat!(
+                    env!("OUT_DIR"),
+                    "/bench-models/ardrone_planar_schur.toml"
+                )),
+                "OUT_DIR/bench-models/ardrone_planar_schur.toml",
+            ),
+            (ProblemId::Planar, Factorization::Riccati) => (
+                include_str!(concat!(
+                    env!("OUT_DIR"),
+                    "/bench-models/ardrone_planar_riccati.toml"
+                )),
+                "OUT_DIR/bench-models/ardrone_planar_riccati.toml",
+            ),
+            (ProblemId::Masses, Factorization::Schur) => (
+                include_str!(concat!(env!("OUT_DIR"), "/bench-models/masses_schur.toml")),
+                "OUT_DIR/bench-models/masses_schur.toml",
+            ),
+            (ProblemId::Masses, Factorization::Riccati) => (
+                include_str!(concat!(
+                    env!("OUT_DIR"),
+                    "/bench-models/masses_riccati.toml"
+                )),
+                "OUT_DIR/bench-models/masses_riccati.toml",
+            ),
+            (ProblemId::CrazyflieT10, Factorization::Schur) => (
+                include_str!(concat!(
+                    env!("OUT_DIR"),
+                    "/bench-models/crazyflie_schur.toml"
+                )),
+                "OUT_DIR/bench-models/crazyflie_schur.toml",
+            ),
+            (ProblemId::CrazyflieT10, Factorization::Riccati) => (
+                include_str!(concat!(
+                    env!("OUT_DIR"),
+                    "/bench-models/crazyflie_riccati.toml"
+                )),
+                "OUT_DIR/bench-models/crazyflie_riccati.toml",
+            ),
+            (ProblemId::CrazyflieT20, Factorization::Schur) => (
+                include_str!(concat!(
+                    env!("OUT_DIR"),
+                    "/bench-models/crazyflie_t20_schur.toml"
+                )),
+                "OUT_DIR/bench-models/crazyflie_t20_schur.toml",
+            ),
+            (ProblemId::CrazyflieT20, Factorization::Riccati) => (
+                include_str!(concat!(
+                    env!("OUT_DIR"),
+                    "/bench-models/crazyflie_t20_riccati.toml"
+                )),
+                "OUT_DIR/bench-models/crazyflie_t20_riccati.toml",
+            ),
+            _ => return None,
+        })
+    }
+
+    /// The solver description of the spec's variant with factorisation `f`,
+    /// or why there is none (the Schur complement on a singular Phi).
+    pub fn describe_variant(self, f: Factorization) -> Result<Program, String> {
+        let (text, file) = self.variant_spec(f).ok_or_else(|| {
+            format!(
+                "{}: the bench derives `{}` variants of the shipped specs only",
+                self.key(),
+                f.name()
+            )
+        })?;
+        Ok(pipeline::parse(text, file, Default::default())
+            .map_err(|e| e.to_string())?
+            .program)
+    }
+
+    /// The factorisation `auto` picks for the spec as it is.
+    pub fn auto_factorization(self) -> Result<Factorization, String> {
+        let (text, file) = self.spec();
+        Ok(pipeline::parse(text, file, Default::default())
+            .map_err(|e| e.to_string())?
+            .program
+            .factorization)
     }
 
     /// The validated problem (the one its generated modules were built from).

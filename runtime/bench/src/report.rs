@@ -8,6 +8,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use super::factorizations::FactorizationRow;
 use super::problems::ProblemId;
 use super::quality::{Outcome, ProblemLoops, SWEEP};
 use super::solvers::SolverId;
@@ -102,15 +103,21 @@ pub fn loop_rows(id: ProblemId, spec_iterations: usize, loops: &ProblemLoops) ->
     rows
 }
 
-/// `{"rows": [...], "closed_loop": [...]}`.
+/// `{"rows": [...], "factorizations": [...], "closed_loop": [...]}`.
 #[derive(Serialize)]
 struct Json<'a> {
     rows: &'a [Row],
+    factorizations: &'a [FactorizationRow],
     closed_loop: &'a [LoopRow],
 }
 
-pub fn json(rows: &[Row], closed_loop: &[LoopRow]) -> String {
-    serde_json::to_string_pretty(&Json { rows, closed_loop }).expect("rows serialise")
+pub fn json(rows: &[Row], factorizations: &[FactorizationRow], closed_loop: &[LoopRow]) -> String {
+    let json = Json {
+        rows,
+        factorizations,
+        closed_loop,
+    };
+    serde_json::to_string_pretty(&json).expect("rows serialise")
 }
 
 /// A violation cell: `-` for a kind of bound the model does not have.
@@ -142,7 +149,7 @@ pub fn closed_loop_text(rows: &[LoopRow], notes: &[String]) -> String {
             number(100.0 * r.soft_penalty_share, 1),
             optional_violation(r.hard_input_violation),
             optional_violation(r.hard_state_violation),
-            number(r.median_us, if r.median_us < 100.0 { 2 } else { 0 }),
+            micros(r.median_us),
         );
     }
 
@@ -239,6 +246,11 @@ fn number(x: f64, decimals: usize) -> String {
     }
 }
 
+/// A median time in us: two decimals below 100, none above.
+pub fn micros(x: f64) -> String {
+    number(x, if x < 100.0 { 2 } else { 0 })
+}
+
 fn violation(x: f64) -> String {
     if x == 0.0 {
         "0".into()
@@ -254,7 +266,7 @@ pub fn text(rows: &[Row], notes: &[String]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{:<15} {:>3}  {:<16} {:>10} {:>11} {:>9} {:>9} {:>9} {:>12} {:>10}",
+        "{:<15} {:>3}  {:<22} {:>10} {:>11} {:>9} {:>9} {:>9} {:>12} {:>10}",
         "problem",
         "T",
         "solver",
@@ -278,11 +290,11 @@ pub fn text(rows: &[Row], notes: &[String]) -> String {
         };
         let _ = writeln!(
             out,
-            "{:<15} {:>3}  {:<16} {:>10} {:>11} {:>9} {:>9} {:>9} {:>12} {:>10}",
+            "{:<15} {:>3}  {:<22} {:>10} {:>11} {:>9} {:>9} {:>9} {:>12} {:>10}",
             r.problem,
             r.horizon,
             r.solver,
-            number(r.median_us, if r.median_us < 100.0 { 2 } else { 0 }),
+            micros(r.median_us),
             format!("{}x", number(r.speedup_vs_clarabel, 1)),
             violation(r.max_violation),
             violation(r.hard_violation),
@@ -337,7 +349,7 @@ pub fn text(rows: &[Row], notes: &[String]) -> String {
         "  {:<16} {:>8} {:>8} {:>8} {:>8}   (T=60)/(T=10)",
         "solver", "T=10", "T=20", "T=30", "T=60"
     );
-    for solver in SolverId::ALL {
+    for solver in SolverId::ALL.into_iter().filter(|s| !s.is_variant()) {
         let per_t: Vec<Option<f64>> = axis
             .iter()
             .map(|&id| find(rows, id, solver).map(|r| r.median_us / id.horizon() as f64))

@@ -1,6 +1,7 @@
 //! The generated C as bench rows, through FFI: `runtime/bench/build.rs` emits the
 //! C of every bench problem with the prefixes `<name>_o2` and `<name>_o3`
-//! and compiles it at gcc -O2 and -O3 (with -ffp-contract=off).
+//! and compiles it at gcc -O2 and -O3 (with -ffp-contract=off); the shipped
+//! specs' factorisation variants at -O2 only (`<name>_schur_o2`, ...).
 //!
 //! The C structs hold doubles only (the emitted header says so and
 //! `<name>.c` checks the workspace size at compile time), so a workspace is
@@ -14,6 +15,7 @@
 use std::ffi::{c_int, c_uint, c_ulong};
 
 use fastmpc_codegen::Problem;
+use fastmpc_codegen::spec::problem::Factorization;
 
 use super::StepSolver;
 use crate::instances::Instance;
@@ -54,6 +56,33 @@ pub fn solver(problem: ProblemId, level: u32) -> Result<Box<dyn StepSolver>, Str
         (ProblemId::CrazyflieT20, 2) => Box::new(CBench::<crazyflie_t20_o2::Api>::default()),
         (ProblemId::CrazyflieT20, 3) => Box::new(CBench::<crazyflie_t20_o3::Api>::default()),
         _ => return Err(format!("no generated C at -O{level} (built: -O2, -O3)")),
+    })
+}
+
+/// The generated C at -O2 of the factorisation variant `f` of the shipped
+/// `problem`.
+pub fn factored(problem: ProblemId, f: Factorization) -> Result<Box<dyn StepSolver>, String> {
+    use Factorization::{Riccati, Schur};
+    Ok(match (problem, f) {
+        (ProblemId::AxisT20, Schur) => Box::new(CBench::<axis_t20_schur_o2::Api>::default()),
+        (ProblemId::AxisT20, Riccati) => Box::new(CBench::<axis_t20_riccati_o2::Api>::default()),
+        (ProblemId::Planar, Schur) => Box::new(CBench::<planar_schur_o2::Api>::default()),
+        (ProblemId::Planar, Riccati) => Box::new(CBench::<planar_riccati_o2::Api>::default()),
+        (ProblemId::Masses, Schur) => Box::new(CBench::<masses_schur_o2::Api>::default()),
+        (ProblemId::Masses, Riccati) => Box::new(CBench::<masses_riccati_o2::Api>::default()),
+        (ProblemId::CrazyflieT10, Schur) => {
+            Box::new(CBench::<crazyflie_t10_schur_o2::Api>::default())
+        }
+        (ProblemId::CrazyflieT10, Riccati) => {
+            Box::new(CBench::<crazyflie_t10_riccati_o2::Api>::default())
+        }
+        (ProblemId::CrazyflieT20, Schur) => {
+            Box::new(CBench::<crazyflie_t20_schur_o2::Api>::default())
+        }
+        (ProblemId::CrazyflieT20, Riccati) => {
+            Box::new(CBench::<crazyflie_t20_riccati_o2::Api>::default())
+        }
+        _ => return Err(super::rust::no_variant(problem, f)),
     })
 }
 
@@ -248,6 +277,57 @@ c_api!(
     fastmpc_generated::crazyflie_t20
 );
 
+c_api!(
+    axis_t20_schur_o2,
+    "ardrone_axis_schur_o2",
+    crate::generated::ardrone_axis_schur
+);
+c_api!(
+    axis_t20_riccati_o2,
+    "ardrone_axis_riccati_o2",
+    crate::generated::ardrone_axis_riccati
+);
+c_api!(
+    planar_schur_o2,
+    "ardrone_planar_schur_o2",
+    crate::generated::ardrone_planar_schur
+);
+c_api!(
+    planar_riccati_o2,
+    "ardrone_planar_riccati_o2",
+    crate::generated::ardrone_planar_riccati
+);
+c_api!(
+    masses_schur_o2,
+    "masses_schur_o2",
+    crate::generated::masses_schur
+);
+c_api!(
+    masses_riccati_o2,
+    "masses_riccati_o2",
+    crate::generated::masses_riccati
+);
+c_api!(
+    crazyflie_t10_schur_o2,
+    "crazyflie_schur_o2",
+    crate::generated::crazyflie_schur
+);
+c_api!(
+    crazyflie_t10_riccati_o2,
+    "crazyflie_riccati_o2",
+    crate::generated::crazyflie_riccati
+);
+c_api!(
+    crazyflie_t20_schur_o2,
+    "crazyflie_t20_schur_o2",
+    crate::generated::crazyflie_t20_schur
+);
+c_api!(
+    crazyflie_t20_riccati_o2,
+    "crazyflie_t20_riccati_o2",
+    crate::generated::crazyflie_t20_riccati
+);
+
 /// The doubles of a `<prefix>_params` for one instance (see the module doc).
 pub fn flat_params(problem: &Problem, params: &fastmpc_codegen::Params) -> Vec<f64> {
     let mut flat: Vec<f64> = params
@@ -344,6 +424,11 @@ mod tests {
             check::<masses_o3::Api>(),
             check::<crazyflie_t10_o2::Api>(),
             check::<crazyflie_t20_o3::Api>(),
+            check::<axis_t20_schur_o2::Api>(),
+            check::<axis_t20_riccati_o2::Api>(),
+            check::<planar_riccati_o2::Api>(),
+            check::<masses_riccati_o2::Api>(),
+            check::<crazyflie_t20_riccati_o2::Api>(),
         ];
         for check in checks {
             assert_eq!(check, Ok(()));

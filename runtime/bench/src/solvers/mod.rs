@@ -9,6 +9,7 @@
 //! its own plant reaches it.
 
 use fastmpc_codegen::Problem;
+use fastmpc_codegen::spec::problem::Factorization;
 
 use super::instances::Instance;
 use super::problems::ProblemId;
@@ -59,6 +60,11 @@ pub enum SolverId {
     GeneratedRust,
     /// The generated C at `gcc -O<level>`.
     GeneratedC(u32),
+    /// The generated Rust of the shipped spec with this factorisation named
+    /// instead of `auto` (`<name>_schur`, `<name>_riccati`).
+    FactoredRust(Factorization),
+    /// Its generated C at `gcc -O2`.
+    FactoredC(Factorization),
     /// `fastmpc_codegen::reference::ReferenceSolver` (run-time sizes).
     Reference,
     /// Clarabel: a new solver (setup) and its solve, every step.
@@ -75,10 +81,14 @@ pub enum SolverId {
 
 impl SolverId {
     /// Every row, in table order.
-    pub const ALL: [SolverId; 9] = [
+    pub const ALL: [SolverId; 13] = [
         SolverId::GeneratedRust,
         SolverId::GeneratedC(2),
         SolverId::GeneratedC(3),
+        SolverId::FactoredRust(Factorization::Schur),
+        SolverId::FactoredRust(Factorization::Riccati),
+        SolverId::FactoredC(Factorization::Schur),
+        SolverId::FactoredC(Factorization::Riccati),
         SolverId::Reference,
         SolverId::ClarabelSetup,
         SolverId::Clarabel,
@@ -92,6 +102,8 @@ impl SolverId {
         match self {
             SolverId::GeneratedRust => "generated-rust".into(),
             SolverId::GeneratedC(level) => format!("generated-c-O{level}"),
+            SolverId::FactoredRust(f) => format!("generated-rust-{}", f.name()),
+            SolverId::FactoredC(f) => format!("generated-c-O2-{}", f.name()),
             SolverId::Reference => "reference".into(),
             SolverId::ClarabelSetup => "clarabel+setup".into(),
             SolverId::Clarabel => "clarabel".into(),
@@ -117,17 +129,40 @@ impl SolverId {
 
     /// Whether this row runs the generated code (the one with a flop count).
     pub fn is_generated(self) -> bool {
-        matches!(self, SolverId::GeneratedRust | SolverId::GeneratedC(_))
+        matches!(
+            self,
+            SolverId::GeneratedRust
+                | SolverId::GeneratedC(_)
+                | SolverId::FactoredRust(_)
+                | SolverId::FactoredC(_)
+        )
+    }
+
+    /// Whether this row runs a factorisation variant (`<name>_schur`, ...).
+    pub fn is_variant(self) -> bool {
+        matches!(self, SolverId::FactoredRust(_) | SolverId::FactoredC(_))
+    }
+
+    /// The counted flops of the generated code of this row on `problem`
+    /// (`None` for the rows that do not run it).
+    pub fn flops(self, problem: ProblemId) -> Option<rust::Flops> {
+        match self {
+            SolverId::GeneratedRust | SolverId::GeneratedC(_) => Some(rust::flops(problem)),
+            SolverId::FactoredRust(f) | SolverId::FactoredC(f) => rust::factored_flops(problem, f),
+            _ => None,
+        }
     }
 }
 
 /// The solver of row `id` for problem `problem`, or why it has none
 /// (tinympc on a model other than the axis and the quadrotor, OSQP without
-/// its feature).
+/// its feature, a factorisation variant of a bench-only horizon).
 pub fn make(id: SolverId, problem: ProblemId) -> Result<Box<dyn StepSolver>, String> {
     Ok(match id {
         SolverId::GeneratedRust => rust::solver(problem, None),
         SolverId::GeneratedC(level) => c::solver(problem, level)?,
+        SolverId::FactoredRust(f) => rust::factored(problem, f)?,
+        SolverId::FactoredC(f) => c::factored(problem, f)?,
         SolverId::Reference => Box::new(reference::Reference::new(None)),
         SolverId::ClarabelSetup => Box::new(clarabel::ClarabelBench::with_setup()),
         SolverId::Clarabel => Box::new(clarabel::ClarabelBench::solve_only()),

@@ -1,8 +1,11 @@
 //! The generated Rust modules as bench rows: `Solver::solve` (the spec's K
 //! Newton iterations, warm-started from the previous step's solution), or
-//! `Solver::solve_with_iterations` for another K given at run time.
+//! `Solver::solve_with_iterations` for another K given at run time. The
+//! shipped specs' factorisation variants (`<name>_schur`, `<name>_riccati`)
+//! are rows of their own.
 
 use fastmpc_codegen::Problem;
+use fastmpc_codegen::spec::problem::Factorization;
 
 use super::StepSolver;
 use crate::instances::Instance;
@@ -11,16 +14,83 @@ use crate::problems::ProblemId;
 /// The generated Rust solver of `problem`, at the spec's iterations or at
 /// `iterations` (at most the module's `MAX_ITERATIONS`).
 pub fn solver(problem: ProblemId, iterations: Option<usize>) -> Box<dyn StepSolver> {
+    (module(problem).boxed)(iterations)
+}
+
+/// The factorisation variant `f` of the shipped `problem` (at the spec's
+/// iterations), or why the bench has none.
+pub fn factored(problem: ProblemId, f: Factorization) -> Result<Box<dyn StepSolver>, String> {
+    let module = variant_module(problem, f).ok_or_else(|| no_variant(problem, f))?;
+    Ok((module.boxed)(None))
+}
+
+/// Why there is no row of the factorisation variant `f` of `problem`.
+pub fn no_variant(problem: ProblemId, f: Factorization) -> String {
+    format!(
+        "no `{}` variant of {} (the bench derives them for the shipped specs)",
+        f.name(),
+        problem.key()
+    )
+}
+
+/// The counted flops of `problem`'s generated module (the spec as it is).
+pub fn flops(problem: ProblemId) -> Flops {
+    module(problem).flops
+}
+
+/// The counted flops of the variant `f` of `problem`, if the bench has it.
+pub fn factored_flops(problem: ProblemId, f: Factorization) -> Option<Flops> {
+    variant_module(problem, f).map(|m| m.flops)
+}
+
+/// One generated module as the bench uses it.
+#[derive(Clone, Copy)]
+pub struct Module {
+    /// Its row, at the spec's iterations (`None`) or at `Some(K)`.
+    boxed: fn(Option<usize>) -> Box<dyn StepSolver>,
+    flops: Flops,
+}
+
+/// The flops the solver description counts (a generated module's
+/// `FLOPS_PER_ITERATION` and `FLOPS_PER_SOLVE`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Flops {
+    /// One Newton iteration (one line-search trial).
+    pub iteration: usize,
+    /// One solve with the spec's iterations.
+    pub solve: usize,
+}
+
+/// The generated module of `problem`'s spec as it is.
+fn module(problem: ProblemId) -> Module {
     match problem {
-        ProblemId::AxisT10 => Box::new(axis_t10::Bench::new(iterations)),
-        ProblemId::AxisT20 => Box::new(axis_t20::Bench::new(iterations)),
-        ProblemId::AxisT30 => Box::new(axis_t30::Bench::new(iterations)),
-        ProblemId::AxisT60 => Box::new(axis_t60::Bench::new(iterations)),
-        ProblemId::Planar => Box::new(planar::Bench::new(iterations)),
-        ProblemId::Masses => Box::new(masses::Bench::new(iterations)),
-        ProblemId::CrazyflieT10 => Box::new(crazyflie_t10::Bench::new(iterations)),
-        ProblemId::CrazyflieT20 => Box::new(crazyflie_t20::Bench::new(iterations)),
+        ProblemId::AxisT10 => axis_t10::MODULE,
+        ProblemId::AxisT20 => axis_t20::MODULE,
+        ProblemId::AxisT30 => axis_t30::MODULE,
+        ProblemId::AxisT60 => axis_t60::MODULE,
+        ProblemId::Planar => planar::MODULE,
+        ProblemId::Masses => masses::MODULE,
+        ProblemId::CrazyflieT10 => crazyflie_t10::MODULE,
+        ProblemId::CrazyflieT20 => crazyflie_t20::MODULE,
     }
+}
+
+/// The generated module of the variant `f` of the shipped `problem`.
+fn variant_module(problem: ProblemId, f: Factorization) -> Option<Module> {
+    use Factorization::{Riccati, Schur};
+    Some(match (problem, f) {
+        (ProblemId::AxisT20, Schur) => axis_t20_schur::MODULE,
+        (ProblemId::AxisT20, Riccati) => axis_t20_riccati::MODULE,
+        (ProblemId::Planar, Schur) => planar_schur::MODULE,
+        (ProblemId::Planar, Riccati) => planar_riccati::MODULE,
+        (ProblemId::Masses, Schur) => masses_schur::MODULE,
+        (ProblemId::Masses, Riccati) => masses_riccati::MODULE,
+        (ProblemId::CrazyflieT10, Schur) => crazyflie_t10_schur::MODULE,
+        (ProblemId::CrazyflieT10, Riccati) => crazyflie_t10_riccati::MODULE,
+        (ProblemId::CrazyflieT20, Schur) => crazyflie_t20_schur::MODULE,
+        (ProblemId::CrazyflieT20, Riccati) => crazyflie_t20_riccati::MODULE,
+        _ => return None,
+    })
 }
 
 /// A generated module's `Params` for one instance.
@@ -50,6 +120,14 @@ macro_rules! generated_rust {
                     g
                 }
             }
+
+            pub const MODULE: super::Module = super::Module {
+                boxed: |iterations| Box::new(Bench::new(iterations)),
+                flops: super::Flops {
+                    iteration: generated::FLOPS_PER_ITERATION,
+                    solve: generated::FLOPS_PER_SOLVE,
+                },
+            };
 
             pub struct Bench {
                 solver: Box<generated::Solver>,
@@ -125,18 +203,24 @@ generated_rust!(masses, fastmpc_generated::masses);
 generated_rust!(crazyflie_t10, fastmpc_generated::crazyflie);
 generated_rust!(crazyflie_t20, fastmpc_generated::crazyflie_t20);
 
-/// `FLOPS_PER_SOLVE` of `problem`'s generated module (the flops the solver
-/// description counts for one solve with the spec's iterations).
-pub fn flops_per_solve(problem: ProblemId) -> usize {
-    use crate::generated as bench;
-    match problem {
-        ProblemId::AxisT10 => bench::ardrone_axis_t10::FLOPS_PER_SOLVE,
-        ProblemId::AxisT20 => fastmpc_generated::ardrone_axis::FLOPS_PER_SOLVE,
-        ProblemId::AxisT30 => bench::ardrone_axis_t30::FLOPS_PER_SOLVE,
-        ProblemId::AxisT60 => bench::ardrone_axis_t60::FLOPS_PER_SOLVE,
-        ProblemId::Planar => fastmpc_generated::ardrone_planar::FLOPS_PER_SOLVE,
-        ProblemId::Masses => fastmpc_generated::masses::FLOPS_PER_SOLVE,
-        ProblemId::CrazyflieT10 => fastmpc_generated::crazyflie::FLOPS_PER_SOLVE,
-        ProblemId::CrazyflieT20 => fastmpc_generated::crazyflie_t20::FLOPS_PER_SOLVE,
-    }
-}
+generated_rust!(axis_t20_schur, crate::generated::ardrone_axis_schur);
+generated_rust!(axis_t20_riccati, crate::generated::ardrone_axis_riccati);
+generated_rust!(
+    planar_schur,
+    crate::generated::ardrone_planar_schur,
+    polytopes
+);
+generated_rust!(
+    planar_riccati,
+    crate::generated::ardrone_planar_riccati,
+    polytopes
+);
+generated_rust!(masses_schur, crate::generated::masses_schur);
+generated_rust!(masses_riccati, crate::generated::masses_riccati);
+generated_rust!(crazyflie_t10_schur, crate::generated::crazyflie_schur);
+generated_rust!(crazyflie_t10_riccati, crate::generated::crazyflie_riccati);
+generated_rust!(crazyflie_t20_schur, crate::generated::crazyflie_t20_schur);
+generated_rust!(
+    crazyflie_t20_riccati,
+    crate::generated::crazyflie_t20_riccati
+);
