@@ -115,8 +115,8 @@ pub fn text(rows: &[FactorizationRow]) -> String {
     );
     let _ = writeln!(
         out,
-        "{:<15} {:>3}  {:<8} {:>11} {:>9} {:>9} {:>9}   {}",
-        "problem", "T", "factor", "flops/iter", "div/iter", "rust us", "c-O2 us", "auto"
+        "{:<15} {:>3}  {:<8} {:>11} {:>9} {:>9} {:>9}   auto",
+        "problem", "T", "factor", "flops/iter", "div/iter", "rust us", "c-O2 us"
     );
     for r in rows {
         for (f, side) in [("schur", &r.schur), ("riccati", &r.riccati)] {
