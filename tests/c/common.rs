@@ -27,6 +27,23 @@ pub const STRICT: [&str; 8] = [
     "-ffp-contract=off",
 ];
 
+/// A Cortex-M4F with its single-precision FPU (hard-float calling convention).
+pub const CORTEX_M4F_TARGET: [&str; 4] = [
+    "-mcpu=cortex-m4",
+    "-mthumb",
+    "-mfpu=fpv4-sp-d16",
+    "-mfloat-abi=hard",
+];
+
+/// The harness's model macros for a solver named `name` (harness.c's header).
+pub fn harness_defines(name: &str) -> [String; 3] {
+    [
+        format!("-DMODEL={name}"),
+        format!("-DMODEL_UPPER={}", name.to_ascii_uppercase()),
+        format!("-DMODEL_HEADER=\"{name}.h\""),
+    ]
+}
+
 /// A scratch folder of this test run, emptied.
 pub fn scratch(tag: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("c-{tag}"));
@@ -62,9 +79,7 @@ pub fn compile_harness(
     command
         .args(STRICT)
         .args(flags)
-        .arg(format!("-DMODEL={name}"))
-        .arg(format!("-DMODEL_UPPER={}", name.to_ascii_uppercase()))
-        .arg(format!("-DMODEL_HEADER=\"{name}.h\""))
+        .args(harness_defines(name))
         .arg("-I")
         .arg(folder)
         .arg(&harness)

@@ -314,3 +314,120 @@ pub fn outside_start(problem: &Problem, seed: u64) -> Params {
     }
     params
 }
+
+/// Share of the prediction error taken into the disturbance estimate each
+/// step of [`closed_loop`].
+const ESTIMATE_GAIN: f64 = 0.3;
+/// Margin of [`closed_loop`]'s run-time regions around the vehicle and its
+/// target, in the units of the bounded variable.
+const REGION_MARGIN: f64 = 0.5;
+
+/// A seeded closed loop of `steps` MPC steps, what a flight hands a solver.
+///
+/// The plant is the model with a disturbance (a constant bias drawn once,
+/// up to 0.01, plus noise up to 0.002 on every plant state; for a regulation
+/// problem kicks up to 0.25 on the second half of the states, the masses'
+/// velocities), the controller the reference solver at the spec's settings,
+/// warm-started, whose first input is applied. Each step carries the
+/// measured state, the disturbance estimate (the prediction error, gain
+/// 0.3), the eq. 10 target of a setpoint that jumps every quarter of the
+/// loop (up to 1.5 on every output), a band of margin 0.5 holding the
+/// vehicle and its target for every run-time bound, and for every polytope
+/// group a rectangle turning slowly with the same property at every stage.
+/// A regulation problem starts from a random plant state in [-1, 1].
+pub fn closed_loop(problem: &Problem, seed: u64, steps: usize) -> Vec<Params> {
+    let (nx, nu, ny) = (problem.nx(), problem.nu(), problem.ny());
+    let mut rng = seeded(seed);
+    let plant: Vec<bool> = (0..nx).map(|i| !is_input_state(problem, i)).collect();
+    let unit = |rng: &mut ChaCha8Rng| rng.random_range(-1.0..=1.0);
+    let bias = DVector::from_fn(
+        nx,
+        |i, _| if plant[i] { 0.01 * unit(&mut rng) } else { 0.0 },
+    );
+    let mut x = DVector::from_fn(nx, |i, _| {
+        if plant[i] && !problem.tracking && i < nx / 2 {
+            unit(&mut rng)
+        } else {
+            0.0
+        }
+    });
+    let mut w_hat = DVector::zeros(nx);
+    let mut setpoint = DVector::zeros(ny);
+    let mut controller = fastmpc_codegen::reference::ReferenceSolver::new(problem);
+    let leg = (steps / 4).max(1);
+    let mut out = Vec::with_capacity(steps);
+    for step in 0..steps {
+        if step % leg == 0 {
+            setpoint = DVector::from_fn(ny, |_, _| 1.5 * unit(&mut rng));
+        }
+        let mut params = Params::zeros(problem);
+        params.x0.copy_from(&x);
+        params.w.copy_from(&w_hat);
+        if problem.tracking {
+            params.target = fastmpc_codegen::target::target_state(problem, &setpoint, &w_hat);
+        }
+        let value = |v: Var, p: &Params| match v {
+            Var::State(i) => (p.x0[i], p.target[i]),
+            Var::Input(_) => (0.0, 0.0),
+        };
+        for (slot, s) in problem.bound_slots.iter().enumerate() {
+            let (now, goal) = value(s.var, &params);
+            params.bounds[slot] = if s.upper {
+                now.max(goal) + REGION_MARGIN
+            } else {
+                now.min(goal) - REGION_MARGIN
+            };
+        }
+        for (g, group) in problem.polytopes.iter().enumerate() {
+            let region = turning_rectangle(group, &params, step);
+            params.polytopes[g] = vec![region; problem.horizon];
+        }
+        let _ = controller.solve(&params);
+        let du = DVector::from_column_slice(&controller.z().as_slice()[..nu]);
+
+        let noise = DVector::from_fn(nx, |i, _| match (plant[i], problem.tracking) {
+            (false, _) => 0.0,
+            (true, true) => bias[i] + 0.002 * unit(&mut rng),
+            (true, false) if i >= nx / 2 => 0.25 * unit(&mut rng),
+            (true, false) => 0.0,
+        });
+        let predicted = &problem.model.a * &x + &problem.model.b * &du + &w_hat;
+        let next = &problem.model.a * &x + &problem.model.b * &du + noise;
+        for i in (0..nx).filter(|&i| plant[i] && problem.tracking) {
+            w_hat[i] += ESTIMATE_GAIN * (next[i] - predicted[i]);
+        }
+        x = next;
+        out.push(params);
+    }
+    out
+}
+
+/// For a polytope group: a rectangle (in 2-D turned by an angle that drifts
+/// with the step; else an axis-aligned box) holding the group's states now
+/// and at the target, with [`REGION_MARGIN`] around both.
+fn turning_rectangle(
+    group: &fastmpc_codegen::problem::PolytopeGroup,
+    params: &Params,
+    step: usize,
+) -> PolytopeStage {
+    let d = group.states.len();
+    let now = DVector::from_fn(d, |j, _| params.x0[group.states[j]]);
+    let goal = DVector::from_fn(d, |j, _| params.target[group.states[j]]);
+    let normals = if d == 2 {
+        let angle = 0.4 + 0.01 * step as f64;
+        DMatrix::from_row_slice(2, 2, &[angle.cos(), angle.sin(), -angle.sin(), angle.cos()])
+    } else {
+        DMatrix::identity(d, d)
+    };
+    let faces = (2 * d).min(group.rows);
+    let mut a = DMatrix::zeros(group.rows, d);
+    let mut b = DVector::from_element(group.rows, 1e3);
+    for face in 0..faces {
+        let sign = if face % 2 == 0 { 1.0 } else { -1.0 };
+        let n = normals.row(face / 2).transpose() * sign;
+        let reach = n.dot(&now).max(n.dot(&goal));
+        a.row_mut(face).copy_from(&n.transpose());
+        b[face] = reach + REGION_MARGIN;
+    }
+    PolytopeStage { a, b }
+}

@@ -101,14 +101,6 @@ fn powerpc_linux_gnu_under_qemu_ppc_matches_the_host() {
     cross("powerpc-linux-gnu-gcc", "qemu-ppc");
 }
 
-const CORTEX_M4F: [&str; 5] = [
-    "-mcpu=cortex-m4",
-    "-mthumb",
-    "-mfpu=fpv4-sp-d16",
-    "-mfloat-abi=hard",
-    "-Os",
-];
-
 /// Section sizes of an object file from `arm-none-eabi-size -A`.
 fn section_size(object: &Path, section: &str) -> usize {
     let out = Command::new("arm-none-eabi-size")
@@ -136,7 +128,8 @@ fn section_size(object: &Path, section: &str) -> usize {
 fn arm_none_eabi(args: &[&str], source: &Path, object: &Path) {
     let out = Command::new("arm-none-eabi-gcc")
         .args(STRICT)
-        .args(CORTEX_M4F)
+        .args(CORTEX_M4F_TARGET)
+        .arg("-Os")
         .args(args)
         .arg("-c")
         .arg(source)
