@@ -59,18 +59,22 @@ void reset_handler(void)
     }
 }
 
-/* A fault: report it through semihosting (SYS_WRITE0) and stop qemu with a
- * failure (SYS_EXIT, ADP_Stopped_InternalError), instead of hanging. */
+/* A semihosting call: operation in r0, argument in r1, `bkpt 0xab`. */
+static void semihosting(uint32_t operation, uint32_t argument)
+{
+    register uint32_t r0 __asm__("r0") = operation;
+    register uint32_t r1 __asm__("r1") = argument;
+    __asm__ volatile("bkpt 0xab" : "+r"(r0) : "r"(r1) : "memory");
+}
+
+/* A fault: report it (SYS_WRITE0) and stop qemu with a failure (SYS_EXIT,
+ * ADP_Stopped_InternalError: on AArch32 the reason itself, not a block)
+ * instead of hanging. */
 void default_handler(void)
 {
     static const char message[] = "m4f: unexpected exception (fault)\n";
-    register uint32_t op __asm__("r0") = 0x04u;
-    register const void *arg __asm__("r1") = message;
-    __asm__ volatile("bkpt 0xab" : "+r"(op) : "r"(arg) : "memory");
-    static const uint32_t block[2] = {0x20024u, 1u};
-    op = 0x18u;
-    arg = block;
-    __asm__ volatile("bkpt 0xab" : "+r"(op) : "r"(arg) : "memory");
+    semihosting(0x04u, (uint32_t)(uintptr_t)message);
+    semihosting(0x18u, 0x20024u);
     for (;;) {
     }
 }

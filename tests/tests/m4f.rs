@@ -196,7 +196,26 @@ struct Count {
     max: u64,
 }
 
-fn count_instructions(elf: &Path, dir: &Path, name: &str) -> Count {
+/// One of the two firmware programs: the C harness (tests/m4f/main.c, one
+/// ELF per model) or the Rust one (tests/m4f/rust, every model in one ELF).
+#[derive(Clone, Copy)]
+enum Firmware<'a> {
+    C(&'a Path),
+    Rust(&'a Path),
+}
+
+impl Firmware<'_> {
+    /// Run it on the commands in `file` (counting them when `count`).
+    fn run(self, name: &str, file: &str, count: bool) -> Result<String, String> {
+        let mode: &[&str] = if count { &["count"] } else { &[] };
+        match self {
+            Firmware::C(elf) => qemu(elf, &[&[file], mode].concat()),
+            Firmware::Rust(elf) => qemu(elf, &[&[name, file], mode].concat()),
+        }
+    }
+}
+
+fn count_instructions(firmware: Firmware, dir: &Path, name: &str) -> Count {
     let problem = load_model(name);
     let iterations = problem.settings.iterations as u32;
     let steps: Vec<Step> = closed_loop(&problem, 0xc047 ^ name.len() as u64, COUNTED_STEPS + 1)
@@ -209,7 +228,9 @@ fn count_instructions(elf: &Path, dir: &Path, name: &str) -> Count {
         .collect();
     let text = format!("K\n{}K\n", stdin_text(&problem, &steps));
     let file = input_file(dir, &format!("{name}-count.txt"), &text);
-    let stdout = qemu(elf, &[&file, "count"]).unwrap_or_else(|e| panic!("{e}"));
+    let stdout = firmware
+        .run(name, &file, true)
+        .unwrap_or_else(|e| panic!("{e}"));
     let (calibration, solves) = parse_counts(&stdout);
     // The loop, plus the few instructions of the two clock reads, within
     // one tick.
@@ -256,12 +277,119 @@ fn c_on_cortex_m4f_equals_the_host_and_is_counted() {
         let text = stdin_text(&problem, &steps);
         let expected = parse_answers(&run(&host, None, &text).unwrap_or_else(|e| panic!("{e}")));
         let file = input_file(&dir, &format!("{name}-session.txt"), &text);
-        let got = parse_answers(&qemu(&elf, &[&file]).unwrap_or_else(|e| panic!("{e}")));
+        let firmware = Firmware::C(&elf);
+        let got = parse_answers(
+            &firmware
+                .run(name, &file, false)
+                .unwrap_or_else(|e| panic!("{e}")),
+        );
         if let Some(difference) = bit_difference(&got, &expected) {
             panic!("{name}: Cortex-M4F vs the host: {difference}");
         }
 
-        let count = count_instructions(&elf, &dir, name);
+        let count = count_instructions(firmware, &dir, name);
+        println!(
+            "| `{name}` | {:.0}, {} | {:.2} ms |",
+            count.mean,
+            count.max,
+            count.mean / 168e3
+        );
+    }
+}
+
+/// The target folder of this build (CARGO_TARGET_TMPDIR is its `tmp`).
+fn target_dir() -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .expect("CARGO_TARGET_TMPDIR lies in the target folder")
+        .to_path_buf()
+}
+
+const RUST_TARGET: &str = "thumbv7em-none-eabihf";
+
+/// Whether rustc has the Cortex-M4F's standard library (rustup adds it;
+/// `.ci/run` does). Says so when not, and fails under CI=true.
+fn rust_target_installed() -> bool {
+    let sysroot = Command::new("rustc")
+        .args(["--print", "sysroot"])
+        .output()
+        .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim()))
+        .unwrap_or_default();
+    let found = sysroot.join("lib/rustlib").join(RUST_TARGET).is_dir();
+    if !found {
+        let line =
+            format!("the Rust target {RUST_TARGET} is not installed: skipping the Rust firmware");
+        if std::env::var("CI").is_ok_and(|v| v == "true") {
+            panic!("{line} (CI=true: .ci/run adds it)");
+        }
+        println!("{line}");
+    }
+    found
+}
+
+/// `cargo build --release -p fastmpc-m4f --target thumbv7em-none-eabihf`:
+/// the firmware with every shipped model's generated Rust module.
+fn build_rust_firmware() -> PathBuf {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let target = target_dir();
+    let output = Command::new(cargo)
+        .args([
+            "build",
+            "--release",
+            "--quiet",
+            "-p",
+            "fastmpc-m4f",
+            "--target",
+            RUST_TARGET,
+        ])
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .env("CARGO_TARGET_DIR", &target)
+        .env_remove("RUSTFLAGS")
+        .output()
+        .expect("run cargo");
+    assert!(
+        output.status.success(),
+        "cargo build of the Cortex-M4F firmware: {}\n{}",
+        output.status,
+        String::from_utf8_lossy(&output.stderr)
+    );
+    target.join(RUST_TARGET).join("release/fastmpc-m4f")
+}
+
+/// The generated no_std Rust on the emulated Cortex-M4F answers a seeded
+/// session of every shipped model as the generated Rust on the host does,
+/// bit for bit; its instructions per warm-started closed-loop solve are
+/// printed.
+#[test]
+fn rust_on_cortex_m4f_equals_the_host_and_is_counted() {
+    if !(require(QEMU, "the Rust firmware under qemu") && rust_target_installed()) {
+        return;
+    }
+    let dir = scratch("m4f-rust");
+    let elf = build_rust_firmware();
+    let firmware = Firmware::Rust(&elf);
+    println!(
+        "| solver | instructions per solve (mean, max) | at 168 MHz, 1 instruction per cycle |"
+    );
+    println!("|---|---:|---:|");
+    for name in MODELS {
+        let problem = load_model(name);
+        let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
+        let expected = rust_answers(&problem, &steps);
+        let file = input_file(
+            &dir,
+            &format!("{name}-session.txt"),
+            &stdin_text(&problem, &steps),
+        );
+        let got = parse_answers(
+            &firmware
+                .run(name, &file, false)
+                .unwrap_or_else(|e| panic!("{e}")),
+        );
+        if let Some(difference) = bit_difference(&got, &expected) {
+            panic!("{name}: Cortex-M4F vs the host: {difference}");
+        }
+        let count = count_instructions(firmware, &dir, name);
         println!(
             "| `{name}` | {:.0}, {} | {:.2} ms |",
             count.mean,

@@ -1,0 +1,278 @@
+//! The firmware: start-up (cortex-m-rt), the SysTick as an instruction
+//! counter, and the harness protocol for each generated solver.
+
+use core::fmt::Write;
+use core::sync::atomic::{AtomicU32, Ordering};
+
+use cortex_m::peripheral::SYST;
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m_rt::{entry, exception};
+use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
+use cortex_m_semihosting::hio::{self, HostStream};
+
+use crate::semihosting::{CommandLine, Input, MAX_WORD};
+
+#[entry]
+fn main() -> ! {
+    let status = match run() {
+        Ok(()) => EXIT_SUCCESS,
+        Err(message) => {
+            if let Ok(mut err) = hio::hstderr() {
+                let _ = writeln!(err, "m4f: {message}");
+            }
+            EXIT_FAILURE
+        }
+    };
+    debug::exit(status);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo) -> ! {
+    if let Ok(mut err) = hio::hstderr() {
+        let _ = writeln!(err, "m4f: panic: {info}");
+    }
+    debug::exit(EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+type Result<T> = core::result::Result<T, &'static str>;
+
+fn run() -> Result<()> {
+    let line = CommandLine::get()?;
+    let mut words = line.words().skip(1);
+    let (model, path) = match (words.next(), words.next()) {
+        (Some(m), Some(p)) => (m, p),
+        _ => return Err("usage: m4f MODEL FILE [count]"),
+    };
+    let count = match words.next() {
+        None => false,
+        Some("count") => true,
+        Some(_) => return Err("the third argument must be `count`"),
+    };
+    let mut input = Input::open(path)?;
+    let mut out = hio::hstdout().map_err(|_| "no semihosting stdout")?;
+    let mut clock = Clock::start();
+    match model {
+        "ardrone_axis" => ardrone_axis::serve(&mut input, &mut out, &mut clock, count),
+        "ardrone_planar" => ardrone_planar::serve(&mut input, &mut out, &mut clock, count),
+        "masses" => masses::serve(&mut input, &mut out, &mut clock, count),
+        _ => Err("unknown model"),
+    }
+}
+
+// ---- the clock ----------------------------------------------------------------
+
+/// SysTick wraps since the clock started (the counter is 24 bits wide).
+static WRAPS: AtomicU32 = AtomicU32::new(0);
+
+#[exception]
+fn SysTick() {
+    WRAPS.fetch_add(1, Ordering::Relaxed);
+}
+
+/// The SysTick counting processor clock ticks down from 2^24 - 1, with the
+/// wrap interrupt extending it (tests/m4f/startup.c does the same in C).
+pub struct Clock {
+    syst: SYST,
+}
+
+impl Clock {
+    fn start() -> Clock {
+        let mut syst = cortex_m::Peripherals::take()
+            .expect("the peripherals, taken once")
+            .SYST;
+        syst.disable_counter();
+        syst.set_clock_source(SystClkSource::Core);
+        syst.set_reload(0x00FF_FFFF);
+        syst.clear_current();
+        WRAPS.store(0, Ordering::Relaxed);
+        syst.enable_interrupt();
+        syst.enable_counter();
+        // Clearing the counter set it to 0; the next tick reloads it
+        // without a wrap interrupt. Count from that reload on.
+        while SYST::get_current() == 0 {}
+        Clock { syst }
+    }
+
+    fn ticks(&self) -> u64 {
+        let _ = &self.syst;
+        loop {
+            let before = WRAPS.load(Ordering::SeqCst);
+            let value = SYST::get_current();
+            let after = WRAPS.load(Ordering::SeqCst);
+            if before == after {
+                return u64::from(before) * 0x0100_0000 + u64::from(0x00FF_FFFF - value);
+            }
+        }
+    }
+}
+
+/// `subs; bne` n times: 2 n instructions.
+fn two_instruction_loop(n: u32) {
+    // SAFETY: a register-only loop.
+    unsafe {
+        core::arch::asm!("1:", "subs {0}, {0}, #1", "bne 1b", inout(reg) n => _);
+    }
+}
+
+// ---- the protocol ---------------------------------------------------------------
+
+fn word<'a>(input: &mut Input, buffer: &'a mut [u8; MAX_WORD]) -> Result<&'a str> {
+    input.word(buffer).ok_or("the input ended inside a command")
+}
+
+fn number(input: &mut Input) -> Result<u32> {
+    let mut buffer = [0; MAX_WORD];
+    word(input, &mut buffer)?
+        .parse()
+        .map_err(|_| "expected a decimal number")
+}
+
+fn double(input: &mut Input) -> Result<f64> {
+    let mut buffer = [0; MAX_WORD];
+    let bits = u64::from_str_radix(word(input, &mut buffer)?, 16)
+        .map_err(|_| "expected the 16 hex digits of a double")?;
+    Ok(f64::from_bits(bits))
+}
+
+fn fill<'a>(slots: impl IntoIterator<Item = &'a mut f64>, input: &mut Input) -> Result<()> {
+    for slot in slots {
+        *slot = double(input)?;
+    }
+    Ok(())
+}
+
+fn put(out: &mut HostStream, values: impl IntoIterator<Item = f64>) -> Result<()> {
+    for v in values {
+        write!(out, " {:016x}", v.to_bits()).map_err(|_| "stdout")?;
+    }
+    Ok(())
+}
+
+/// `serve` for one generated module: the harness's commands on `input`,
+/// its answers on `out`. `$polytopes` fills the module's staged polytope
+/// fields from the input, in the order of the C's flat parameter values.
+macro_rules! model {
+    ($m:ident, |$g:ident, $input:ident| $polytopes:block) => {
+        mod $m {
+            use fastmpc_generated::$m as generated;
+
+            use super::*;
+
+            fn params($input: &mut Input) -> Result<generated::Params> {
+                let mut $g = generated::Params::zeroed();
+                fill(&mut $g.x0, $input)?;
+                fill(&mut $g.w, $input)?;
+                fill(&mut $g.target, $input)?;
+                fill($g.bounds_mut(), $input)?;
+                $polytopes
+                Ok($g)
+            }
+
+            fn result(
+                out: &mut HostStream,
+                s: &generated::Solver,
+                status: generated::Status,
+            ) -> Result<()> {
+                // The C's status code: LINE_SEARCH_CAPPED 1, NOT_FINITE 2,
+                // RESIDUAL_GREW 4 (set whenever the status is not good).
+                let code = i32::from(status.line_search_capped)
+                    | 2 * i32::from(!status.finite)
+                    | 4 * i32::from(!status.is_good());
+                write!(
+                    out,
+                    "X {} {} {} {}",
+                    status.iterations,
+                    code,
+                    u8::from(status.line_search_capped),
+                    u8::from(status.finite)
+                )
+                .map_err(|_| "stdout")?;
+                put(
+                    out,
+                    [
+                        status.primal_residual,
+                        status.dual_residual,
+                        status.start_residual,
+                        status.gap_bound,
+                    ],
+                )?;
+                put(out, s.first_input())?;
+                put(out, s.inputs().into_iter().flatten())?;
+                put(out, s.states().into_iter().flatten())?;
+                put(out, s.multipliers().into_iter().flatten())?;
+                put(out, s.terminal_multipliers())?;
+                put(out, s.slacks().into_iter().flatten())?;
+                writeln!(out).map_err(|_| "stdout")
+            }
+
+            pub fn serve(
+                input: &mut Input,
+                out: &mut HostStream,
+                clock: &mut Clock,
+                count: bool,
+            ) -> Result<()> {
+                let mut s = generated::Solver::new();
+                let mut buffer = [0; MAX_WORD];
+                while let Some(command) = input.word(&mut buffer) {
+                    match command {
+                        "R" => s.reset(),
+                        "S" => {
+                            let k = number(input)? as usize;
+                            let p = params(input)?;
+                            let before = clock.ticks();
+                            let status = s.solve_with_iterations(&p, k);
+                            let after = clock.ticks();
+                            if count {
+                                let code = 4 * i32::from(!status.is_good());
+                                writeln!(out, "C {} {code}", after - before)
+                                    .map_err(|_| "stdout")?;
+                            } else {
+                                result(out, &s, status)?;
+                            }
+                        }
+                        "I" => {
+                            let k = number(input)?;
+                            let p = params(input)?;
+                            s.start(&p);
+                            for _ in 0..k {
+                                s.iterate(&p);
+                            }
+                            s.finish(&p);
+                            result(out, &s, s.status())?;
+                        }
+                        "T" => {
+                            let mut setpoint = [0.0; generated::NY];
+                            let mut w = [0.0; generated::NX];
+                            fill(&mut setpoint, input)?;
+                            fill(&mut w, input)?;
+                            write!(out, "T").map_err(|_| "stdout")?;
+                            put(out, generated::target_state(&setpoint, &w))?;
+                            writeln!(out).map_err(|_| "stdout")?;
+                        }
+                        "K" => {
+                            let before = clock.ticks();
+                            two_instruction_loop(1_000_000);
+                            let after = clock.ticks();
+                            writeln!(out, "K {}", after - before).map_err(|_| "stdout")?;
+                        }
+                        _ => return Err("unknown command"),
+                    }
+                }
+                Ok(())
+            }
+        }
+    };
+}
+
+model!(ardrone_axis, |g, input| {});
+model!(masses, |g, input| {});
+model!(ardrone_planar, |g, input| {
+    fill(g.polytope0_a.as_flattened_mut().as_flattened_mut(), input)?;
+    fill(g.polytope0_b.as_flattened_mut(), input)?;
+});
