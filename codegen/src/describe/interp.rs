@@ -1,14 +1,83 @@
 //! An interpreter of the solver description: runs a [`Program`] directly, so
 //! the description can be checked against the reference solver without
 //! compiling the emitted code (and the emitted code against both).
+//!
+//! It runs in either precision ([`Float`]): f64, what the emitted f64
+//! solvers compute, or f32, single precision, where every operation rounds
+//! to f32 and every constant of the description (computed in f64 when the
+//! description was traced) and every parameter is rounded to f32 once, as
+//! the emitted f32 code does.
+
+use std::fmt::Debug;
+use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use super::ir::*;
 
-/// The state of an interpreted solver: workspace arrays and scalars.
+/// The arithmetic of one precision: IEEE add, subtract, multiply, divide,
+/// negate and square root, each correctly rounded to the type.
+pub trait Float:
+    Copy
+    + Debug
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + 'static
+{
+    const ZERO: Self;
+    /// The nearest value of the type (round to nearest, ties to even).
+    fn from_f64(x: f64) -> Self;
+    /// Exact: every value of the type is an f64.
+    fn to_f64(self) -> f64;
+    fn sqrt(self) -> Self;
+}
+
+impl Float for f64 {
+    const ZERO: f64 = 0.0;
+    fn from_f64(x: f64) -> f64 {
+        x
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+}
+
+impl Float for f32 {
+    const ZERO: f32 = 0.0;
+    fn from_f64(x: f64) -> f32 {
+        x as f32
+    }
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+    fn sqrt(self) -> f32 {
+        f32::sqrt(self)
+    }
+}
+
+/// The state of an interpreted solver: workspace arrays and scalars, in
+/// precision `F`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Machine {
-    pub arrays: Vec<Vec<Vec<f64>>>,
-    pub scalars: Vec<f64>,
+pub struct Machine<F: Float = f64> {
+    pub arrays: Vec<Vec<Vec<F>>>,
+    pub scalars: Vec<F>,
+    /// The operations run so far, by kind.
+    pub executed: Executed,
+}
+
+/// Operations run by a [`Machine`], by kind (what a cycle estimate of the
+/// emitted code needs: divisions and square roots cost more than the rest).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Executed {
+    /// Additions, subtractions, multiplications, negations, min and max.
+    pub simple: u64,
+    pub divisions: u64,
+    pub square_roots: u64,
 }
 
 /// Flat parameter values, one `Vec<f64>` per [`Param`] (staged ones stage-major).
@@ -19,49 +88,73 @@ enum Flow {
     Break,
 }
 
-impl Machine {
-    /// A zeroed workspace, as the emitted `new()` makes.
-    pub fn new(p: &Program) -> Machine {
+impl Machine<f64> {
+    /// A zeroed f64 workspace, as the emitted `new()` makes.
+    pub fn new(p: &Program) -> Machine<f64> {
+        Machine::zeroed(p)
+    }
+}
+
+impl<F: Float> Machine<F> {
+    /// A zeroed workspace in precision `F`.
+    pub fn zeroed(p: &Program) -> Machine<F> {
         Machine {
             arrays: p
                 .arrays
                 .iter()
-                .map(|a| vec![vec![0.0; a.width]; a.stages])
+                .map(|a| vec![vec![F::ZERO; a.width]; a.stages])
                 .collect(),
-            scalars: vec![0.0; p.scalars.len()],
+            scalars: vec![F::ZERO; p.scalars.len()],
+            executed: Executed::default(),
         }
     }
 
     /// Run function `f` with `iterations` Newton iterations where the program asks for them.
     pub fn run(&mut self, p: &Program, f: FunctionId, params: &ParamValues, iterations: usize) {
-        let mut temps = vec![0.0; 1 + max_temp(&p.function(f).body, p) as usize];
-        let mut loops = Vec::new();
-        self.exec(
-            p,
-            &p.function(f).body,
-            params,
-            iterations,
-            &mut temps,
-            &mut loops,
-        );
+        self.run_observed(p, f, params, iterations, None);
     }
 
-    fn exec(
+    /// [`Machine::run`], showing every operation to `observer`: what a study
+    /// of the rounding needs (which operation of which block loses digits).
+    pub fn run_observed(
         &mut self,
         p: &Program,
-        body: &[Stmt],
+        f: FunctionId,
         params: &ParamValues,
-        iters: usize,
-        temps: &mut Vec<f64>,
+        iterations: usize,
+        observer: Option<&mut dyn Observer<F>>,
+    ) {
+        let mut run = Run {
+            program: p,
+            params,
+            iterations,
+            observer,
+            blocks: vec![p.function(f).name.as_str()],
+        };
+        let mut temps = vec![F::ZERO; 1 + max_temp(&p.function(f).body) as usize];
+        self.exec(&mut run, &p.function(f).body, &mut temps, &mut Vec::new());
+    }
+
+    fn exec<'p>(
+        &mut self,
+        run: &mut Run<'p, '_, F>,
+        body: &'p [Stmt],
+        temps: &mut Vec<F>,
         loops: &mut Vec<(LoopId, usize)>,
     ) -> Flow {
+        // The comment just above a loop names it (for the observer).
+        let mut heading = "";
         for s in body {
             match s {
-                Stmt::Comment(_) => {}
+                Stmt::Comment(c) => heading = c,
                 Stmt::Let(t, op) => {
-                    let v = self.op(op, params, temps, loops, p);
+                    let mut v = self.op(op, run, temps, loops);
+                    if let Some(observer) = run.observer.as_deref_mut() {
+                        let operands = operands(op, temps);
+                        v = observer.op(&run.blocks, op, &operands, v);
+                    }
                     if temps.len() <= *t as usize {
-                        temps.resize(*t as usize + 1, 0.0);
+                        temps.resize(*t as usize + 1, F::ZERO);
                     }
                     temps[*t as usize] = v;
                 }
@@ -83,22 +176,25 @@ impl Machine {
                     } else {
                         (*start..*end).collect()
                     };
+                    run.blocks.push(heading);
                     for k in ks {
                         loops.push((*var, k));
-                        let flow = self.exec(p, body, params, iters, temps, loops);
+                        let flow = self.exec(run, body, temps, loops);
                         loops.pop();
                         if let Flow::Break = flow {
+                            run.blocks.pop();
                             return Flow::Break;
                         }
                     }
+                    run.blocks.pop();
                 }
                 Stmt::Repeat { count, body } => {
                     let n = match count {
                         Count::Fixed(n) => *n,
-                        Count::Iterations { max } => iters.min(*max),
+                        Count::Iterations { max } => run.iterations.min(*max),
                     };
                     for _ in 0..n {
-                        if let Flow::Break = self.exec(p, body, params, iters, temps, loops) {
+                        if let Flow::Break = self.exec(run, body, temps, loops) {
                             break;
                         }
                     }
@@ -113,33 +209,24 @@ impl Machine {
                         Cond::Le(a, b) => atom(*a, temps) <= atom(*b, temps),
                         Cond::Gt(a, b) => atom(*a, temps) > atom(*b, temps),
                     };
-                    let flow = self.exec(
-                        p,
-                        if c { then } else { otherwise },
-                        params,
-                        iters,
-                        temps,
-                        loops,
-                    );
+                    let flow = self.exec(run, if c { then } else { otherwise }, temps, loops);
                     if let Flow::Break = flow {
                         return Flow::Break;
                     }
                 }
                 Stmt::Break => return Flow::Break,
                 Stmt::Call(f) => {
-                    let mut inner = vec![0.0; 1 + max_temp(&p.function(*f).body, p) as usize];
-                    let mut inner_loops = Vec::new();
-                    self.exec(
-                        p,
-                        &p.function(*f).body,
-                        params,
-                        iters,
-                        &mut inner,
-                        &mut inner_loops,
-                    );
+                    let callee = run.program.function(*f);
+                    let mut inner = vec![F::ZERO; 1 + max_temp(&callee.body) as usize];
+                    run.blocks.push(callee.name.as_str());
+                    self.exec(run, &callee.body, &mut inner, &mut Vec::new());
+                    run.blocks.pop();
                 }
-                Stmt::Block { body, .. } => {
-                    if let Flow::Break = self.exec(p, body, params, iters, temps, loops) {
+                Stmt::Block { comment, body } => {
+                    run.blocks.push(comment.as_str());
+                    let flow = self.exec(run, body, temps, loops);
+                    run.blocks.pop();
+                    if let Flow::Break = flow {
                         return Flow::Break;
                     }
                 }
@@ -148,14 +235,8 @@ impl Machine {
         Flow::Next
     }
 
-    fn op(
-        &self,
-        op: &Op,
-        params: &ParamValues,
-        temps: &[f64],
-        loops: &[(LoopId, usize)],
-        p: &Program,
-    ) -> f64 {
+    fn op(&mut self, op: &Op, run: &Run<F>, temps: &[F], loops: &[(LoopId, usize)]) -> F {
+        self.executed.count(op);
         let a = |x: &Atom| atom(*x, temps);
         match op {
             Op::Add(x, y) => a(x) + a(y),
@@ -168,28 +249,72 @@ impl Machine {
             Op::Sqrt(x) => a(x).sqrt(),
             Op::Load(pl) => self.arrays[pl.array.0][stage(pl.stage, loops)][pl.col],
             Op::LoadParam(pp) => {
-                let inner = p.params[pp.param.0].shape.inner_len();
+                let inner = run.program.params[pp.param.0].shape.inner_len();
                 let k = pp.stage.map_or(0, |s| stage(s, loops));
-                params[pp.param.0][k * inner + pp.col]
+                F::from_f64(run.params[pp.param.0][k * inner + pp.col])
             }
             Op::LoadScalar(s) => self.scalars[s.0],
         }
     }
 }
 
+/// Sees every operation a [`Machine::run_observed`] runs, and may change
+/// its result (a study of mixed precision rounds some results and not
+/// others).
+pub trait Observer<F> {
+    /// `op` ran inside `blocks` (the function's name, then the headings of
+    /// the nested blocks and loops, outermost first) on `operands` (none for
+    /// a load), giving `result`; the program goes on with the value returned.
+    fn op(&mut self, blocks: &[&str], op: &Op, operands: &[F], result: F) -> F;
+}
+
+/// What one run needs besides the machine.
+struct Run<'p, 'o, F> {
+    program: &'p Program,
+    params: &'p ParamValues,
+    iterations: usize,
+    observer: Option<&'o mut dyn Observer<F>>,
+    blocks: Vec<&'p str>,
+}
+
+/// The values `op` read from its operands (none for a load).
+fn operands<F: Float>(op: &Op, temps: &[F]) -> Vec<F> {
+    match op {
+        Op::Add(x, y)
+        | Op::Sub(x, y)
+        | Op::Mul(x, y)
+        | Op::Div(x, y)
+        | Op::Min(x, y)
+        | Op::Max(x, y) => vec![atom(*x, temps), atom(*y, temps)],
+        Op::Neg(x) | Op::Sqrt(x) => vec![atom(*x, temps)],
+        Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) => Vec::new(),
+    }
+}
+
+impl Executed {
+    fn count(&mut self, op: &Op) {
+        match op {
+            Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) => {}
+            Op::Div(..) => self.divisions += 1,
+            Op::Sqrt(_) => self.square_roots += 1,
+            _ => self.simple += 1,
+        }
+    }
+}
+
 /// `min` as the emitted code writes it: `if a < b { a } else { b }`.
-pub fn min(a: f64, b: f64) -> f64 {
+pub fn min<F: Float>(a: F, b: F) -> F {
     if a < b { a } else { b }
 }
 
 /// `max` as the emitted code writes it: `if a > b { a } else { b }`.
-pub fn max(a: f64, b: f64) -> f64 {
+pub fn max<F: Float>(a: F, b: F) -> F {
     if a > b { a } else { b }
 }
 
-fn atom(a: Atom, temps: &[f64]) -> f64 {
+fn atom<F: Float>(a: Atom, temps: &[F]) -> F {
     match a {
-        Atom::Num(x) => x,
+        Atom::Num(x) => F::from_f64(x),
         Atom::Temp(t) => temps[t as usize],
     }
 }
@@ -209,17 +334,16 @@ fn stage(s: StageIndex, loops: &[(LoopId, usize)]) -> usize {
     }
 }
 
-fn max_temp(body: &[Stmt], p: &Program) -> u32 {
-    let _ = p;
+fn max_temp(body: &[Stmt]) -> u32 {
     body.iter()
         .map(|s| match s {
             Stmt::Let(t, _) => *t,
             Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
-                max_temp(body, p)
+                max_temp(body)
             }
             Stmt::If {
                 then, otherwise, ..
-            } => max_temp(then, p).max(max_temp(otherwise, p)),
+            } => max_temp(then).max(max_temp(otherwise)),
             _ => 0,
         })
         .max()
