@@ -276,25 +276,30 @@ fn c_on_cortex_m4f_equals_the_host_and_is_counted() {
         let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
         let text = stdin_text(&problem, &steps);
         let expected = parse_answers(&run(&host, None, &text).unwrap_or_else(|e| panic!("{e}")));
-        let file = input_file(&dir, &format!("{name}-session.txt"), &text);
-        let firmware = Firmware::C(&elf);
-        let got = parse_answers(
-            &firmware
-                .run(name, &file, false)
-                .unwrap_or_else(|e| panic!("{e}")),
-        );
-        if let Some(difference) = bit_difference(&got, &expected) {
-            panic!("{name}: Cortex-M4F vs the host: {difference}");
-        }
-
-        let count = count_instructions(firmware, &dir, name);
-        println!(
-            "| `{name}` | {:.0}, {} | {:.2} ms |",
-            count.mean,
-            count.max,
-            count.mean / 168e3
-        );
+        check_and_count(Firmware::C(&elf), &dir, name, &text, &expected);
     }
+}
+
+/// `firmware` answers the commands `text` as `expected` (the host's build)
+/// does, bit for bit; then its instructions per solve are counted and
+/// printed as a row of the README's table.
+fn check_and_count(firmware: Firmware, dir: &Path, name: &str, text: &str, expected: &[Answer]) {
+    let file = input_file(dir, &format!("{name}-session.txt"), text);
+    let got = parse_answers(
+        &firmware
+            .run(name, &file, false)
+            .unwrap_or_else(|e| panic!("{e}")),
+    );
+    if let Some(difference) = bit_difference(&got, expected) {
+        panic!("{name}: Cortex-M4F vs the host: {difference}");
+    }
+    let count = count_instructions(firmware, dir, name);
+    println!(
+        "| `{name}` | {:.0}, {} | {:.2} ms |",
+        count.mean,
+        count.max,
+        count.mean / 168e3
+    );
 }
 
 /// The target folder of this build (CARGO_TARGET_TMPDIR is its `tmp`).
@@ -376,25 +381,12 @@ fn rust_on_cortex_m4f_equals_the_host_and_is_counted() {
         let problem = load_model(name);
         let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
         let expected = rust_answers(&problem, &steps);
-        let file = input_file(
+        check_and_count(
+            firmware,
             &dir,
-            &format!("{name}-session.txt"),
+            name,
             &stdin_text(&problem, &steps),
-        );
-        let got = parse_answers(
-            &firmware
-                .run(name, &file, false)
-                .unwrap_or_else(|e| panic!("{e}")),
-        );
-        if let Some(difference) = bit_difference(&got, &expected) {
-            panic!("{name}: Cortex-M4F vs the host: {difference}");
-        }
-        let count = count_instructions(firmware, &dir, name);
-        println!(
-            "| `{name}` | {:.0}, {} | {:.2} ms |",
-            count.mean,
-            count.max,
-            count.mean / 168e3
+            &expected,
         );
     }
 }

@@ -12,6 +12,7 @@ use std::fmt::Debug;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use super::ir::*;
+use super::prune::op_atoms;
 
 /// The arithmetic of one precision: IEEE add, subtract, multiply, divide,
 /// negate and square root, each correctly rounded to the type.
@@ -279,16 +280,7 @@ struct Run<'p, 'o, F> {
 
 /// The values `op` read from its operands (none for a load).
 fn operands<F: Float>(op: &Op, temps: &[F]) -> Vec<F> {
-    match op {
-        Op::Add(x, y)
-        | Op::Sub(x, y)
-        | Op::Mul(x, y)
-        | Op::Div(x, y)
-        | Op::Min(x, y)
-        | Op::Max(x, y) => vec![atom(*x, temps), atom(*y, temps)],
-        Op::Neg(x) | Op::Sqrt(x) => vec![atom(*x, temps)],
-        Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) => Vec::new(),
-    }
+    op_atoms(op).into_iter().map(|a| atom(a, temps)).collect()
 }
 
 impl Executed {
