@@ -367,7 +367,7 @@ pub fn closed_loop(problem: &Problem, seed: u64, steps: usize) -> Vec<Params> {
         params.x0.copy_from(&x);
         params.w.copy_from(&w_hat);
         if problem.tracking {
-            params.target = fastmpc_codegen::target::target_state(problem, &setpoint, &w_hat);
+            params.target = fastmpc_codegen::instance::target::target_state(problem, &setpoint, &w_hat);
         }
         let value = |v: Var, p: &Params| match v {
             Var::State(i) => (p.x0[i], p.target[i]),
@@ -409,7 +409,7 @@ pub fn closed_loop(problem: &Problem, seed: u64, steps: usize) -> Vec<Params> {
 /// with the step; else an axis-aligned box) holding the group's states now
 /// and at the target, with [`REGION_MARGIN`] around both.
 fn turning_rectangle(
-    group: &fastmpc_codegen::problem::PolytopeGroup,
+    group: &fastmpc_codegen::spec::problem::PolytopeGroup,
     params: &Params,
     step: usize,
 ) -> PolytopeStage {

@@ -18,7 +18,7 @@
 use fastmpc_codegen::describe::interp::{Float, Machine, Observer, param_values};
 use fastmpc_codegen::describe::ir::{ArrayId, Op, ScalarId};
 use fastmpc_codegen::describe::{self, Program};
-use fastmpc_codegen::problem::{Value, Var};
+use fastmpc_codegen::spec::problem::{Value, Var};
 use fastmpc_codegen::reference::ReferenceSolver;
 use fastmpc_codegen::{Params, Problem, StructuredQp};
 use fastmpc_tests::{MODELS, closed_loop, load_model, model_path};
