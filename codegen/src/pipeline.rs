@@ -40,19 +40,38 @@ pub fn load(path: impl AsRef<Path>, options: Options) -> Result<Accepted, Error>
 pub fn parse(text: &str, file: &str, options: Options) -> Result<Accepted, Error> {
     let problem = spec::parse(text, file)?;
     let program = describe::describe(&problem, options)
-        .map_err(|s| singular_error(&problem, file, Some(text), s))?;
-    Ok(Accepted { problem, program })
+        .map_err(|e| describe_error(&problem, file, Some(text), e))?;
+    Ok(Accepted::new(problem, program))
 }
 
 /// Describe a problem validated elsewhere (a [`Singular`] error then has no
 /// line and column: the text is not at hand).
 pub fn describe(problem: Problem, options: Options, file: &str) -> Result<Accepted, Error> {
     let program = describe::describe(&problem, options)
-        .map_err(|s| singular_error(&problem, file, None, s))?;
-    Ok(Accepted { problem, program })
+        .map_err(|e| describe_error(&problem, file, None, e))?;
+    Ok(Accepted::new(problem, program))
+}
+
+/// [`load`]'s validated problem alone, with `solver.factorization` decided
+/// (`auto` resolved to the factorisation the generated solver uses), as the
+/// reference solver and the run-time instances want it.
+pub fn load_problem(path: impl AsRef<Path>) -> Result<Problem, Error> {
+    Ok(load(path, Options::default())?.problem)
+}
+
+/// [`parse`]'s validated problem alone (see [`load_problem`]).
+pub fn parse_problem(text: &str, file: &str) -> Result<Problem, Error> {
+    Ok(parse(text, file, Options::default())?.problem)
 }
 
 impl Accepted {
+    /// The problem as described: `auto` resolved to the factorisation the
+    /// description chose, so the reference solver uses the same.
+    fn new(mut problem: Problem, program: Program) -> Accepted {
+        problem.settings.factorization = program.factorization;
+        Accepted { problem, program }
+    }
+
     /// The Rust module `pub mod <name> { ... }`; `source` names the spec in its header.
     pub fn rust_module(&self, source: &str) -> Result<String, Error> {
         crate::emit::rust::emit_module(&self.program, source)
@@ -79,6 +98,18 @@ impl Accepted {
         dir: &Path,
     ) -> Result<Vec<std::path::PathBuf>, Error> {
         write_files(&self.c_folder(config)?, dir)
+    }
+}
+
+fn describe_error(
+    problem: &Problem,
+    file: &str,
+    text: Option<&str>,
+    e: describe::DescribeError,
+) -> Error {
+    match e {
+        describe::DescribeError::Singular(s) => singular_error(problem, file, text, s),
+        e @ describe::DescribeError::NoFixedPoint { .. } => Error::Internal(format!("{file}: {e}")),
     }
 }
 

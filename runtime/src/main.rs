@@ -1,4 +1,5 @@
-//! `fastmpc`: fly the simulated quadrotor (`fly`). Each subcommand is one
+//! `fastmpc`: fly the simulated quadrotor (`fly`), sweep random fields
+//! (`sweep`), time the solvers (`bench`). Each subcommand is one
 //! variant of [`Command`] and one module under `commands/`.
 
 use std::process::ExitCode;
@@ -6,8 +7,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod commands {
-    pub mod bench;
     pub mod fly;
+    pub mod sweep;
 }
 
 #[derive(Debug, Parser)]
@@ -25,15 +26,15 @@ struct Cli {
 enum Command {
     /// Fly a scenario with the paper's convexifiers; print a table (or JSON) and write plots.
     Fly(commands::fly::FlyArgs),
-    /// Time one MPC step of the generated solvers against the reference, Clarabel, OSQP and tinympc-rs.
-    Bench(commands::bench::BenchArgs),
+    /// Fly many seeded random fields with and without the route planner; print the summary.
+    Sweep(commands::sweep::SweepArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Fly(args) => commands::fly::run(&args),
-        Command::Bench(args) => commands::bench::run(&args),
+        Command::Sweep(args) => commands::sweep::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

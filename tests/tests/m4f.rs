@@ -11,15 +11,12 @@
 //! A missing tool is reported in one line and skips the test, except under
 //! CI=true, where it fails (`.ci/run` installs them).
 
-#[path = "../c/common.rs"]
-mod common;
-
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::*;
+use fastmpc_tests::c::*;
 use fastmpc_tests::{MODELS, closed_loop, load_model};
 
 const QEMU: &str = "qemu-system-arm";
@@ -260,7 +257,7 @@ fn c_on_cortex_m4f_equals_the_host_and_is_counted() {
     if !tools() {
         return;
     }
-    let dir = scratch("m4f-c");
+    let dir = scratch(env!("CARGO_TARGET_TMPDIR"), "m4f-c");
     println!(
         "| solver | instructions per solve (mean, max) | at 168 MHz, 1 instruction per cycle |"
     );
@@ -370,7 +367,7 @@ fn rust_on_cortex_m4f_equals_the_host_and_is_counted() {
     if !(require(QEMU, "the Rust firmware under qemu") && rust_target_installed()) {
         return;
     }
-    let dir = scratch("m4f-rust");
+    let dir = scratch(env!("CARGO_TARGET_TMPDIR"), "m4f-rust");
     let elf = build_rust_firmware();
     let firmware = Firmware::Rust(&elf);
     println!(

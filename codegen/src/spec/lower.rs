@@ -36,7 +36,9 @@ const MAX_AXES: usize = 16;
 const MAX_VARIABLES: usize = 256;
 /// Most rows of one polytope group per stage.
 const MAX_POLYTOPE_ROWS: usize = 100;
-const MAX_ITERATIONS: usize = 100;
+/// Most Newton iterations per solve: the spec's `solver.iterations`, and the cap of
+/// the generated solvers' run-time iteration count (`MAX_ITERATIONS`).
+pub const MAX_ITERATIONS: usize = 100;
 const MAX_BACKTRACKS: usize = 200;
 /// Zero-order hold: `||A dt||` and `||B dt||` (induced 1-norms) at most
 /// these, so `exp([A B; 0 0] dt)` stays finite and its scaling and squaring short.
@@ -271,7 +273,8 @@ impl Source<'_> {
         let cost = self.cost(&s.cost, &model)?;
         let boxes = self.boxes(&s.boxes, &model.vars)?;
         let (polytope_rows, polytopes) = self.polytopes(&s.polytopes, &model.vars)?;
-        let terminal = self.terminal(&s.terminal, &model.vars, &boxes.hard)?;
+        let reachable = reachable_basis(&model.stacked.a, &model.stacked.b, horizon);
+        let terminal = self.terminal(&s.terminal, &model.vars, &boxes.hard, &reachable, horizon)?;
         let settings = self.settings(&s.solver)?;
 
         let axes = model.vars.axes;
@@ -1096,11 +1099,17 @@ impl Source<'_> {
 
     // ---- terminal ----------------------------------------------------------
 
+    /// The terminal equalities. They must be reachable: `EF dx(T)` must take
+    /// any value as the inputs vary over the horizon (`reachable` is a basis
+    /// of the states the inputs reach in `horizon` steps), or the Newton
+    /// system is singular whatever the weights.
     fn terminal(
         &self,
         specs: &[TerminalSpec],
         vars: &Variables,
         hard: &[HardBound],
+        reachable: &DMatrix<f64>,
+        horizon: usize,
     ) -> Result<Vec<TerminalRow>, SpecError> {
         let mut rows: Vec<TerminalRow> = Vec::new();
         for (index, spec) in specs.iter().enumerate() {
@@ -1151,6 +1160,21 @@ impl Source<'_> {
                     ));
                 }
                 rows.push(TerminalRow { state, value });
+                let selected = DMatrix::from_fn(rows.len(), reachable.ncols(), |i, j| {
+                    reachable[(rows[i].state, j)]
+                });
+                if numerical_rank(&selected) < rows.len() {
+                    return Err(self.error_at(
+                        on,
+                        spec.on.span(),
+                        format!(
+                            "{name}(T) cannot be reached within the horizon ({horizon}) \
+                             independently of the terminal rows before it (the inputs do not \
+                             move it), so the Newton system is singular; expected terminal \
+                             equalities the inputs can reach within the horizon"
+                        ),
+                    ));
+                }
             }
         }
         Ok(rows)
@@ -1166,6 +1190,8 @@ impl Source<'_> {
             beta: *s.beta.get_ref(),
             max_backtracks: *s.max_backtracks.get_ref(),
             warm_start: s.warm_start,
+            factorization: *s.factorization.get_ref(),
+            primal_tolerance: *s.primal_tolerance.get_ref(),
         };
         let checks = [
             (
@@ -1184,6 +1210,15 @@ impl Source<'_> {
                 format!(
                     "expected a positive, finite barrier weight, found {}",
                     settings.kappa
+                ),
+            ),
+            (
+                settings.primal_tolerance.is_finite() && settings.primal_tolerance > 0.0,
+                "solver.primal_tolerance",
+                s.primal_tolerance.span(),
+                format!(
+                    "expected a positive, finite tolerance, found {}",
+                    settings.primal_tolerance
                 ),
             ),
             (
@@ -1406,4 +1441,61 @@ fn in_words(message: &str) -> String {
         e => e,
     };
     format!("{head}, expected {words}")
+}
+
+/// An orthonormal basis of the states reachable from 0 in `steps` steps of
+/// `x(k+1) = A x(k) + B u(k)`: span(B, A B, ..., A^(steps-1) B), built by
+/// orthonormalising as it grows (powers of A are never formed, so an
+/// unstable A does not overflow).
+fn reachable_basis(a: &DMatrix<f64>, b: &DMatrix<f64>, steps: usize) -> DMatrix<f64> {
+    let n = a.nrows();
+    let mut basis = orthonormal_columns(b);
+    for _ in 1..steps {
+        if basis.ncols() == n {
+            break;
+        }
+        let next = a * &basis;
+        let mut both = DMatrix::zeros(n, b.ncols() + next.ncols());
+        both.view_mut((0, 0), (n, b.ncols())).copy_from(b);
+        both.view_mut((0, b.ncols()), (n, next.ncols()))
+            .copy_from(&next);
+        let grown = orthonormal_columns(&both);
+        if grown.ncols() == basis.ncols() {
+            break;
+        }
+        basis = grown;
+    }
+    basis
+}
+
+/// Relative size below which a singular value counts as zero.
+const RANK_TOLERANCE: f64 = 1e-10;
+
+/// An orthonormal basis of the column space of `m` (left singular vectors
+/// of the singular values above the tolerance).
+fn orthonormal_columns(m: &DMatrix<f64>) -> DMatrix<f64> {
+    if m.ncols() == 0 {
+        return DMatrix::zeros(m.nrows(), 0);
+    }
+    let svd = m.clone().svd(true, false);
+    let top = svd.singular_values.max();
+    let u = svd.u.expect("asked for U");
+    let keep: Vec<usize> = (0..svd.singular_values.len())
+        .filter(|&i| top > 0.0 && svd.singular_values[i] > RANK_TOLERANCE * top)
+        .collect();
+    DMatrix::from_fn(m.nrows(), keep.len(), |i, j| u[(i, keep[j])])
+}
+
+/// The number of singular values of `m` above the tolerance (relative to 1:
+/// the rows are selections of an orthonormal basis).
+fn numerical_rank(m: &DMatrix<f64>) -> usize {
+    if m.ncols() == 0 || m.nrows() == 0 {
+        return 0;
+    }
+    m.clone()
+        .svd(false, false)
+        .singular_values
+        .iter()
+        .filter(|&&s| s > RANK_TOLERANCE.sqrt())
+        .count()
 }
