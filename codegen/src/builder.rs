@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 use crate::describe::Options;
 use crate::error::Error;
 use crate::pipeline;
+use crate::spec::problem::Precision;
 
 /// Generates one Rust solver module per spec into `OUT_DIR`.
 #[derive(Debug, Clone, Default)]
@@ -44,6 +45,12 @@ impl Builder {
     /// Unroll the horizon too (straight-line code for every stage).
     pub fn unroll_horizon(mut self, on: bool) -> Builder {
         self.options.unroll_horizon = on;
+        self
+    }
+
+    /// Generate in `precision` whatever the specs' `solver.precision` says.
+    pub fn precision(mut self, precision: Precision) -> Builder {
+        self.options.precision = Some(precision);
         self
     }
 

@@ -69,7 +69,17 @@ impl Accepted {
     /// description chose, so the reference solver uses the same.
     fn new(mut problem: Problem, program: Program) -> Accepted {
         problem.settings.factorization = program.factorization;
+        problem.settings.precision = program.precision;
         Accepted { problem, program }
+    }
+
+    /// Emit under `name` instead of the spec's name (the Rust module and
+    /// crate; C takes its prefix from [`c::Config`]).
+    pub fn rename(&mut self, name: &str) -> Result<(), Error> {
+        c::check_identifier(name).map_err(|e| Error::Usage(format!("prefix: {e}")))?;
+        self.problem.name = name.to_string();
+        self.program.name = name.to_string();
+        Ok(())
     }
 
     /// The Rust module `pub mod <name> { ... }`; `source` names the spec in its header.

@@ -15,6 +15,7 @@ use fastmpc_codegen::instance::export::export_qp;
 use fastmpc_codegen::instance::params_file::{bound_name, default_params, load_params};
 use fastmpc_codegen::reference::{ReferenceSolver, Status};
 use fastmpc_codegen::spec::model::rows_of;
+use fastmpc_codegen::spec::problem::Precision;
 use fastmpc_codegen::{Params, Problem, pipeline};
 
 #[derive(Debug, Parser)]
@@ -68,9 +69,14 @@ enum Command {
         /// The folder to write (created if missing; files in it are replaced).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
-        /// Prefix of the C symbols and files (default: the spec's name).
+        /// Prefix of the C symbols and files, or the Rust crate's module
+        /// (default: the spec's name). An f64 and an f32 build of one spec in
+        /// one C program need two prefixes.
         #[arg(long, value_name = "NAME")]
         prefix: Option<String>,
+        /// The solver's floating-point type, overriding `solver.precision`.
+        #[arg(long, value_enum)]
+        precision: Option<PrecisionArg>,
         /// Unroll the horizon too: straight-line code for every stage.
         #[arg(long)]
         unroll_horizon: bool,
@@ -82,6 +88,22 @@ enum Command {
 enum Lang {
     C,
     Rust,
+}
+
+/// Precisions of `generate --precision`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PrecisionArg {
+    F64,
+    F32,
+}
+
+impl PrecisionArg {
+    fn precision(self) -> Precision {
+        match self {
+            PrecisionArg::F64 => Precision::F64,
+            PrecisionArg::F32 => Precision::F32,
+        }
+    }
 }
 
 fn parse_iterations(s: &str) -> Result<usize, String> {
@@ -177,8 +199,18 @@ fn run(command: &Command) -> Result<Value, String> {
             lang,
             out,
             prefix,
+            precision,
             unroll_horizon,
-        } => generate(spec, *lang, out, prefix.as_deref(), *unroll_horizon),
+        } => generate(
+            spec,
+            *lang,
+            out,
+            prefix.as_deref(),
+            Options {
+                unroll_horizon: *unroll_horizon,
+                precision: precision.map(PrecisionArg::precision),
+            },
+        ),
     }
 }
 
@@ -188,9 +220,9 @@ fn generate(
     lang: Lang,
     out: &Path,
     prefix: Option<&str>,
-    unroll_horizon: bool,
+    options: Options,
 ) -> Result<Value, String> {
-    let accepted = pipeline::load(spec, Options { unroll_horizon }).map_err(|e| e.to_string())?;
+    let mut accepted = pipeline::load(spec, options).map_err(|e| e.to_string())?;
     // The file name only, so the output does not depend on where it ran.
     let source = spec.file_name().map_or_else(
         || spec.display().to_string(),
@@ -204,7 +236,12 @@ fn generate(
             }
             accepted.c_folder(&config)
         }
-        Lang::Rust => accepted.rust_crate(&source),
+        Lang::Rust => {
+            if let Some(prefix) = prefix {
+                accepted.rename(prefix).map_err(|e| e.to_string())?;
+            }
+            accepted.rust_crate(&source)
+        }
     }
     .map_err(|e| e.to_string())?;
     let written = pipeline::write_files(&files, out).map_err(|e| e.to_string())?;

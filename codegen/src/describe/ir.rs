@@ -252,6 +252,9 @@ pub struct Program {
     pub primal_tolerance: f64,
     /// How the Newton system is factored (Schur or Riccati, never auto).
     pub factorization: crate::spec::problem::Factorization,
+    /// The floating-point type the emitters print (constants stay f64 here
+    /// and are rounded once when printed).
+    pub precision: crate::spec::problem::Precision,
     pub arrays: Vec<Array>,
     pub scalars: Vec<Scalar>,
     pub params: Vec<Param>,
@@ -335,12 +338,13 @@ impl Program {
 
     /// Bytes of the workspace (arrays and scalars, f64 each).
     pub fn workspace_bytes(&self) -> usize {
-        8 * (self
-            .arrays
-            .iter()
-            .map(|a| a.stages * a.width)
-            .sum::<usize>()
-            + self.scalars.len())
+        self.precision.bytes()
+            * (self
+                .arrays
+                .iter()
+                .map(|a| a.stages * a.width)
+                .sum::<usize>()
+                + self.scalars.len())
     }
 }
 

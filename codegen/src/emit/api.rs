@@ -4,6 +4,7 @@
 //! The docs differ only where they name a language's own symbols.
 
 use crate::describe::ir::Program;
+use crate::spec::problem::Precision;
 
 /// A constant's value, and how C spells it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -12,7 +13,7 @@ pub enum Value {
     Count(usize),
     /// A count that may be large: `usize` in Rust, `unsigned long` (`UL`) in C.
     Large(usize),
-    /// `f64` in Rust, a `double` constant in C.
+    /// A real of the solver's precision (`f64`/`double` or `f32`/`float`).
     Real(f64),
 }
 
@@ -133,7 +134,14 @@ pub fn constants(p: &Program) -> Vec<Constant> {
             Large(p.workspace_bytes()),
             Sizes,
             "Size of the workspace (`Solver`) in bytes.",
-            "Size of the workspace struct in bytes (doubles only, no padding).",
+            match p.precision {
+                Precision::F64 => {
+                    "Size of the workspace struct in bytes (doubles only, no padding)."
+                }
+                Precision::F32 => {
+                    "Size of the workspace struct in bytes (floats only, no padding)."
+                }
+            },
         ),
         both(
             "N_BOUNDS",
@@ -145,7 +153,14 @@ pub fn constants(p: &Program) -> Vec<Constant> {
         c_only(
             "N_PARAM_VALUES",
             Count(param_values),
-            "Doubles in the params, in the order of the params_from_values function.",
+            match p.precision {
+                Precision::F64 => {
+                    "Doubles in the params, in the order of the params_from_values function."
+                }
+                Precision::F32 => {
+                    "Floats in the params, in the order of the params_from_values function."
+                }
+            },
         ),
         c_only(
             "SLACK_WIDTH",

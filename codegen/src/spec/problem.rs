@@ -29,6 +29,8 @@ pub struct Settings {
     /// Largest `||r_p||` (dynamics and terminal rows) of a returned point
     /// whose status is good; above it the status is `PrimalResidual`.
     pub primal_tolerance: f64,
+    /// The floating-point type the generated solver computes in.
+    pub precision: Precision,
 }
 
 /// How a solve ended (the generated solvers report the same codes). One
@@ -166,6 +168,54 @@ impl Factorization {
     }
 }
 
+/// The floating-point type of a generated solver (`solver.precision`). The
+/// description is the same; every constant the spec fixes is computed in f64
+/// and rounded once to the solver's type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// `f64` in Rust, `double` in C.
+    #[default]
+    F64,
+    /// `f32` in Rust, `float` in C (single-precision FPUs: Cortex-M4F, M7).
+    F32,
+}
+
+impl Precision {
+    /// The spec's spelling (also the Rust type's name).
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+        }
+    }
+
+    /// Parse the spec's spelling (the CLI's `--precision`).
+    pub fn from_name(name: &str) -> Option<Precision> {
+        match name {
+            "f64" => Some(Precision::F64),
+            "f32" => Some(Precision::F32),
+            _ => None,
+        }
+    }
+
+    /// Bytes of one value.
+    pub fn bytes(self) -> usize {
+        match self {
+            Precision::F64 => 8,
+            Precision::F32 => 4,
+        }
+    }
+
+    /// `x` rounded once to this precision (as the generated solver holds it).
+    pub fn round(self, x: f64) -> f64 {
+        match self {
+            Precision::F64 => x,
+            Precision::F32 => f64::from(x as f32),
+        }
+    }
+}
+
 impl Default for Settings {
     fn default() -> Self {
         Settings {
@@ -177,6 +227,7 @@ impl Default for Settings {
             warm_start: true,
             factorization: Factorization::Auto,
             primal_tolerance: 1e-6,
+            precision: Precision::F64,
         }
     }
 }

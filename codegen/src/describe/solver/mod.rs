@@ -47,6 +47,9 @@ use workspace::{Arrays, Params, Scalars};
 pub struct Options {
     /// Unroll the horizon too: every stage gets its own straight-line code.
     pub unroll_horizon: bool,
+    /// The solver's floating-point type, overriding `solver.precision`
+    /// (the Builder's and `generate --precision`'s choice).
+    pub precision: Option<crate::spec::problem::Precision>,
 }
 
 /// Passes of the structural fixed point before [`describe`] gives up: each
@@ -63,6 +66,7 @@ pub fn describe(problem: &Problem, options: Options) -> Result<Program, Describe
         Factorization::Auto => {
             let looped = Options {
                 unroll_horizon: false,
+                ..options
             };
             let riccati = describe_with(problem, looped, Factorization::Riccati);
             let chosen = match describe_with(problem, looped, Factorization::Schur) {
@@ -559,6 +563,7 @@ impl Desc<'_> {
             gap_bound: p.settings.kappa * p.barrier_terms() as f64,
             primal_tolerance: p.settings.primal_tolerance,
             factorization: self.factorization,
+            precision: self.options.precision.unwrap_or(p.settings.precision),
             arrays: self.t.arrays.clone(),
             scalars: self.t.scalars.clone(),
             params: self.t.params.clone(),

@@ -5,7 +5,7 @@
 use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
 
-use super::{c_double, c_name, comment_text, internal};
+use super::{CReal, c_name, c_real, comment_text, internal};
 use crate::describe::ir::*;
 use crate::describe::prune::uses;
 use crate::error::Error;
@@ -46,7 +46,8 @@ pub(super) fn function_body(
     let mut hoisted: Vec<TempId> = b.hoisted.iter().copied().collect();
     hoisted.sort_unstable();
     for t in hoisted {
-        b.line(1, &format!("double t{t} = 0.0;"));
+        let real = CReal::of(p.precision);
+        b.line(1, &format!("{} t{t} = 0.0{};", real.ty, real.suffix));
     }
     let (reads_params, reads_ws) = reads(body);
     if !reads_params {
@@ -77,7 +78,7 @@ impl Body<'_> {
 
     fn atom(&self, a: Atom) -> Result<String, Error> {
         match a {
-            Atom::Num(x) => c_double(x),
+            Atom::Num(x) => c_real(x, self.p.precision),
             Atom::Temp(t) => Ok(format!("t{t}")),
         }
     }
@@ -142,7 +143,7 @@ impl Body<'_> {
                 let (x, y) = (a(x)?, a(y)?);
                 format!("{x} > {y} ? {x} : {y}")
             }
-            Op::Sqrt(x) => format!("sqrt({})", a(x)?),
+            Op::Sqrt(x) => format!("{}({})", CReal::of(self.p.precision).sqrt, a(x)?),
             Op::Load(pl) => self.place(pl),
             Op::LoadParam(pp) => self.param(pp)?,
             Op::LoadScalar(s) => format!("ws->{}", c_name(&self.p.scalars[s.0].name)),
@@ -165,7 +166,8 @@ impl Body<'_> {
                 if self.hoisted.contains(t) {
                     self.line(level, &format!("t{t} = {e};"));
                 } else {
-                    self.line(level, &format!("const double t{t} = {e};"));
+                    let ty = CReal::of(self.p.precision).ty;
+                    self.line(level, &format!("const {ty} t{t} = {e};"));
                 }
             }
             Stmt::Store(pl, a) => {

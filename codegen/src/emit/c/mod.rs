@@ -18,6 +18,8 @@ use minijinja::Environment;
 use crate::describe::interp::ParamValues;
 use crate::describe::ir::Program;
 use crate::error::Error;
+use crate::spec::problem::Precision;
+use serde::Serialize;
 use template::Model;
 
 pub use super::folder::{EmittedFile, write_files};
@@ -154,7 +156,7 @@ const C_KEYWORDS: [&str; 44] = [
     "thread_local",
 ];
 
-fn check_identifier(name: &str) -> Result<(), String> {
+pub fn check_identifier(name: &str) -> Result<(), String> {
     let mut chars = name.chars();
     let valid = chars
         .next()
@@ -177,16 +179,54 @@ fn c_name(name: &str) -> String {
     }
 }
 
-/// A `double` constant that reads back as exactly `x`: Rust's shortest
-/// round-trip form (`1.0`, `0.05`, `2.5e-16`, all valid C), negatives in
+/// The C spelling of the solver's floating-point type and its `<math.h>`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct CReal {
+    /// `double` or `float`.
+    pub ty: &'static str,
+    /// The suffix of a literal of the type: `` or `f`.
+    pub suffix: &'static str,
+    /// The square root of the type: `sqrt` or `sqrtf`.
+    pub sqrt: &'static str,
+    /// Its infinity: `HUGE_VAL` or `HUGE_VALF`.
+    pub huge: &'static str,
+}
+
+impl CReal {
+    pub fn of(precision: Precision) -> CReal {
+        match precision {
+            Precision::F64 => CReal {
+                ty: "double",
+                suffix: "",
+                sqrt: "sqrt",
+                huge: "HUGE_VAL",
+            },
+            Precision::F32 => CReal {
+                ty: "float",
+                suffix: "f",
+                sqrt: "sqrtf",
+                huge: "HUGE_VALF",
+            },
+        }
+    }
+}
+
+/// A constant of the solver's type that reads back as exactly `x` rounded
+/// once to it: Rust's shortest round-trip form (`1.0`, `0.05`, `2.5e-16`,
+/// all valid C), in f32 that of `x as f32` with an `f` suffix (`0.05f`: a
+/// `float` literal, so no double is ever computed); negatives in
 /// parentheses so they can follow any operator.
-pub fn c_double(x: f64) -> Result<String, Error> {
+pub fn c_real(x: f64, precision: Precision) -> Result<String, Error> {
+    let real = CReal::of(precision);
     let text = if x.is_nan() {
         return Err(internal("a NaN constant in the solver description".into()));
-    } else if x.is_infinite() {
-        "HUGE_VAL".to_string()
+    } else if precision.round(x).is_infinite() {
+        real.huge.to_string()
     } else {
-        format!("{:?}", x.abs())
+        match precision {
+            Precision::F64 => format!("{:?}", x.abs()),
+            Precision::F32 => format!("{:?}f", (x as f32).abs()),
+        }
     };
     Ok(if x.is_sign_negative() {
         format!("(-{text})")
@@ -217,7 +257,7 @@ mod tests {
             1e21,
             -0.0,
         ] {
-            let text = c_double(x).unwrap();
+            let text = c_real(x, Precision::F64).unwrap();
             let inner = text.trim_start_matches("(-").trim_end_matches(')');
             let back: f64 = inner.parse().unwrap();
             let back = if text.starts_with("(-") { -back } else { back };
@@ -227,10 +267,16 @@ mod tests {
                 "{text} would be an integer constant in C"
             );
         }
-        assert_eq!(c_double(1.0).unwrap(), "1.0");
-        assert_eq!(c_double(-2.5).unwrap(), "(-2.5)");
-        assert_eq!(c_double(f64::NEG_INFINITY).unwrap(), "(-HUGE_VAL)");
-        assert!(c_double(f64::NAN).is_err());
+        assert_eq!(c_real(1.0, Precision::F64).unwrap(), "1.0");
+        assert_eq!(c_real(-2.5, Precision::F64).unwrap(), "(-2.5)");
+        assert_eq!(
+            c_real(f64::NEG_INFINITY, Precision::F64).unwrap(),
+            "(-HUGE_VAL)"
+        );
+        assert!(c_real(f64::NAN, Precision::F64).is_err());
+        assert_eq!(c_real(0.1, Precision::F32).unwrap(), "0.1f");
+        assert_eq!(c_real(-2.5e-9, Precision::F32).unwrap(), "(-2.5e-9f)");
+        assert_eq!(c_real(1e300, Precision::F32).unwrap(), "HUGE_VALF");
     }
 
     #[test]

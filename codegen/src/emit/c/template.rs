@@ -6,12 +6,14 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use super::body::function_body;
-use super::{Config, STRICT_FLAGS, c_double, c_name, check_identifier, comment_text, internal};
+use super::{
+    CReal, Config, STRICT_FLAGS, c_name, c_real, check_identifier, comment_text, internal,
+};
 use crate::describe::interp::ParamValues;
 use crate::describe::ir::*;
 use crate::emit::api;
 use crate::error::Error;
-use crate::spec::problem::StatusCode;
+use crate::spec::problem::{Precision, StatusCode};
 
 /// What every template of the folder is rendered with.
 #[derive(Serialize)]
@@ -23,6 +25,12 @@ pub(super) struct Model {
     /// ` --prefix <prefix>` when it is not the spec's name (for the regeneration command).
     prefix_option: String,
     version: &'static str,
+    /// The floating-point type (`double`, `float`), its literal suffix and `<math.h>` names.
+    real: CReal,
+    /// ` --precision f32` when it is not the default (for the regeneration command).
+    precision_option: String,
+    /// `(double)` before a printed float in the example (printf's `...` would promote it).
+    print_cast: &'static str,
     strict_flags: String,
     macros: Vec<Macro>,
     consts: Vec<ConstC>,
@@ -141,7 +149,7 @@ impl Model {
                 let value = match c.value {
                     api::Value::Count(n) => Ok(n.to_string()),
                     api::Value::Large(n) => Ok(format!("{n}UL")),
-                    api::Value::Real(x) => c_double(x),
+                    api::Value::Real(x) => c_real(x, p.precision),
                 };
                 Some(value.map(|value| Macro {
                     name: format!("{upper}_{}", c.name),
@@ -164,7 +172,7 @@ impl Model {
                     .map(|r| {
                         let es = r
                             .iter()
-                            .map(|&x| c_double(x))
+                            .map(|&x| c_real(x, p.precision))
                             .collect::<Result<Vec<_>, _>>()?;
                         Ok(format!("{{{}}}", es.join(", ")))
                     })
@@ -245,6 +253,15 @@ impl Model {
                 format!(" --prefix {prefix}")
             },
             version: env!("CARGO_PKG_VERSION"),
+            real: CReal::of(p.precision),
+            print_cast: match p.precision {
+                Precision::F64 => "",
+                Precision::F32 => "(double)",
+            },
+            precision_option: match p.precision {
+                Precision::F64 => String::new(),
+                other => format!(" --precision {}", other.name()),
+            },
             strict_flags: STRICT_FLAGS.join(" "),
             macros,
             consts,
@@ -360,7 +377,7 @@ fn default_initializer(p: &Program, defaults: &ParamValues) -> Result<String, Er
             let inner: usize = dims[1..].iter().product();
             let rows = values
                 .chunks(inner)
-                .map(|c| braced(c, &dims[1..]))
+                .map(|c| braced(c, &dims[1..], p.precision))
                 .collect::<Result<Vec<_>, _>>()?;
             fields.push(format!(
                 "    {{ /* {name} */
@@ -369,20 +386,23 @@ fn default_initializer(p: &Program, defaults: &ParamValues) -> Result<String, Er
                 rows.join(",\n        ")
             ));
         } else {
-            fields.push(format!("    {}, /* {name} */", braced(values, &dims)?));
+            fields.push(format!(
+                "    {}, /* {name} */",
+                braced(values, &dims, p.precision)?
+            ));
         }
     }
     Ok(format!("{{\n{}\n}}", fields.join("\n")))
 }
 
-fn braced(values: &[f64], dims: &[usize]) -> Result<String, Error> {
+fn braced(values: &[f64], dims: &[usize], precision: Precision) -> Result<String, Error> {
     match dims.split_first() {
-        None => c_double(values[0]),
+        None => c_real(values[0], precision),
         Some((_, rest)) => {
             let inner: usize = rest.iter().product();
             let parts = values
                 .chunks(inner)
-                .map(|c| braced(c, rest))
+                .map(|c| braced(c, rest, precision))
                 .collect::<Result<Vec<_>, _>>()?;
             Ok(format!("{{{}}}", parts.join(", ")))
         }
