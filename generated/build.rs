@@ -1,8 +1,11 @@
 //! Generates one solver module per `models/*.toml` into OUT_DIR, and
 //! `OUT_DIR/models.rs`, which `include!`s them all (in file-name order), so
-//! a new spec in `models/` is a new module with no other edit.
+//! a new spec in `models/` is a new module with no other edit. The same
+//! specs in f32 go to `OUT_DIR/f32/` (the crate's `f32` module).
 
 use std::path::{Path, PathBuf};
+
+use fastmpc_codegen::spec::problem::Precision;
 
 fn main() {
     if let Err(e) = run() {
@@ -22,24 +25,28 @@ fn run() -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", models.display()))?;
     specs.retain(|p| p.extension().is_some_and(|x| x == "toml"));
     specs.sort();
-    let builder = specs
-        .iter()
-        .fold(fastmpc_codegen::Builder::new(), |b, spec| b.spec(spec));
-    let modules = builder.generate().map_err(|e| e.to_string())?;
+    let out = PathBuf::from(std::env::var_os("OUT_DIR").ok_or("OUT_DIR is not set")?);
+    // The f64 solvers at the top, the same specs in f32 under `f32/`.
+    write_models(&specs, &out, Precision::F64)?;
+    let single = out.join("f32");
+    std::fs::create_dir_all(&single).map_err(|e| format!("{}: {e}", single.display()))?;
+    write_models(&specs, &single, Precision::F32)
+}
 
+/// Generate every spec in `precision` into `dir`, and `dir/models.rs`
+/// including them all.
+fn write_models(specs: &[PathBuf], dir: &Path, precision: Precision) -> Result<(), String> {
+    let builder = specs.iter().fold(
+        fastmpc_codegen::Builder::new()
+            .out_dir(dir)
+            .precision(precision),
+        |b, spec| b.spec(spec),
+    );
+    let modules = builder.generate().map_err(|e| e.to_string())?;
     let includes: String = modules
         .iter()
-        .map(|module| {
-            let file = module
-                .file_name()
-                .ok_or_else(|| format!("{}: no file name", module.display()))?;
-            Ok(format!(
-                "include!(concat!(env!(\"OUT_DIR\"), \"/{}\"));\n",
-                file.to_string_lossy()
-            ))
-        })
-        .collect::<Result<_, String>>()?;
-    let out = PathBuf::from(std::env::var_os("OUT_DIR").ok_or("OUT_DIR is not set")?);
-    let path = out.join("models.rs");
+        .map(|module| format!("include!({:?});\n", module.display().to_string()))
+        .collect();
+    let path = dir.join("models.rs");
     std::fs::write(&path, includes).map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -8,3 +8,10 @@
 
 // `build.rs` lists `models/`: a spec added there is a module here.
 include!(concat!(env!("OUT_DIR"), "/models.rs"));
+
+/// The same solvers in single precision (`solver.precision = "f32"`): for
+/// single-precision FPUs (Cortex-M4F), checked bit for bit against the
+/// interpreter in f32 and measured against the f64 solvers.
+pub mod f32 {
+    include!(concat!(env!("OUT_DIR"), "/f32/models.rs"));
+}

@@ -3,7 +3,9 @@
  * stdout, every double as the 16 hex digits of its bits (exact, and the same
  * text on little- and big-endian machines).
  *
- * Compile with -DMODEL=<prefix> -DMODEL_UPPER=<PREFIX> -DMODEL_HEADER="<prefix>.h".
+ * Compile with -DMODEL=<prefix> -DMODEL_UPPER=<PREFIX> -DMODEL_HEADER="<prefix>.h",
+ * and -DREAL=float for a solver generated in f32: the protocol stays in
+ * doubles (an input rounded once to float, an output widened exactly).
  *
  *   N                  -> "N <doubles in the params> <bytes of the workspace>"
  *   B                  -> "B <bound names...>"
@@ -28,30 +30,38 @@
 #define API(x) CAT(MODEL, x)
 #define DIM(x) CAT(MODEL_UPPER, x)
 
+#ifndef REAL
+#define REAL double
+#endif
+typedef REAL real;
+
 typedef API(workspace) workspace;
 typedef API(params) params;
 typedef API(status) status;
 
 enum { N_PARAMS = DIM(N_PARAM_VALUES) };
 
-static int read_double(double *x)
+static int read_double(real *x)
 {
     uint64_t bits;
+    double d;
     if (scanf("%" SCNx64, &bits) != 1) {
         return 0;
     }
-    memcpy(x, &bits, sizeof *x);
+    memcpy(&d, &bits, sizeof d);
+    *x = (real)d;
     return 1;
 }
 
-static void put(double x)
+static void put(real x)
 {
+    double d = (double)x;
     uint64_t bits;
-    memcpy(&bits, &x, sizeof bits);
+    memcpy(&bits, &d, sizeof bits);
     printf(" %016" PRIx64, bits);
 }
 
-static void put_all(const double *x, size_t n)
+static void put_all(const real *x, size_t n)
 {
     for (size_t i = 0; i < n; ++i) {
         put(x[i]);
@@ -60,7 +70,7 @@ static void put_all(const double *x, size_t n)
 
 static int read_params(params *p)
 {
-    double values[N_PARAMS];
+    real values[N_PARAMS];
     for (size_t i = 0; i < N_PARAMS; ++i) {
         if (!read_double(&values[i])) {
             return 0;
@@ -72,12 +82,12 @@ static int read_params(params *p)
 
 static void put_result(const workspace *ws, status s)
 {
-    double du0[DIM(NU)];
-    double du[DIM(HORIZON)][DIM(NU)];
-    double x[DIM(HORIZON)][DIM(NX)];
-    double nu[DIM(HORIZON)][DIM(NX)];
-    double nu_terminal[DIM(N_TERMINAL) + 1];
-    double slacks[(DIM(HORIZON) + 1) * DIM(SLACK_WIDTH) + 1];
+    real du0[DIM(NU)];
+    real du[DIM(HORIZON)][DIM(NU)];
+    real x[DIM(HORIZON)][DIM(NX)];
+    real nu[DIM(HORIZON)][DIM(NX)];
+    real nu_terminal[DIM(N_TERMINAL) + 1];
+    real slacks[(DIM(HORIZON) + 1) * DIM(SLACK_WIDTH) + 1];
 
     API(first_input)(ws, du0);
     API(inputs)(ws, du);
@@ -91,9 +101,9 @@ static void put_result(const workspace *ws, status s)
     put(s.start_residual);
     put(s.gap_bound);
     put_all(du0, DIM(NU));
-    put_all(&du[0][0], sizeof du / sizeof(double));
-    put_all(&x[0][0], sizeof x / sizeof(double));
-    put_all(&nu[0][0], sizeof nu / sizeof(double));
+    put_all(&du[0][0], sizeof du / sizeof(real));
+    put_all(&x[0][0], sizeof x / sizeof(real));
+    put_all(&nu[0][0], sizeof nu / sizeof(real));
     put_all(nu_terminal, DIM(N_TERMINAL));
     put_all(slacks, (DIM(HORIZON) + 1) * DIM(SLACK_WIDTH));
     printf("\n");
@@ -120,7 +130,7 @@ int main(void)
             printf("\n");
             break;
         case 'D': {
-            double values[N_PARAMS];
+            real values[N_PARAMS];
             API(default_params)(&p);
             API(params_to_values)(&p, values);
             printf("D");
@@ -151,9 +161,9 @@ int main(void)
             put_result(&ws, API(last_status)(&ws));
             break;
         case 'T': {
-            double setpoint[DIM(NY)];
-            double w[DIM(NX)];
-            double xs[DIM(NX)];
+            real setpoint[DIM(NY)];
+            real w[DIM(NX)];
+            real xs[DIM(NX)];
             for (int i = 0; i < DIM(NY); ++i) {
                 if (!read_double(&setpoint[i])) {
                     return 2;

@@ -7,8 +7,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use crate::{model_path, random_params, seeded};
-use fastmpc_codegen::describe::interp::param_values;
+use fastmpc_codegen::describe::Options;
+use fastmpc_codegen::describe::interp::{Float, Machine, param_values};
 use fastmpc_codegen::emit::c;
+use fastmpc_codegen::spec::problem::Precision;
 use fastmpc_codegen::{Params, Problem, pipeline};
 use nalgebra::DVector;
 use rand::Rng;
@@ -54,11 +56,30 @@ pub fn scratch(tmp: &str, tag: &str) -> PathBuf {
 
 /// Emit the C folder of a shipped model into `dir/<name>/` as the CLI does.
 pub fn emit_model(name: &str, dir: &Path) -> PathBuf {
-    let folder = dir.join(name);
-    pipeline::load(model_path(name), Default::default())
-        .and_then(|model| model.write_c_folder(&c::Config::new(format!("{name}.toml")), &folder))
+    emit_model_as(name, dir, Precision::F64, name)
+}
+
+/// [`emit_model`] in `precision` with the C prefix `prefix` (also the
+/// folder's name under `dir`): `generate --precision .. --prefix ..`.
+pub fn emit_model_as(name: &str, dir: &Path, precision: Precision, prefix: &str) -> PathBuf {
+    let folder = dir.join(prefix);
+    let options = Options {
+        precision: Some(precision),
+        ..Options::default()
+    };
+    let config = c::Config::new(format!("{name}.toml")).with_prefix(prefix);
+    pipeline::load(model_path(name), options)
+        .and_then(|model| model.write_c_folder(&config, &folder))
         .unwrap_or_else(|e| panic!("{name}: {e}"));
     folder
+}
+
+/// The harness's `-DREAL=` for a solver in `precision`.
+pub fn harness_real(precision: Precision) -> &'static str {
+    match precision {
+        Precision::F64 => "-DREAL=double",
+        Precision::F32 => "-DREAL=float",
+    }
 }
 
 /// Compile the harness with the solver of `folder` into `out`.
@@ -402,22 +423,62 @@ pub trait RustModel {
     fn workspace_bytes(&self) -> usize;
 }
 
+/// The generated solvers' reals and the protocol's f64: rounded once on
+/// the way in, widened exactly on the way out.
+pub trait Real: Copy {
+    fn from_f64(x: f64) -> Self;
+    fn to_f64(self) -> f64;
+}
+
+impl Real for f64 {
+    fn from_f64(x: f64) -> f64 {
+        x
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Real for f32 {
+    fn from_f64(x: f64) -> f32 {
+        x as f32
+    }
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+/// Copy f64 `values` into a solver's reals.
+fn fill<R: Real>(slots: &mut [R], values: &[f64]) {
+    for (slot, v) in slots.iter_mut().zip(values) {
+        *slot = R::from_f64(*v);
+    }
+}
+
 macro_rules! rust_model {
-    ($m:ident, |$g:ident, $problem:ident, $p:ident| $polytopes:block) => {
+    ($m:ident, $generated:path, $real:ty, |$g:ident, $problem:ident, $p:ident| $polytopes:block) => {
         mod $m {
-            use super::{Answer, Outcome, Step};
+            use super::{Answer, Outcome, Real, Step, fill};
             use fastmpc_codegen::{Params, Problem};
-            use fastmpc_generated::$m as generated;
+            use $generated as generated;
+
+            /// The solver's reals.
+            #[allow(dead_code)]
+            type R = $real;
 
             pub struct Model(pub Box<generated::Solver>);
 
+            fn widen(values: impl IntoIterator<Item = R>) -> impl Iterator<Item = f64> {
+                values.into_iter().map(Real::to_f64)
+            }
+
             fn params($problem: &Problem, $p: &Params) -> generated::Params {
                 let mut $g = generated::Params::zeroed();
-                $g.x0.copy_from_slice($p.x0.as_slice());
-                $g.w.copy_from_slice($p.w.as_slice());
-                $g.target.copy_from_slice($p.target.as_slice());
+                fill(&mut $g.x0, $p.x0.as_slice());
+                fill(&mut $g.w, $p.w.as_slice());
+                fill(&mut $g.target, $p.target.as_slice());
                 for (slot, field) in $g.bounds_mut().into_iter().enumerate() {
-                    *field = $p.bounds[slot];
+                    *field = R::from_f64($p.bounds[slot]);
                 }
                 $polytopes
                 $g
@@ -447,18 +508,19 @@ macro_rules! rust_model {
                             } else {
                                 s.solve_with_iterations(&g, *iterations as usize)
                             };
-                            let mut values = vec![
+                            let mut values: Vec<f64> = widen([
                                 status.primal_residual,
                                 status.dual_residual,
                                 status.start_residual,
                                 status.gap_bound,
-                            ];
-                            values.extend(s.first_input());
-                            values.extend(s.inputs().iter().flatten());
-                            values.extend(s.states().iter().flatten());
-                            values.extend(s.multipliers().iter().flatten());
-                            values.extend(s.terminal_multipliers());
-                            values.extend(s.slacks().iter().flatten());
+                            ])
+                            .collect();
+                            values.extend(widen(s.first_input()));
+                            values.extend(widen(s.inputs().into_iter().flatten()));
+                            values.extend(widen(s.states().into_iter().flatten()));
+                            values.extend(widen(s.multipliers().into_iter().flatten()));
+                            values.extend(widen(s.terminal_multipliers()));
+                            values.extend(widen(s.slacks().into_iter().flatten()));
                             let code = status.code as i32;
                             Some(Answer::Solve(Outcome {
                                 iterations: status.iterations,
@@ -469,11 +531,12 @@ macro_rules! rust_model {
                             }))
                         }
                         Step::Target { setpoint, w } => {
-                            let xs = generated::target_state(
-                                setpoint.as_slice().try_into().expect("NY setpoint"),
-                                w.as_slice().try_into().expect("NX w"),
-                            );
-                            Some(Answer::Target(xs.to_vec()))
+                            let mut rs = [R::from_f64(0.0); generated::NY];
+                            let mut ws = [R::from_f64(0.0); generated::NX];
+                            fill(&mut rs, setpoint);
+                            fill(&mut ws, w);
+                            let xs = generated::target_state(&rs, &ws);
+                            Some(Answer::Target(widen(xs).collect()))
                         }
                     }
                 }
@@ -490,57 +553,164 @@ macro_rules! rust_model {
     };
 }
 
-rust_model!(ardrone_axis, |g, problem, p| {
-    let _ = (problem, &mut g);
-});
-rust_model!(masses, |g, problem, p| {
-    let _ = (problem, &mut g);
-});
-rust_model!(crazyflie, |g, problem, p| {
-    let _ = (problem, &mut g);
-});
-rust_model!(crazyflie_t20, |g, problem, p| {
-    let _ = (problem, &mut g);
-});
-rust_model!(ardrone_planar, |g, problem, p| {
-    let group = &problem.polytopes[0];
-    for (k, stage) in p.polytopes[0].iter().enumerate() {
-        for r in 0..group.rows {
-            for c in 0..group.states.len() {
-                g.polytope0_a[k][r][c] = stage.a[(r, c)];
+/// Every shipped model's generated Rust in f64 (`$f64`) and in f32 (`$f32`,
+/// the generated crate's `f32` module).
+macro_rules! rust_models {
+    ($($name:ident: $f64:ident, $f32:ident, |$g:ident, $problem:ident, $p:ident| $polytopes:block)*) => {
+        $(
+            rust_model!($f64, fastmpc_generated::$name, f64, |$g, $problem, $p| $polytopes);
+            rust_model!($f32, fastmpc_generated::f32::$name, f32, |$g, $problem, $p| $polytopes);
+        )*
+
+        /// The generated Rust of a shipped model in `precision` (a fresh,
+        /// boxed workspace).
+        pub fn rust_model_in(name: &str, precision: Precision) -> Box<dyn RustModel> {
+            match (name, precision) {
+                $(
+                    (stringify!($name), Precision::F64) => Box::new($f64::Model(Box::new(
+                        fastmpc_generated::$name::Solver::new(),
+                    ))),
+                    (stringify!($name), Precision::F32) => Box::new($f32::Model(Box::new(
+                        fastmpc_generated::f32::$name::Solver::new(),
+                    ))),
+                )*
+                _ => panic!("no generated Rust for {name}"),
             }
-            g.polytope0_b[k][r] = stage.b[r];
+        }
+    };
+}
+
+rust_models! {
+    ardrone_axis: ardrone_axis, ardrone_axis_f32, |g, problem, p| {
+        let _ = (problem, &mut g);
+    }
+    masses: masses, masses_f32, |g, problem, p| {
+        let _ = (problem, &mut g);
+    }
+    crazyflie: crazyflie, crazyflie_f32, |g, problem, p| {
+        let _ = (problem, &mut g);
+    }
+    crazyflie_t20: crazyflie_t20, crazyflie_t20_f32, |g, problem, p| {
+        let _ = (problem, &mut g);
+    }
+    ardrone_planar: ardrone_planar, ardrone_planar_f32, |g, problem, p| {
+        let group = &problem.polytopes[0];
+        for (k, stage) in p.polytopes[0].iter().enumerate() {
+            for r in 0..group.rows {
+                for c in 0..group.states.len() {
+                    g.polytope0_a[k][r][c] = R::from_f64(stage.a[(r, c)]);
+                }
+                g.polytope0_b[k][r] = R::from_f64(stage.b[r]);
+            }
         }
     }
-});
+}
 
-/// The generated Rust of a shipped model (a fresh, boxed workspace).
+/// The generated Rust of a shipped model in f64 (a fresh, boxed workspace).
 pub fn rust_model(name: &str) -> Box<dyn RustModel> {
-    match name {
-        "ardrone_axis" => Box::new(ardrone_axis::Model(Box::new(
-            fastmpc_generated::ardrone_axis::Solver::new(),
-        ))),
-        "ardrone_planar" => Box::new(ardrone_planar::Model(Box::new(
-            fastmpc_generated::ardrone_planar::Solver::new(),
-        ))),
-        "masses" => Box::new(masses::Model(Box::new(
-            fastmpc_generated::masses::Solver::new(),
-        ))),
-        "crazyflie" => Box::new(crazyflie::Model(Box::new(
-            fastmpc_generated::crazyflie::Solver::new(),
-        ))),
-        "crazyflie_t20" => Box::new(crazyflie_t20::Model(Box::new(
-            fastmpc_generated::crazyflie_t20::Solver::new(),
-        ))),
-        _ => panic!("no generated Rust for {name}"),
-    }
+    rust_model_in(name, Precision::F64)
 }
 
 /// The generated Rust's answers to `steps`.
 pub fn rust_answers(problem: &Problem, steps: &[Step]) -> Vec<Answer> {
-    let mut model = rust_model(&problem.name);
+    rust_answers_in(problem, steps, Precision::F64)
+}
+
+/// The generated Rust's answers to `steps` in `precision`.
+pub fn rust_answers_in(problem: &Problem, steps: &[Step], precision: Precision) -> Vec<Answer> {
+    let mut model = rust_model_in(&problem.name, precision);
     steps
         .iter()
         .filter_map(|s| model.answer(problem, s))
         .collect()
+}
+
+// ---- the interpreter --------------------------------------------------------
+
+/// The solver description's answers to `steps`, run by the interpreter in
+/// precision `F` (every operation rounded to `F`, every constant and
+/// parameter rounded once): what the generated solver in `F` must answer.
+pub fn interpreted_answers<F: Float>(problem: &Problem, steps: &[Step]) -> Vec<Answer> {
+    let program = pipeline::load(model_path(&problem.name), Options::default())
+        .unwrap_or_else(|e| panic!("{}: {e}", problem.name))
+        .program;
+    let l = &program.layout;
+    let mut m: Machine<F> = Machine::zeroed(&program);
+    let mut answers = Vec::new();
+    for step in steps {
+        match step {
+            Step::Reset => m = Machine::zeroed(&program),
+            Step::Solve {
+                params,
+                iterations,
+                step_by_step,
+            } => {
+                let values = param_values(problem, params);
+                let k = *iterations as usize;
+                if *step_by_step {
+                    m.run(&program, l.start, &values, k);
+                    for _ in 0..k {
+                        m.run(&program, l.iterate, &values, k);
+                    }
+                    m.run(&program, l.finish, &values, k);
+                } else {
+                    m.run(&program, l.solve, &values, k);
+                }
+                let scalar = |id: fastmpc_codegen::describe::ir::ScalarId| m.scalars[id.0].to_f64();
+                let stages = |id: fastmpc_codegen::describe::ir::ArrayId,
+                              range: std::ops::Range<usize>| {
+                    m.arrays[id.0][range]
+                        .iter()
+                        .flatten()
+                        .map(|v| v.to_f64())
+                        .collect::<Vec<f64>>()
+                };
+                let t = program.horizon;
+                let mut values = vec![
+                    scalar(l.status_primal),
+                    scalar(l.status_dual),
+                    scalar(l.status_start),
+                    F::from_f64(program.gap_bound).to_f64(),
+                ];
+                values.extend(stages(l.du, 0..1));
+                values.extend(stages(l.du, 0..t));
+                values.extend(stages(l.x, 1..t + 1));
+                values.extend(stages(l.nu, 0..t));
+                if let Some(id) = l.nu_terminal {
+                    values.extend(stages(id, 0..1));
+                }
+                if let Some(id) = l.slack {
+                    values.extend(stages(id, 0..t + 1));
+                }
+                answers.push(Answer::Solve(Outcome {
+                    iterations: scalar(l.status_iterations) as u32,
+                    code: scalar(l.status_code) as i32,
+                    capped: scalar(l.status_capped) > 0.5,
+                    finite: scalar(l.status_finite) > 0.5,
+                    values,
+                }));
+            }
+            Step::Target { setpoint, w } => {
+                // The emitted target_state: acc += M[i][j] * w[j], then the setpoint.
+                let matrix = &program
+                    .consts
+                    .iter()
+                    .find(|c| c.name == "TARGET_MATRIX")
+                    .expect("a target matrix")
+                    .rows;
+                let nx = program.nx;
+                let xs = (0..nx)
+                    .map(|i| {
+                        let mut acc = F::ZERO;
+                        for (j, v) in w.iter().chain(setpoint).enumerate() {
+                            acc = acc + F::from_f64(matrix[i][j]) * F::from_f64(*v);
+                        }
+                        acc.to_f64()
+                    })
+                    .collect();
+                answers.push(Answer::Target(xs));
+            }
+        }
+    }
+    answers
 }

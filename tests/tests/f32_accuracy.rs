@@ -97,18 +97,7 @@ impl<'a, F: Float> Interpreted<'a, F> {
             nu.extend(array(id, 0..1));
         }
         let scalar = |id: ScalarId| m.scalars[id.0].to_f64();
-        let (primal, dual, start) = (
-            scalar(l.status_primal),
-            scalar(l.status_dual),
-            scalar(l.status_start),
-        );
-        let (capped, finite) = (scalar(l.status_capped) > 0.5, scalar(l.status_finite) > 0.5);
-        // The emitted Status::is_good, in this precision.
-        let end = (F::from_f64(primal) * F::from_f64(primal)
-            + F::from_f64(dual) * F::from_f64(dual))
-        .sqrt()
-        .to_f64();
-        let good = finite && end <= start;
+        let (primal, dual) = (scalar(l.status_primal), scalar(l.status_dual));
         Solve {
             du0: array(l.du, 0..1),
             plan: array(l.x, 1..t + 1),
@@ -117,7 +106,7 @@ impl<'a, F: Float> Interpreted<'a, F> {
             nu,
             primal,
             dual,
-            code: i32::from(capped) | 2 * i32::from(!finite) | 4 * i32::from(!good),
+            code: scalar(l.status_code) as i32,
         }
     }
 }
