@@ -386,7 +386,7 @@ pub trait Kind {
     fn kind(&self) -> SolverKind;
 }
 
-impl<G, R> Kind for AxisOrPlanar<G, R> {
+impl<G, F, R> Kind for AxisOrPlanar<G, F, R> {
     fn kind(&self) -> SolverKind {
         AxisOrPlanar::kind(self)
     }

@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::{Mutex, OnceLock};
 
+use fastmpc_codegen::spec::problem::Precision;
 use fastmpc_tests::c::*;
 use fastmpc_tests::{MODELS, load_model};
 
@@ -146,8 +147,8 @@ fn arm_none_eabi(args: &[&str], source: &Path, object: &Path) {
     );
 }
 
-/// Compiles for a Cortex-M4F (-Os, -Werror) and prints each solver's .text
-/// and the workspace's size there (a static workspace in .bss), which must
+/// Compiles for a Cortex-M4F (-Os, -Werror) in f64 and in f32 and prints
+/// each solver's .text, .rodata and the workspace's size there (a static workspace in .bss), which must
 /// be the generated Rust's WORKSPACE_BYTES.
 #[test]
 fn cortex_m4f_build_is_warning_free_and_sized() {
@@ -156,31 +157,37 @@ fn cortex_m4f_build_is_warning_free_and_sized() {
         return;
     }
     let dir = scratch(TMP, "cortex-m4f");
-    println!("| solver | .text (bytes) | .rodata (bytes) | workspace (bytes) |");
-    println!("|---|---:|---:|---:|");
+    println!("| solver | precision | .text (bytes) | .rodata (bytes) | workspace (bytes) |");
+    println!("|---|---|---:|---:|---:|");
     for name in MODELS {
-        let folder = emit_model(name, &dir);
-        let object = dir.join(format!("{name}.o"));
-        arm_none_eabi(&[], &folder.join(format!("{name}.c")), &object);
-        let text = section_size(&object, ".text");
-        let rodata = section_size(&object, ".rodata");
-        assert!(text > 0, "{name}: no .text");
+        for precision in [Precision::F64, Precision::F32] {
+            let prefix = format!("{name}_{}", precision.name());
+            let folder = emit_model_as(name, &dir, precision, &prefix);
+            let object = dir.join(format!("{prefix}.o"));
+            arm_none_eabi(&[], &folder.join(format!("{prefix}.c")), &object);
+            let text = section_size(&object, ".text");
+            let rodata = section_size(&object, ".rodata");
+            assert!(text > 0, "{prefix}: no .text");
 
-        let probe = dir.join(format!("{name}_probe.c"));
-        std::fs::write(
-            &probe,
-            format!("#include \"{name}.h\"\n{name}_workspace {name}_probe_workspace;\n"),
-        )
-        .expect("write the probe");
-        let probe_object = dir.join(format!("{name}_probe.o"));
-        let include = format!("-I{}", folder.display());
-        arm_none_eabi(&[&include], &probe, &probe_object);
-        let workspace = section_size(&probe_object, ".bss");
-        assert_eq!(
-            workspace,
-            rust_model(name).workspace_bytes(),
-            "{name}: the workspace on the Cortex-M4F vs the Rust WORKSPACE_BYTES"
-        );
-        println!("| `{name}` | {text} | {rodata} | {workspace} |");
+            let probe = dir.join(format!("{prefix}_probe.c"));
+            std::fs::write(
+                &probe,
+                format!("#include \"{prefix}.h\"\n{prefix}_workspace {prefix}_probe_workspace;\n"),
+            )
+            .expect("write the probe");
+            let probe_object = dir.join(format!("{prefix}_probe.o"));
+            let include = format!("-I{}", folder.display());
+            arm_none_eabi(&[&include], &probe, &probe_object);
+            let workspace = section_size(&probe_object, ".bss");
+            assert_eq!(
+                workspace,
+                rust_model_in(name, precision).workspace_bytes(),
+                "{prefix}: the workspace on the Cortex-M4F vs the Rust WORKSPACE_BYTES"
+            );
+            println!(
+                "| `{name}` | {} | {text} | {rodata} | {workspace} |",
+                precision.name()
+            );
+        }
     }
 }

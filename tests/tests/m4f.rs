@@ -16,6 +16,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use fastmpc_codegen::describe::interp::{Machine, param_values};
+use fastmpc_codegen::spec::problem::Precision;
 use fastmpc_tests::c::*;
 use fastmpc_tests::{MODELS, closed_loop, load_model};
 
@@ -64,7 +66,7 @@ fn newlib_include() -> PathBuf {
 
 /// The bare-metal ELF of `folder`'s solver with tests/m4f/main.c (the harness
 /// plus counting), at `opt`, warning-free under the C tests' flags.
-fn build_c_elf(folder: &Path, name: &str, opt: &str, elf: &Path) {
+fn build_c_elf(folder: &Path, name: &str, precision: Precision, opt: &str, elf: &Path) {
     let m4f = m4f_dir();
     let output = Command::new(GCC)
         .arg("-isystem")
@@ -72,6 +74,7 @@ fn build_c_elf(folder: &Path, name: &str, opt: &str, elf: &Path) {
         .args(STRICT)
         .args(CORTEX_M4F_TARGET)
         .arg(opt)
+        .arg(harness_real(precision))
         .arg("--specs=rdimon.specs")
         .args(harness_defines(name))
         .arg("-I")
@@ -191,23 +194,45 @@ fn parse_counts(stdout: &str) -> (u64, Vec<(u64, i32)>) {
 struct Count {
     mean: f64,
     max: u64,
+    /// Divisions and square roots per warm-started solve (the interpreter's
+    /// count on the same solves): VDIV.F32 and VSQRT.F32 take 14 cycles
+    /// each on the Cortex-M4F, 13 more than the one an instruction is counted.
+    divisions_and_roots: f64,
 }
+
+/// Extra cycles of one VDIV.F32 or VSQRT.F32 over the one counted (ARM
+/// Cortex-M4 TRM, table 7-1: 14 cycles each).
+const FPU_DIVIDE_EXTRA_CYCLES: f64 = 13.0;
 
 /// One of the two firmware programs: the C harness (tests/m4f/main.c, one
 /// ELF per model) or the Rust one (tests/m4f/rust, every model in one ELF).
+/// The Rust one serves every model in f64 by its name and in f32 as
+/// `<name>_f32`.
 #[derive(Clone, Copy)]
 enum Firmware<'a> {
-    C(&'a Path),
-    Rust(&'a Path),
+    C(&'a Path, Precision),
+    Rust(&'a Path, Precision),
 }
 
 impl Firmware<'_> {
+    fn precision(self) -> Precision {
+        match self {
+            Firmware::C(_, precision) | Firmware::Rust(_, precision) => precision,
+        }
+    }
+
     /// Run it on the commands in `file` (counting them when `count`).
     fn run(self, name: &str, file: &str, count: bool) -> Result<String, String> {
         let mode: &[&str] = if count { &["count"] } else { &[] };
         match self {
-            Firmware::C(elf) => qemu(elf, &[&[file], mode].concat()),
-            Firmware::Rust(elf) => qemu(elf, &[&[name, file], mode].concat()),
+            Firmware::C(elf, _) => qemu(elf, &[&[file], mode].concat()),
+            Firmware::Rust(elf, precision) => {
+                let model = match precision {
+                    Precision::F64 => name.to_string(),
+                    Precision::F32 => format!("{name}_f32"),
+                };
+                qemu(elf, &[&[model.as_str(), file], mode].concat())
+            }
         }
     }
 }
@@ -223,6 +248,7 @@ fn count_instructions(firmware: Firmware, dir: &Path, name: &str) -> Count {
             step_by_step: false,
         })
         .collect();
+    let divisions_and_roots = divisions_and_roots(&problem, &steps);
     let text = format!("K\n{}K\n", stdin_text(&problem, &steps));
     let file = input_file(dir, &format!("{name}-count.txt"), &text);
     let stdout = firmware
@@ -245,36 +271,94 @@ fn count_instructions(firmware: Firmware, dir: &Path, name: &str) -> Count {
     Count {
         mean: warm.iter().sum::<u64>() as f64 / warm.len() as f64,
         max: *warm.iter().max().expect("counted solves"),
+        divisions_and_roots,
     }
 }
 
-/// The emitted f64 C on the emulated Cortex-M4F answers a seeded session of
-/// every shipped model (resets, warm starts, step-by-step solves, 0 to 12
-/// iterations, target states) as the host's gcc build does, bit for bit; and
-/// its instructions per warm-started closed-loop solve are printed.
-#[test]
-fn c_on_cortex_m4f_equals_the_host_and_is_counted() {
+/// Mean divisions plus square roots of the warm-started solves of `steps`
+/// (the first solve left out), run by the interpreter.
+fn divisions_and_roots(problem: &fastmpc_codegen::Problem, steps: &[Step]) -> f64 {
+    let program = fastmpc_codegen::pipeline::load(
+        fastmpc_tests::model_path(&problem.name),
+        Default::default(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+    .program;
+    let mut m: Machine<f32> = Machine::zeroed(&program);
+    let mut counted = Vec::new();
+    for step in steps {
+        if let Step::Solve {
+            params, iterations, ..
+        } = step
+        {
+            let before = m.executed;
+            let values = param_values(problem, params);
+            m.run(
+                &program,
+                program.layout.solve,
+                &values,
+                *iterations as usize,
+            );
+            counted.push(
+                (m.executed.divisions - before.divisions)
+                    + (m.executed.square_roots - before.square_roots),
+            );
+        }
+    }
+    counted[1..].iter().sum::<u64>() as f64 / (counted.len() - 1) as f64
+}
+
+/// The emitted C in `precision` on the emulated Cortex-M4F answers a seeded
+/// session of every shipped model (resets, warm starts, step-by-step solves,
+/// 0 to 12 iterations, target states) as the host's gcc build does, bit for
+/// bit; and its instructions per warm-started closed-loop solve are printed.
+fn c_on_cortex_m4f(precision: Precision) {
     if !tools() {
         return;
     }
-    let dir = scratch(env!("CARGO_TARGET_TMPDIR"), "m4f-c");
-    println!(
-        "| solver | instructions per solve (mean, max) | at 168 MHz, 1 instruction per cycle |"
+    let dir = scratch(
+        env!("CARGO_TARGET_TMPDIR"),
+        &format!("m4f-c-{}", precision.name()),
     );
-    println!("|---|---:|---:|");
+    print_table_head(precision);
     for name in MODELS {
         let problem = load_model(name);
-        let folder = emit_model(name, &dir);
+        let folder = emit_model_as(name, &dir, precision, name);
         let host = dir.join(format!("{name}-host"));
-        compile_harness("gcc", &folder, name, &["-O2"], &host).unwrap_or_else(|e| panic!("{e}"));
+        compile_harness(
+            "gcc",
+            &folder,
+            name,
+            &["-O2", harness_real(precision)],
+            &host,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
         let elf = dir.join(format!("{name}.elf"));
-        build_c_elf(&folder, name, "-O2", &elf);
+        build_c_elf(&folder, name, precision, "-O2", &elf);
 
         let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
         let text = stdin_text(&problem, &steps);
         let expected = parse_answers(&run(&host, None, &text).unwrap_or_else(|e| panic!("{e}")));
-        check_and_count(Firmware::C(&elf), &dir, name, &text, &expected);
+        check_and_count(Firmware::C(&elf, precision), &dir, name, &text, &expected);
     }
+}
+
+#[test]
+fn c_on_cortex_m4f_equals_the_host_and_is_counted() {
+    c_on_cortex_m4f(Precision::F64);
+}
+
+#[test]
+fn f32_c_on_cortex_m4f_equals_the_host_and_is_counted() {
+    c_on_cortex_m4f(Precision::F32);
+}
+
+fn print_table_head(precision: Precision) {
+    println!(
+        "| solver ({}) | instructions per solve (mean, max) | divisions + roots | estimate at 168 MHz |",
+        precision.name()
+    );
+    println!("|---|---:|---:|---:|");
 }
 
 /// `firmware` answers the commands `text` as `expected` (the host's build)
@@ -291,11 +375,18 @@ fn check_and_count(firmware: Firmware, dir: &Path, name: &str, text: &str, expec
         panic!("{name}: Cortex-M4F vs the host: {difference}");
     }
     let count = count_instructions(firmware, dir, name);
+    // In f32 a division or root is one FPU instruction of 14 cycles; in f64
+    // it is a software routine whose instructions are counted already.
+    let extra = match firmware.precision() {
+        Precision::F64 => 0.0,
+        Precision::F32 => FPU_DIVIDE_EXTRA_CYCLES * count.divisions_and_roots,
+    };
     println!(
-        "| `{name}` | {:.0}, {} | {:.2} ms |",
+        "| `{name}` | {:.0}, {} | {:.0} | {:.2} ms |",
         count.mean,
         count.max,
-        count.mean / 168e3
+        count.divisions_and_roots,
+        (count.mean + extra) / 168e3
     );
 }
 
@@ -358,26 +449,25 @@ fn build_rust_firmware() -> PathBuf {
     target.join(RUST_TARGET).join("release/fastmpc-m4f")
 }
 
-/// The generated no_std Rust on the emulated Cortex-M4F answers a seeded
-/// session of every shipped model as the generated Rust on the host does,
-/// bit for bit; its instructions per warm-started closed-loop solve are
-/// printed.
-#[test]
-fn rust_on_cortex_m4f_equals_the_host_and_is_counted() {
+/// The generated no_std Rust in `precision` on the emulated Cortex-M4F
+/// answers a seeded session of every shipped model as the generated Rust on
+/// the host does, bit for bit; its instructions per warm-started
+/// closed-loop solve are printed.
+fn rust_on_cortex_m4f(precision: Precision) {
     if !(require(QEMU, "the Rust firmware under qemu") && rust_target_installed()) {
         return;
     }
-    let dir = scratch(env!("CARGO_TARGET_TMPDIR"), "m4f-rust");
-    let elf = build_rust_firmware();
-    let firmware = Firmware::Rust(&elf);
-    println!(
-        "| solver | instructions per solve (mean, max) | at 168 MHz, 1 instruction per cycle |"
+    let dir = scratch(
+        env!("CARGO_TARGET_TMPDIR"),
+        &format!("m4f-rust-{}", precision.name()),
     );
-    println!("|---|---:|---:|");
+    let elf = build_rust_firmware();
+    let firmware = Firmware::Rust(&elf, precision);
+    print_table_head(precision);
     for name in MODELS {
         let problem = load_model(name);
         let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
-        let expected = rust_answers(&problem, &steps);
+        let expected = rust_answers_in(&problem, &steps, precision);
         check_and_count(
             firmware,
             &dir,
@@ -385,5 +475,94 @@ fn rust_on_cortex_m4f_equals_the_host_and_is_counted() {
             &stdin_text(&problem, &steps),
             &expected,
         );
+    }
+}
+
+#[test]
+fn rust_on_cortex_m4f_equals_the_host_and_is_counted() {
+    rust_on_cortex_m4f(Precision::F64);
+}
+
+#[test]
+fn f32_rust_on_cortex_m4f_equals_the_host_and_is_counted() {
+    rust_on_cortex_m4f(Precision::F32);
+}
+
+/// The f32 Rust module of every shipped model, compiled by itself as a
+/// `no_std` library for thumbv7em-none-eabihf (against the libm the
+/// firmware build made): its object calls no soft-double routine.
+#[test]
+fn f32_rust_for_cortex_m4f_calls_no_soft_double() {
+    if !(require("arm-none-eabi-nm", "the soft-double check of the f32 Rust")
+        && rust_target_installed())
+    {
+        return;
+    }
+    let dir = scratch(env!("CARGO_TARGET_TMPDIR"), "m4f-rust-f32-object");
+    build_rust_firmware();
+    let deps = target_dir().join(RUST_TARGET).join("release/deps");
+    let libm = std::fs::read_dir(&deps)
+        .expect("the firmware's deps")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("liblibm-"))
+                && p.extension().is_some_and(|x| x == "rlib")
+        })
+        .expect("libm built for the target");
+    for name in MODELS {
+        let options = fastmpc_codegen::describe::Options {
+            precision: Some(Precision::F32),
+            ..Default::default()
+        };
+        let accepted = fastmpc_codegen::pipeline::load(fastmpc_tests::model_path(name), options)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let files = accepted
+            .rust_crate(&format!("{name}.toml"))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let lib = files
+            .iter()
+            .find(|f| f.name == "src/lib.rs")
+            .expect("a src/lib.rs");
+        let source = dir.join(format!("{name}.rs"));
+        std::fs::write(&source, &lib.contents).expect("write the module");
+        let object = dir.join(format!("{name}.o"));
+        let output = Command::new("rustc")
+            .args([
+                "--edition",
+                "2024",
+                "--crate-type",
+                "lib",
+                "--target",
+                RUST_TARGET,
+            ])
+            .args(["-C", "opt-level=3", "-C", "panic=abort", "--emit", "obj"])
+            .arg("--crate-name")
+            .arg(name)
+            .arg("--extern")
+            .arg(format!("libm={}", libm.display()))
+            .arg("-L")
+            .arg(&deps)
+            .arg("-o")
+            .arg(&object)
+            .arg(&source)
+            .output()
+            .expect("run rustc");
+        assert!(
+            output.status.success(),
+            "rustc on the f32 {name} for {RUST_TARGET}:\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let nm = Command::new("arm-none-eabi-nm")
+            .arg("-u")
+            .arg(&object)
+            .output()
+            .expect("run arm-none-eabi-nm");
+        let undefined = String::from_utf8_lossy(&nm.stdout).to_string();
+        let soft: Vec<&str> = undefined
+            .lines()
+            .filter(|l| l.contains("__aeabi_d"))
+            .collect();
+        assert!(soft.is_empty(), "{name}: soft-double calls {soft:?}");
     }
 }

@@ -103,6 +103,37 @@ impl<const H: usize, T> PlanarMpc<H> for T where
 {
 }
 
+/// A generated solver's reals to and from the loop's f64 (the controller
+/// stays f64 whatever the solver's precision): f64 as is, f32 rounded once
+/// on the way in and widened exactly on the way out; arrays element-wise.
+pub trait Convert<T> {
+    fn convert(&self) -> T;
+}
+
+impl Convert<f64> for f64 {
+    fn convert(&self) -> f64 {
+        *self
+    }
+}
+
+impl Convert<f32> for f64 {
+    fn convert(&self) -> f32 {
+        *self as f32
+    }
+}
+
+impl Convert<f64> for f32 {
+    fn convert(&self) -> f64 {
+        f64::from(*self)
+    }
+}
+
+impl<A: Convert<B>, B, const N: usize> Convert<[B; N]> for [A; N] {
+    fn convert(&self) -> [B; N] {
+        core::array::from_fn(|i| self[i].convert())
+    }
+}
+
 /// Wraps a generated per-axis module in a new type `$name` implementing
 /// [`AxisMpc`]. Assumes only the generator's module API: `Params` (with
 /// `zeroed()` and the fields `x0`, `w`, `target`, `lower_p`, `upper_p`),
@@ -117,11 +148,21 @@ impl<const H: usize, T> PlanarMpc<H> for T where
 /// other counts are refused, never silently ignored).
 ///
 /// `fastmpc_control::generated_axis_mpc!(pub AxisSolver, fastmpc_generated::ardrone_axis);`
+///
+/// A module in another precision (an f32 solver) names the f64 module of
+/// the same spec for the loop's model after `model:`:
+/// `generated_axis_mpc!(pub AxisF32, fastmpc_generated::f32::ardrone_axis, model: fastmpc_generated::ardrone_axis);`
 #[macro_export]
 macro_rules! generated_axis_mpc {
     ($vis:vis $name:ident, $($m:ident)::+) => {
-        $crate::generated_mpc!(@wrap $vis $name, [$($m)::+], $crate::mpc::PositionBounds,
-            |params, c| { params.lower_p = c.lower; params.upper_p = c.upper; });
+        $crate::generated_axis_mpc!($vis $name, $($m)::+, model: $($m)::+);
+    };
+    ($vis:vis $name:ident, $($m:ident)::+, model: $($f:ident)::+) => {
+        $crate::generated_mpc!(@wrap $vis $name, [$($m)::+], [$($f)::+], $crate::mpc::PositionBounds,
+            |params, c| {
+                params.lower_p = $crate::mpc::Convert::convert(&c.lower);
+                params.upper_p = $crate::mpc::Convert::convert(&c.upper);
+            });
     };
 }
 
@@ -133,9 +174,15 @@ macro_rules! generated_axis_mpc {
 #[macro_export]
 macro_rules! generated_planar_mpc {
     ($vis:vis $name:ident, $($m:ident)::+) => {
-        $crate::generated_mpc!(@wrap $vis $name, [$($m)::+],
+        $crate::generated_planar_mpc!($vis $name, $($m)::+, model: $($m)::+);
+    };
+    ($vis:vis $name:ident, $($m:ident)::+, model: $($f:ident)::+) => {
+        $crate::generated_mpc!(@wrap $vis $name, [$($m)::+], [$($f)::+],
             $crate::mpc::Polytopes<{ $crate::polygon::FACES }, { $($m)::+::HORIZON }>,
-            |params, c| { params.polytope0_a = c.a; params.polytope0_b = c.b; });
+            |params, c| {
+                params.polytope0_a = $crate::mpc::Convert::convert(&c.a);
+                params.polytope0_b = $crate::mpc::Convert::convert(&c.b);
+            });
     };
 }
 
@@ -143,7 +190,7 @@ macro_rules! generated_planar_mpc {
 #[doc(hidden)]
 #[macro_export]
 macro_rules! generated_mpc {
-    (@wrap $vis:vis $name:ident, [$($m:ident)::+], $constraints:ty,
+    (@wrap $vis:vis $name:ident, [$($m:ident)::+], [$($f:ident)::+], $constraints:ty,
         |$p:ident, $c:ident| $fill:block) => {
         /// A generated solver behind [`fastmpc_control::mpc::Mpc`].
         $vis struct $name {
@@ -156,7 +203,7 @@ macro_rules! generated_mpc {
         #[allow(dead_code)]
         impl $name {
             pub const MODEL: $crate::mpc::Model<{ $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }> =
-                $crate::mpc::Model { a: $($m)::+::A, b: $($m)::+::B, c: $($m)::+::C };
+                $crate::mpc::Model { a: $($f)::+::A, b: $($f)::+::B, c: $($f)::+::C };
 
             pub const fn new() -> Self {
                 $name {
@@ -209,7 +256,8 @@ macro_rules! generated_mpc {
                 setpoint: &[f64; $($m)::+::NY],
                 w: &[f64; $($m)::+::NX],
             ) -> [f64; $($m)::+::NX] {
-                $($m)::+::target_state(setpoint, w)
+                use $crate::mpc::Convert as _;
+                $($m)::+::target_state(&setpoint.convert(), &w.convert()).convert()
             }
 
             fn solve(
@@ -217,28 +265,26 @@ macro_rules! generated_mpc {
                 setup: &$crate::mpc::Setup<{ $($m)::+::NX }>,
                 constraints: &Self::Constraints,
             ) -> $crate::mpc::SolveStatus {
+                use $crate::mpc::Convert as _;
                 let mut params = $($m)::+::Params::zeroed();
-                params.x0 = setup.x0;
-                params.w = setup.w;
-                params.target = setup.target;
+                params.x0 = setup.x0.convert();
+                params.w = setup.w.convert();
+                params.target = setup.target.convert();
                 {
                     let $p = &mut params;
                     let $c = constraints;
                     $fill
                 }
                 let status = self.solver.solve_with_iterations(&params, self.iterations);
-                #[allow(clippy::clone_on_copy)]
-                {
-                    self.inputs = self.solver.inputs().clone();
-                    self.states = self.solver.states().clone();
-                }
+                self.inputs = self.solver.inputs().convert();
+                self.states = self.solver.states().convert();
                 $crate::mpc::SolveStatus {
                     good: status.is_good(),
                     finite: status.finite,
                     iterations: status.iterations,
-                    primal_residual: status.primal_residual,
-                    dual_residual: status.dual_residual,
-                    start_residual: status.start_residual,
+                    primal_residual: status.primal_residual.convert(),
+                    dual_residual: status.dual_residual.convert(),
+                    start_residual: status.start_residual.convert(),
                 }
             }
 

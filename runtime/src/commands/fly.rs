@@ -32,11 +32,25 @@ pub enum SolverChoice {
     Reference,
 }
 
-impl SolverChoice {
-    fn kind(self) -> SolverKind {
-        match self {
-            SolverChoice::Generated => SolverKind::Generated,
-            SolverChoice::Reference => SolverKind::Reference,
+/// The generated solvers' precision (`--precision`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PrecisionChoice {
+    F64,
+    F32,
+}
+
+impl FlyArgs {
+    /// The solver kind of `--solver` and `--precision` (the reference
+    /// solver is f64 only).
+    fn kind(&self) -> Result<SolverKind, String> {
+        match (self.solver, self.precision) {
+            (SolverChoice::Generated, PrecisionChoice::F64) => Ok(SolverKind::Generated),
+            (SolverChoice::Generated, PrecisionChoice::F32) => Ok(SolverKind::GeneratedF32),
+            (SolverChoice::Reference, PrecisionChoice::F64) => Ok(SolverKind::Reference),
+            (SolverChoice::Reference, PrecisionChoice::F32) => Err(
+                "--precision f32: expected --solver generated (the reference solver is f64 only)"
+                    .into(),
+            ),
         }
     }
 }
@@ -76,6 +90,9 @@ pub struct FlyArgs {
     /// Solver implementation: the generated modules, or the reference solver for a cross-check.
     #[arg(long, value_enum, default_value = "generated")]
     solver: SolverChoice,
+    /// The generated solvers' floating-point type (the controller stays f64).
+    #[arg(long, value_enum, default_value = "f64")]
+    precision: PrecisionChoice,
     /// Skip the plots (and the extra flights for Fig. 6 and 7).
     #[arg(long)]
     no_plots: bool,
@@ -110,7 +127,7 @@ pub fn run(args: &FlyArgs) -> Result<(), String> {
         .convexifier
         .convexifiers()
         .iter()
-        .map(|&k| flight::fly(&scenario, &options(args, k)))
+        .map(|&k| flight::fly(&scenario, &options(args, k)?))
         .collect::<Result<Vec<FlightLog>, String>>()?;
     let summaries: Vec<_> = flights.iter().map(|f| f.summary.clone()).collect();
     if args.json {
@@ -119,7 +136,7 @@ pub fn run(args: &FlyArgs) -> Result<(), String> {
         println!(
             "scenario {:?}, solvers: {}, planner: {}",
             scenario.name,
-            args.solver.kind().describe(),
+            args.kind()?.describe(),
             args.planner.planner().name()
         );
         print!("{}", report::table(&summaries));
@@ -130,12 +147,12 @@ pub fn run(args: &FlyArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn options(args: &FlyArgs, convexifier: Convexifier) -> FlightOptions {
-    FlightOptions {
-        solver: args.solver.kind(),
+fn options(args: &FlyArgs, convexifier: Convexifier) -> Result<FlightOptions, String> {
+    Ok(FlightOptions {
+        solver: args.kind()?,
         planner: args.planner.planner(),
         ..FlightOptions::new(convexifier)
-    }
+    })
 }
 
 fn write_plots(args: &FlyArgs, scenario: &Scenario, flights: &[FlightLog]) -> Result<(), String> {
@@ -151,9 +168,9 @@ fn write_plots(args: &FlyArgs, scenario: &Scenario, flights: &[FlightLog]) -> Re
         .find(|f| f.convexifier == Convexifier::Orthogonal)
     {
         Some(f) => f.clone(),
-        None => flight::fly(scenario, &options(args, Convexifier::Orthogonal))?,
+        None => flight::fly(scenario, &options(args, Convexifier::Orthogonal)?)?,
     };
-    let mut regulation_options = options(args, Convexifier::Orthogonal);
+    let mut regulation_options = options(args, Convexifier::Orthogonal)?;
     regulation_options.controller.formulation = Formulation::Regulation;
     let regulation = flight::fly(scenario, &regulation_options)?;
     plots::prediction_error(out, &tracking, &regulation)?;
@@ -166,7 +183,7 @@ fn write_plots(args: &FlyArgs, scenario: &Scenario, flights: &[FlightLog]) -> Re
             scenario,
             &FlightOptions {
                 iterations: Some(n),
-                ..options(args, Convexifier::Orthogonal)
+                ..options(args, Convexifier::Orthogonal)?
             },
         )?;
         times.push((n, log.summary.solve_us_mean));
@@ -174,7 +191,7 @@ fn write_plots(args: &FlyArgs, scenario: &Scenario, flights: &[FlightLog]) -> Re
             profiles.push((n, log));
         }
     }
-    plots::newton_time(out, &times, &format!("{} solver", args.solver.kind().key()))?;
+    plots::newton_time(out, &times, &format!("{} solver", args.kind()?.key()))?;
     plots::newton_velocity(out, &profiles, scenario.velocity_limit_mps)?;
     if !args.json {
         println!(

@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 
 use fastmpc_control::mpc::{AxisMpc, Model, Mpc, PlanarMpc, Setup, SolveStatus};
 
-use generated::{GeneratedAxis, GeneratedPlanar};
+use generated::{GeneratedAxis, GeneratedAxisF32, GeneratedPlanar, GeneratedPlanarF32};
 use reference::{ReferenceAxis, ReferencePlanar};
 
 /// Runs `$body` with `$s` bound to the implementation inside a solver enum.
@@ -29,6 +29,7 @@ macro_rules! dispatch {
     ($solver:expr, $s:ident => $body:expr) => {
         match $solver {
             AxisOrPlanar::Generated($s) => $body,
+            AxisOrPlanar::GeneratedF32($s) => $body,
             AxisOrPlanar::Reference($s) => $body,
         }
     };
@@ -45,6 +46,9 @@ pub const MAX_ITERATIONS: usize = fastmpc_generated::ardrone_axis::MAX_ITERATION
 pub enum SolverKind {
     /// The generated modules (the default).
     Generated,
+    /// The same specs generated in f32 (`fastmpc_generated::f32`); the
+    /// controller around them stays f64.
+    GeneratedF32,
     /// The reference solver (run-time sizes), for cross-checks.
     Reference,
 }
@@ -54,6 +58,7 @@ impl SolverKind {
     pub fn key(self) -> &'static str {
         match self {
             SolverKind::Generated => "generated",
+            SolverKind::GeneratedF32 => "generated-f32",
             SolverKind::Reference => "reference",
         }
     }
@@ -62,6 +67,9 @@ impl SolverKind {
     pub fn describe(self) -> &'static str {
         match self {
             SolverKind::Generated => "generated (fastmpc_generated::ardrone_axis, ardrone_planar)",
+            SolverKind::GeneratedF32 => {
+                "generated in f32 (fastmpc_generated::f32::ardrone_axis, ardrone_planar)"
+            }
             SolverKind::Reference => "reference (fastmpc_codegen::reference::ReferenceSolver)",
         }
     }
@@ -102,6 +110,7 @@ impl SolverChoice {
         self.check_iterations()?;
         let mut solver = match self.kind {
             SolverKind::Generated => AxisSolver::Generated(GeneratedAxis::new()),
+            SolverKind::GeneratedF32 => AxisSolver::GeneratedF32(GeneratedAxisF32::new()),
             SolverKind::Reference => {
                 AxisSolver::Reference(ReferenceAxis::new(&reference::axis_problem())?)
             }
@@ -117,6 +126,7 @@ impl SolverChoice {
         self.check_iterations()?;
         let mut solver = match self.kind {
             SolverKind::Generated => PlanarSolver::Generated(GeneratedPlanar::new()),
+            SolverKind::GeneratedF32 => PlanarSolver::GeneratedF32(GeneratedPlanarF32::new()),
             SolverKind::Reference => {
                 PlanarSolver::Reference(ReferencePlanar::new(&reference::planar_problem())?)
             }
@@ -129,31 +139,34 @@ impl SolverChoice {
 }
 
 /// The per-axis solver of a flight.
-pub type AxisSolver = AxisOrPlanar<GeneratedAxis, ReferenceAxis<HORIZON>>;
+pub type AxisSolver = AxisOrPlanar<GeneratedAxis, GeneratedAxisF32, ReferenceAxis<HORIZON>>;
 /// The planar solver of a flight.
-pub type PlanarSolver = AxisOrPlanar<GeneratedPlanar, ReferencePlanar<HORIZON>>;
+pub type PlanarSolver = AxisOrPlanar<GeneratedPlanar, GeneratedPlanarF32, ReferencePlanar<HORIZON>>;
 
 /// One solver of any kind (see [`AxisSolver`], [`PlanarSolver`]).
 #[derive(Debug, Clone)]
-pub enum AxisOrPlanar<G, R> {
+pub enum AxisOrPlanar<G, F, R> {
     Generated(G),
+    GeneratedF32(F),
     Reference(R),
 }
 
-impl<G, R> AxisOrPlanar<G, R> {
+impl<G, F, R> AxisOrPlanar<G, F, R> {
     /// Which implementation this is.
     pub fn kind(&self) -> SolverKind {
         match self {
             AxisOrPlanar::Generated(_) => SolverKind::Generated,
+            AxisOrPlanar::GeneratedF32(_) => SolverKind::GeneratedF32,
             AxisOrPlanar::Reference(_) => SolverKind::Reference,
         }
     }
 }
 
-impl<const NX: usize, const NU: usize, const NY: usize, C, G, R> Mpc<NX, NU, NY, HORIZON>
-    for AxisOrPlanar<G, R>
+impl<const NX: usize, const NU: usize, const NY: usize, C, G, F, R> Mpc<NX, NU, NY, HORIZON>
+    for AxisOrPlanar<G, F, R>
 where
     G: Mpc<NX, NU, NY, HORIZON, Constraints = C>,
+    F: Mpc<NX, NU, NY, HORIZON, Constraints = C>,
     R: Mpc<NX, NU, NY, HORIZON, Constraints = C>,
 {
     type Constraints = C;

@@ -57,12 +57,7 @@ fn run() -> Result<()> {
     let mut input = Input::open(path)?;
     let mut out = hio::hstdout().map_err(|_| "no semihosting stdout")?;
     let mut clock = Clock::start();
-    match model {
-        "ardrone_axis" => ardrone_axis::serve(&mut input, &mut out, &mut clock, count),
-        "ardrone_planar" => ardrone_planar::serve(&mut input, &mut out, &mut clock, count),
-        "masses" => masses::serve(&mut input, &mut out, &mut clock, count),
-        _ => Err("unknown model"),
-    }
+    serve(model, &mut input, &mut out, &mut clock, count)
 }
 
 // ---- the clock ----------------------------------------------------------------
@@ -140,16 +135,41 @@ fn double(input: &mut Input) -> Result<f64> {
     Ok(f64::from_bits(bits))
 }
 
-fn fill<'a>(slots: impl IntoIterator<Item = &'a mut f64>, input: &mut Input) -> Result<()> {
+/// A generated solver's reals and the protocol's doubles (as tests/c/harness.c
+/// with -DREAL: an input rounded once, an output widened exactly).
+trait Real: Copy + 'static {
+    fn from_f64(x: f64) -> Self;
+    fn to_f64(self) -> f64;
+}
+
+impl Real for f64 {
+    fn from_f64(x: f64) -> f64 {
+        x
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Real for f32 {
+    fn from_f64(x: f64) -> f32 {
+        x as f32
+    }
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+fn fill<'a, R: Real>(slots: impl IntoIterator<Item = &'a mut R>, input: &mut Input) -> Result<()> {
     for slot in slots {
-        *slot = double(input)?;
+        *slot = R::from_f64(double(input)?);
     }
     Ok(())
 }
 
-fn put(out: &mut HostStream, values: impl IntoIterator<Item = f64>) -> Result<()> {
+fn put<R: Real>(out: &mut HostStream, values: impl IntoIterator<Item = R>) -> Result<()> {
     for v in values {
-        write!(out, " {:016x}", v.to_bits()).map_err(|_| "stdout")?;
+        write!(out, " {:016x}", v.to_f64().to_bits()).map_err(|_| "stdout")?;
     }
     Ok(())
 }
@@ -158,9 +178,9 @@ fn put(out: &mut HostStream, values: impl IntoIterator<Item = f64>) -> Result<()
 /// its answers on `out`. `$polytopes` fills the module's staged polytope
 /// fields from the input, in the order of the C's flat parameter values.
 macro_rules! model {
-    ($m:ident, |$g:ident, $input:ident| $polytopes:block) => {
+    ($m:ident, $generated:path, |$g:ident, $input:ident| $polytopes:block) => {
         mod $m {
-            use fastmpc_generated::$m as generated;
+            use $generated as generated;
 
             use super::*;
 
@@ -179,16 +199,11 @@ macro_rules! model {
                 s: &generated::Solver,
                 status: generated::Status,
             ) -> Result<()> {
-                // The C's status code: LINE_SEARCH_CAPPED 1, NOT_FINITE 2,
-                // RESIDUAL_GREW 4 (set whenever the status is not good).
-                let code = i32::from(status.line_search_capped)
-                    | 2 * i32::from(!status.finite)
-                    | 4 * i32::from(!status.is_good());
                 write!(
                     out,
                     "X {} {} {} {}",
                     status.iterations,
-                    code,
+                    status.code as i32,
                     u8::from(status.line_search_capped),
                     u8::from(status.finite)
                 )
@@ -229,7 +244,7 @@ macro_rules! model {
                             let status = s.solve_with_iterations(&p, k);
                             let after = clock.ticks();
                             if count {
-                                let code = 4 * i32::from(!status.is_good());
+                                let code = status.code as i32;
                                 writeln!(out, "C {} {code}", after - before)
                                     .map_err(|_| "stdout")?;
                             } else {
@@ -270,9 +285,39 @@ macro_rules! model {
     };
 }
 
-model!(ardrone_axis, |g, input| {});
-model!(masses, |g, input| {});
-model!(ardrone_planar, |g, input| {
-    fill(g.polytope0_a.as_flattened_mut().as_flattened_mut(), input)?;
-    fill(g.polytope0_b.as_flattened_mut(), input)?;
-});
+/// Every shipped model in f64 (named as its spec) and in f32 (`<name>_f32`).
+macro_rules! models {
+    ($($name:ident, $f32:ident, |$g:ident, $input:ident| $polytopes:block)*) => {
+        $(
+            model!($name, fastmpc_generated::$name, |$g, $input| $polytopes);
+            model!($f32, fastmpc_generated::f32::$name, |$g, $input| $polytopes);
+        )*
+
+        fn serve(
+            model: &str,
+            input: &mut Input,
+            out: &mut HostStream,
+            clock: &mut Clock,
+            count: bool,
+        ) -> Result<()> {
+            match model {
+                $(
+                    stringify!($name) => $name::serve(input, out, clock, count),
+                    stringify!($f32) => $f32::serve(input, out, clock, count),
+                )*
+                _ => Err("unknown model"),
+            }
+        }
+    };
+}
+
+models! {
+    ardrone_axis, ardrone_axis_f32, |g, input| {}
+    masses, masses_f32, |g, input| {}
+    crazyflie, crazyflie_f32, |g, input| {}
+    crazyflie_t20, crazyflie_t20_f32, |g, input| {}
+    ardrone_planar, ardrone_planar_f32, |g, input| {
+        fill(g.polytope0_a.as_flattened_mut().as_flattened_mut(), input)?;
+        fill(g.polytope0_b.as_flattened_mut(), input)?;
+    }
+}
