@@ -6,7 +6,11 @@
 //! every shipped model and must answer what the host's build answers, bit for
 //! bit; and it counts the instructions per solve of a closed loop with
 //! `-icount shift=0` and the SysTick (calibrated on a loop of known length),
-//! printed as the README's Cortex-M4F table.
+//! printed as the README's Cortex-M4F table. The same for the solvers in
+//! f32 (the C with the harness's -DREAL=float, the Rust firmware's
+//! `<name>_f32` models), whose estimate at 168 MHz adds the 13 extra cycles
+//! of each VDIV.F32 and VSQRT.F32 (14 each; the interpreter counts them on
+//! the same solves) to one cycle per instruction.
 //!
 //! A missing tool is reported in one line and skips the test, except under
 //! CI=true, where it fails (`.ci/run` installs them).

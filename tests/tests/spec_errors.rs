@@ -248,6 +248,27 @@ fn unknown_model_kind() {
 }
 
 #[test]
+fn solver_precision_f32_is_read_and_others_refused() {
+    let p = parse(&edited("kappa = 0.01", "kappa = 0.01\nprecision = \"f32\""), FILE)
+        .expect("f32 parses");
+    assert_eq!(
+        p.settings.precision,
+        fastmpc_codegen::spec::problem::Precision::F32
+    );
+    assert_eq!(
+        parse(BASE, FILE).expect("the base").settings.precision,
+        fastmpc_codegen::spec::problem::Precision::F64,
+        "the default"
+    );
+    check(
+        &edited("kappa = 0.01", "kappa = 0.01\nprecision = \"f16\""),
+        "solver.precision",
+        Some((41, 13, "\"f16\"")),
+        "unknown variant `f16`, expected `f64` or `f32`",
+    );
+}
+
+#[test]
 fn model_kind_as_a_number() {
     check(
         &edited("kind = \"continuous\"", "kind = 3"),

@@ -225,7 +225,7 @@ pub struct SolverSpec {
     pub warm_start: bool,
     pub factorization: Spanned<crate::spec::problem::Factorization>,
     pub primal_tolerance: Spanned<f64>,
-    pub precision: crate::spec::problem::Precision,
+    pub precision: Spanned<crate::spec::problem::Precision>,
 }
 
 impl Default for SolverSpec {
@@ -240,7 +240,7 @@ impl Default for SolverSpec {
             warm_start: d.warm_start,
             factorization: Spanned::new(0..0, d.factorization),
             primal_tolerance: Spanned::new(0..0, d.primal_tolerance),
-            precision: d.precision,
+            precision: Spanned::new(0..0, d.precision),
         }
     }
 }

@@ -1192,7 +1192,7 @@ impl Source<'_> {
             warm_start: s.warm_start,
             factorization: *s.factorization.get_ref(),
             primal_tolerance: *s.primal_tolerance.get_ref(),
-            precision: s.precision,
+            precision: *s.precision.get_ref(),
         };
         let checks = [
             (
