@@ -249,8 +249,11 @@ fn unknown_model_kind() {
 
 #[test]
 fn solver_precision_f32_is_read_and_others_refused() {
-    let p = parse(&edited("kappa = 0.01", "kappa = 0.01\nprecision = \"f32\""), FILE)
-        .expect("f32 parses");
+    let p = parse(
+        &edited("kappa = 0.01", "kappa = 0.01\nprecision = \"f32\""),
+        FILE,
+    )
+    .expect("f32 parses");
     assert_eq!(
         p.settings.precision,
         fastmpc_codegen::spec::problem::Precision::F32
