@@ -1,0 +1,572 @@
+//! The emitted C on an emulated Cortex-M4F: bare metal under
+//! `qemu-system-arm -M mps2-an386` (tests/m4f: vector table, FPU enable,
+//! semihosting for the files and the output), built with
+//! `arm-none-eabi-gcc -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard`.
+//! It runs the C tests' harness (`tests/c/harness.c`) on a seeded session of
+//! every shipped model and must answer what the host's build answers, bit for
+//! bit; and it counts the instructions per solve of a closed loop with
+//! `-icount shift=0` and the SysTick (calibrated on a loop of known length),
+//! printed as the README's Cortex-M4F table. The same for the solvers in
+//! f32 (the C with the harness's -DREAL=float, the Rust firmware's
+//! `<name>_f32` models), whose estimate at 168 MHz adds the 13 extra cycles
+//! of each VDIV.F32 and VSQRT.F32 (14 each; the interpreter counts them on
+//! the same solves) to one cycle per instruction.
+//!
+//! A missing tool is reported in one line and skips the test, except under
+//! CI=true, where it fails (`.ci/run` installs them).
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use fastmpc_codegen::describe::interp::{Machine, param_values};
+use fastmpc_codegen::spec::problem::Precision;
+use fastmpc_tests::c::*;
+use fastmpc_tests::{MODELS, closed_loop, load_model};
+
+const QEMU: &str = "qemu-system-arm";
+const GCC: &str = "arm-none-eabi-gcc";
+/// Harness sessions per model under emulation (the soft-float doubles make a
+/// solve of the masses about 0.1 s of emulated time).
+const INSTANCES: usize = 12;
+/// Warm-started closed-loop solves counted per model.
+const COUNTED_STEPS: usize = 12;
+/// Instructions per SysTick tick under `-icount shift=0` on mps2-an386 (1 ns
+/// per instruction, a 25 MHz SysTick), checked by the calibration loop.
+const INSTRUCTIONS_PER_TICK: u64 = 40;
+/// The calibration loop's length in instructions (tests/m4f/main.c).
+const CALIBRATION_INSTRUCTIONS: u64 = 2_000_000;
+/// The emulator's wall-clock limit per run: a guest that faults or waits
+/// forever would otherwise hang the test.
+const QEMU_TIMEOUT: Duration = Duration::from_secs(600);
+
+fn m4f_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("m4f")
+}
+
+/// Whether the tools run (and say which does not, failing under CI=true).
+fn tools() -> bool {
+    let what = "the Cortex-M4F runs under qemu";
+    require(GCC, what) && require(QEMU, what)
+}
+
+/// newlib's include folder. Debian's arm-none-eabi-gcc finds its own
+/// freestanding <stdint.h> before newlib's, and then newlib's <inttypes.h>
+/// has no PRIx64; putting newlib's folder first gives the hosted headers.
+fn newlib_include() -> PathBuf {
+    let out = Command::new(GCC)
+        .arg("-print-file-name=rdimon.specs")
+        .output()
+        .expect("run arm-none-eabi-gcc");
+    let specs = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
+    // .../arm-none-eabi/lib/rdimon.specs -> .../arm-none-eabi/include
+    specs
+        .parent()
+        .and_then(Path::parent)
+        .map(|root| root.join("include"))
+        .expect("rdimon.specs lies in <root>/lib")
+}
+
+/// The bare-metal ELF of `folder`'s solver with tests/m4f/main.c (the harness
+/// plus counting), at `opt`, warning-free under the C tests' flags.
+fn build_c_elf(folder: &Path, name: &str, precision: Precision, opt: &str, elf: &Path) {
+    let m4f = m4f_dir();
+    let output = Command::new(GCC)
+        .arg("-isystem")
+        .arg(newlib_include())
+        .args(STRICT)
+        .args(CORTEX_M4F_TARGET)
+        .arg(opt)
+        .arg(harness_real(precision))
+        .arg("--specs=rdimon.specs")
+        .args(harness_defines(name))
+        .arg("-I")
+        .arg(&m4f)
+        .arg("-I")
+        .arg(folder)
+        .arg("-T")
+        .arg(m4f.join("link.ld"))
+        .arg(m4f.join("startup.c"))
+        .arg(m4f.join("main.c"))
+        .arg(folder.join(format!("{name}.c")))
+        .arg("-lm")
+        .arg("-o")
+        .arg(elf)
+        .output()
+        .expect("run arm-none-eabi-gcc");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        output.status.success() && stderr.trim().is_empty(),
+        "{GCC} {opt} on {name} ({}):\n{stderr}",
+        output.status
+    );
+}
+
+/// Run `elf` under qemu with semihosting arguments `args` (after the
+/// program's name); its stdout, or an error naming the exit status and
+/// stderr. Instructions are counted with `-icount shift=0`.
+fn qemu(elf: &Path, args: &[&str]) -> Result<String, String> {
+    // qemu's option syntax doubles a comma inside a value.
+    let mut semihosting = String::from("enable=on,target=native,arg=m4f");
+    for a in args {
+        semihosting.push_str(",arg=");
+        semihosting.push_str(&a.replace(',', ",,"));
+    }
+    let mut child = Command::new(QEMU)
+        .args(["-M", "mps2-an386", "-display", "none", "-serial", "null"])
+        .args(["-monitor", "none", "-icount", "shift=0"])
+        .arg("-semihosting-config")
+        .arg(&semihosting)
+        .arg("-kernel")
+        .arg(elf)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot run {QEMU}: {e}"))?;
+    let mut stdout = child.stdout.take().expect("piped stdout");
+    let mut stderr = child.stderr.take().expect("piped stderr");
+    let out = std::thread::spawn(move || {
+        let mut s = String::new();
+        stdout.read_to_string(&mut s).map(|_| s)
+    });
+    let err = std::thread::spawn(move || {
+        let mut s = String::new();
+        stderr.read_to_string(&mut s).map(|_| s)
+    });
+    let started = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().map_err(|e| e.to_string())? {
+            break status;
+        }
+        if started.elapsed() > QEMU_TIMEOUT {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(format!(
+                "{} under {QEMU}: no exit after {QEMU_TIMEOUT:?}",
+                elf.display()
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let stdout = out
+        .join()
+        .expect("stdout reader")
+        .map_err(|e| e.to_string())?;
+    let stderr = err
+        .join()
+        .expect("stderr reader")
+        .map_err(|e| e.to_string())?;
+    if !status.success() || !stderr.trim().is_empty() {
+        return Err(format!(
+            "{} under {QEMU} exited with {status}:\n{stderr}",
+            elf.display()
+        ));
+    }
+    Ok(stdout)
+}
+
+/// Write `text` to `dir/file` and return the path as a string for qemu.
+fn input_file(dir: &Path, file: &str, text: &str) -> String {
+    let path = dir.join(file);
+    std::fs::write(&path, text).expect("write the qemu input");
+    path.to_str().expect("a UTF-8 scratch path").to_string()
+}
+
+/// The counting mode's answers: the calibration ticks, then per solve its
+/// ticks and status code.
+fn parse_counts(stdout: &str) -> (u64, Vec<(u64, i32)>) {
+    let mut calibration = None;
+    let mut solves = Vec::new();
+    for line in stdout.lines() {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        match words.as_slice() {
+            ["K", ticks] => calibration = ticks.parse().ok(),
+            ["C", ticks, code] => solves.push((
+                ticks.parse().expect("C ticks"),
+                code.parse().expect("C code"),
+            )),
+            _ => panic!("unexpected counting line {line:?}"),
+        }
+    }
+    (calibration.expect("a K line"), solves)
+}
+
+/// Instructions per solve on the Cortex-M4F of a closed loop's
+/// warm-started solves (the first, from a cold start, left out).
+struct Count {
+    mean: f64,
+    max: u64,
+    /// Divisions and square roots per warm-started solve (the interpreter's
+    /// count on the same solves): VDIV.F32 and VSQRT.F32 take 14 cycles
+    /// each on the Cortex-M4F, 13 more than the one an instruction is counted.
+    divisions_and_roots: f64,
+}
+
+/// Extra cycles of one VDIV.F32 or VSQRT.F32 over the one counted (ARM
+/// Cortex-M4 TRM, table 7-1: 14 cycles each).
+const FPU_DIVIDE_EXTRA_CYCLES: f64 = 13.0;
+
+/// One of the two firmware programs: the C harness (tests/m4f/main.c, one
+/// ELF per model) or the Rust one (tests/m4f/rust, every model in one ELF).
+/// The Rust one serves every model in f64 by its name and in f32 as
+/// `<name>_f32`.
+#[derive(Clone, Copy)]
+enum Firmware<'a> {
+    C(&'a Path, Precision),
+    Rust(&'a Path, Precision),
+}
+
+impl Firmware<'_> {
+    fn precision(self) -> Precision {
+        match self {
+            Firmware::C(_, precision) | Firmware::Rust(_, precision) => precision,
+        }
+    }
+
+    /// Run it on the commands in `file` (counting them when `count`).
+    fn run(self, name: &str, file: &str, count: bool) -> Result<String, String> {
+        let mode: &[&str] = if count { &["count"] } else { &[] };
+        match self {
+            Firmware::C(elf, _) => qemu(elf, &[&[file], mode].concat()),
+            Firmware::Rust(elf, precision) => {
+                let model = match precision {
+                    Precision::F64 => name.to_string(),
+                    Precision::F32 => format!("{name}_f32"),
+                };
+                qemu(elf, &[&[model.as_str(), file], mode].concat())
+            }
+        }
+    }
+}
+
+fn count_instructions(firmware: Firmware, dir: &Path, name: &str) -> Count {
+    let problem = load_model(name);
+    let iterations = problem.settings.iterations as u32;
+    let steps: Vec<Step> = closed_loop(&problem, 0xc047 ^ name.len() as u64, COUNTED_STEPS + 1)
+        .into_iter()
+        .map(|params| Step::Solve {
+            params,
+            iterations,
+            step_by_step: false,
+        })
+        .collect();
+    let divisions_and_roots = divisions_and_roots(&problem, &steps);
+    let text = format!("K\n{}K\n", stdin_text(&problem, &steps));
+    let file = input_file(dir, &format!("{name}-count.txt"), &text);
+    let stdout = firmware
+        .run(name, &file, true)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let (calibration, solves) = parse_counts(&stdout);
+    // The loop, plus the few instructions of the two clock reads, within
+    // one tick.
+    let expected = CALIBRATION_INSTRUCTIONS / INSTRUCTIONS_PER_TICK;
+    assert!(
+        (expected..=expected + 1).contains(&calibration),
+        "{name}: {calibration} SysTick ticks for the calibration loop, expected {expected} \
+         (one per {INSTRUCTIONS_PER_TICK} instructions)"
+    );
+    assert_eq!(solves.len(), COUNTED_STEPS + 1, "{name}: solves counted");
+    let warm: Vec<u64> = solves[1..]
+        .iter()
+        .map(|&(ticks, _)| ticks * INSTRUCTIONS_PER_TICK)
+        .collect();
+    Count {
+        mean: warm.iter().sum::<u64>() as f64 / warm.len() as f64,
+        max: *warm.iter().max().expect("counted solves"),
+        divisions_and_roots,
+    }
+}
+
+/// Mean divisions plus square roots of the warm-started solves of `steps`
+/// (the first solve left out), run by the interpreter.
+fn divisions_and_roots(problem: &fastmpc_codegen::Problem, steps: &[Step]) -> f64 {
+    let program = fastmpc_codegen::pipeline::load(
+        fastmpc_tests::model_path(&problem.name),
+        Default::default(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+    .program;
+    let mut m: Machine<f32> = Machine::zeroed(&program);
+    let mut counted = Vec::new();
+    for step in steps {
+        if let Step::Solve {
+            params, iterations, ..
+        } = step
+        {
+            let before = m.executed;
+            let values = param_values(problem, params);
+            m.run(
+                &program,
+                program.layout.solve,
+                &values,
+                *iterations as usize,
+            );
+            counted.push(
+                (m.executed.divisions - before.divisions)
+                    + (m.executed.square_roots - before.square_roots),
+            );
+        }
+    }
+    counted[1..].iter().sum::<u64>() as f64 / (counted.len() - 1) as f64
+}
+
+/// The emitted C in `precision` on the emulated Cortex-M4F answers a seeded
+/// session of every shipped model (resets, warm starts, step-by-step solves,
+/// 0 to 12 iterations, target states) as the host's gcc build does, bit for
+/// bit; and its instructions per warm-started closed-loop solve are printed.
+fn c_on_cortex_m4f(precision: Precision) {
+    if !tools() {
+        return;
+    }
+    let dir = scratch(
+        env!("CARGO_TARGET_TMPDIR"),
+        &format!("m4f-c-{}", precision.name()),
+    );
+    print_table_head(precision);
+    for name in MODELS {
+        let problem = load_model(name);
+        let folder = emit_model_as(name, &dir, precision, name);
+        let host = dir.join(format!("{name}-host"));
+        compile_harness(
+            "gcc",
+            &folder,
+            name,
+            &["-O2", harness_real(precision)],
+            &host,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let elf = dir.join(format!("{name}.elf"));
+        build_c_elf(&folder, name, precision, "-O2", &elf);
+
+        let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
+        let text = stdin_text(&problem, &steps);
+        let expected = parse_answers(&run(&host, None, &text).unwrap_or_else(|e| panic!("{e}")));
+        check_and_count(Firmware::C(&elf, precision), &dir, name, &text, &expected);
+    }
+}
+
+#[test]
+fn c_on_cortex_m4f_equals_the_host_and_is_counted() {
+    c_on_cortex_m4f(Precision::F64);
+}
+
+#[test]
+fn f32_c_on_cortex_m4f_equals_the_host_and_is_counted() {
+    c_on_cortex_m4f(Precision::F32);
+}
+
+fn print_table_head(precision: Precision) {
+    println!(
+        "| solver ({}) | instructions per solve (mean, max) | divisions + roots | estimate at 168 MHz |",
+        precision.name()
+    );
+    println!("|---|---:|---:|---:|");
+}
+
+/// `firmware` answers the commands `text` as `expected` (the host's build)
+/// does, bit for bit; then its instructions per solve are counted and
+/// printed as a row of the README's table.
+fn check_and_count(firmware: Firmware, dir: &Path, name: &str, text: &str, expected: &[Answer]) {
+    let file = input_file(dir, &format!("{name}-session.txt"), text);
+    let got = parse_answers(
+        &firmware
+            .run(name, &file, false)
+            .unwrap_or_else(|e| panic!("{e}")),
+    );
+    if let Some(difference) = bit_difference(&got, expected) {
+        panic!("{name}: Cortex-M4F vs the host: {difference}");
+    }
+    let count = count_instructions(firmware, dir, name);
+    // In f32 a division or root is one FPU instruction of 14 cycles; in f64
+    // it is a software routine whose instructions are counted already.
+    let extra = match firmware.precision() {
+        Precision::F64 => 0.0,
+        Precision::F32 => FPU_DIVIDE_EXTRA_CYCLES * count.divisions_and_roots,
+    };
+    println!(
+        "| `{name}` | {:.0}, {} | {:.0} | {:.2} ms |",
+        count.mean,
+        count.max,
+        count.divisions_and_roots,
+        (count.mean + extra) / 168e3
+    );
+}
+
+/// The target folder of this build (CARGO_TARGET_TMPDIR is its `tmp`).
+fn target_dir() -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .expect("CARGO_TARGET_TMPDIR lies in the target folder")
+        .to_path_buf()
+}
+
+const RUST_TARGET: &str = "thumbv7em-none-eabihf";
+
+/// Whether rustc has the Cortex-M4F's standard library (rustup adds it;
+/// `.ci/run` does). Says so when not, and fails under CI=true.
+fn rust_target_installed() -> bool {
+    let sysroot = Command::new("rustc")
+        .args(["--print", "sysroot"])
+        .output()
+        .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim()))
+        .unwrap_or_default();
+    let found = sysroot.join("lib/rustlib").join(RUST_TARGET).is_dir();
+    if !found {
+        let line =
+            format!("the Rust target {RUST_TARGET} is not installed: skipping the Rust firmware");
+        if std::env::var("CI").is_ok_and(|v| v == "true") {
+            panic!("{line} (CI=true: .ci/run adds it)");
+        }
+        println!("{line}");
+    }
+    found
+}
+
+/// `cargo build --release -p fastmpc-m4f --target thumbv7em-none-eabihf`:
+/// the firmware with every shipped model's generated Rust module.
+fn build_rust_firmware() -> PathBuf {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let target = target_dir();
+    let output = Command::new(cargo)
+        .args([
+            "build",
+            "--release",
+            "--quiet",
+            "-p",
+            "fastmpc-m4f",
+            "--target",
+            RUST_TARGET,
+        ])
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .env("CARGO_TARGET_DIR", &target)
+        .env_remove("RUSTFLAGS")
+        .output()
+        .expect("run cargo");
+    assert!(
+        output.status.success(),
+        "cargo build of the Cortex-M4F firmware: {}\n{}",
+        output.status,
+        String::from_utf8_lossy(&output.stderr)
+    );
+    target.join(RUST_TARGET).join("release/fastmpc-m4f")
+}
+
+/// The generated no_std Rust in `precision` on the emulated Cortex-M4F
+/// answers a seeded session of every shipped model as the generated Rust on
+/// the host does, bit for bit; its instructions per warm-started
+/// closed-loop solve are printed.
+fn rust_on_cortex_m4f(precision: Precision) {
+    if !(require(QEMU, "the Rust firmware under qemu") && rust_target_installed()) {
+        return;
+    }
+    let dir = scratch(
+        env!("CARGO_TARGET_TMPDIR"),
+        &format!("m4f-rust-{}", precision.name()),
+    );
+    let elf = build_rust_firmware();
+    let firmware = Firmware::Rust(&elf, precision);
+    print_table_head(precision);
+    for name in MODELS {
+        let problem = load_model(name);
+        let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
+        let expected = rust_answers_in(&problem, &steps, precision);
+        check_and_count(
+            firmware,
+            &dir,
+            name,
+            &stdin_text(&problem, &steps),
+            &expected,
+        );
+    }
+}
+
+#[test]
+fn rust_on_cortex_m4f_equals_the_host_and_is_counted() {
+    rust_on_cortex_m4f(Precision::F64);
+}
+
+#[test]
+fn f32_rust_on_cortex_m4f_equals_the_host_and_is_counted() {
+    rust_on_cortex_m4f(Precision::F32);
+}
+
+/// The f32 Rust module of every shipped model, compiled by itself as a
+/// `no_std` library for thumbv7em-none-eabihf (against the libm the
+/// firmware build made): its object calls no soft-double routine.
+#[test]
+fn f32_rust_for_cortex_m4f_calls_no_soft_double() {
+    if !(require("arm-none-eabi-nm", "the soft-double check of the f32 Rust")
+        && rust_target_installed())
+    {
+        return;
+    }
+    let dir = scratch(env!("CARGO_TARGET_TMPDIR"), "m4f-rust-f32-object");
+    build_rust_firmware();
+    let deps = target_dir().join(RUST_TARGET).join("release/deps");
+    let libm = std::fs::read_dir(&deps)
+        .expect("the firmware's deps")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("liblibm-"))
+                && p.extension().is_some_and(|x| x == "rlib")
+        })
+        .expect("libm built for the target");
+    for name in MODELS {
+        let options = fastmpc_codegen::describe::Options {
+            precision: Some(Precision::F32),
+            ..Default::default()
+        };
+        let accepted = fastmpc_codegen::pipeline::load(fastmpc_tests::model_path(name), options)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let files = accepted
+            .rust_crate(&format!("{name}.toml"))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let lib = files
+            .iter()
+            .find(|f| f.name == "src/lib.rs")
+            .expect("a src/lib.rs");
+        let source = dir.join(format!("{name}.rs"));
+        std::fs::write(&source, &lib.contents).expect("write the module");
+        let object = dir.join(format!("{name}.o"));
+        let output = Command::new("rustc")
+            .args([
+                "--edition",
+                "2024",
+                "--crate-type",
+                "lib",
+                "--target",
+                RUST_TARGET,
+            ])
+            .args(["-C", "opt-level=3", "-C", "panic=abort", "--emit", "obj"])
+            .arg("--crate-name")
+            .arg(name)
+            .arg("--extern")
+            .arg(format!("libm={}", libm.display()))
+            .arg("-L")
+            .arg(&deps)
+            .arg("-o")
+            .arg(&object)
+            .arg(&source)
+            .output()
+            .expect("run rustc");
+        assert!(
+            output.status.success(),
+            "rustc on the f32 {name} for {RUST_TARGET}:\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let nm = Command::new("arm-none-eabi-nm")
+            .arg("-u")
+            .arg(&object)
+            .output()
+            .expect("run arm-none-eabi-nm");
+        let undefined = String::from_utf8_lossy(&nm.stdout).to_string();
+        let soft: Vec<&str> = undefined
+            .lines()
+            .filter(|l| l.contains("__aeabi_d"))
+            .collect();
+        assert!(soft.is_empty(), "{name}: soft-double calls {soft:?}");
+    }
+}
