@@ -335,7 +335,72 @@ fn name_is_a_keyword() {
         &edited("name = \"axis\"", "name = \"static\""),
         "name",
         Some((1, 8, "\"static\"")),
-        "not a Rust or C keyword, found \"static\"",
+        "\"static\" is a Rust and C keyword",
+    );
+}
+
+/// C99 to C23 keywords (and the macro spellings of the standard headers)
+/// were accepted and then refused by `generate --lang c`; one list now.
+#[test]
+fn name_is_a_c99_to_c23_keyword() {
+    for name in [
+        "bool",
+        "alignas",
+        "alignof",
+        "static_assert",
+        "thread_local",
+        "true",
+        "false",
+        "nullptr",
+        "constexpr",
+        "typeof",
+        "complex",
+        "noreturn",
+        "xor",
+    ] {
+        check(
+            &edited("name = \"axis\"", &format!("name = \"{name}\"")),
+            "name",
+            Some((1, 8, &format!("\"{name}\""))),
+            "C keyword; expected another name",
+        );
+    }
+}
+
+/// A spec named like a C standard header would shadow it (the emitted folder
+/// is an include directory); `example_main` would overwrite the example;
+/// `libm` clashes with the crate the emitted Rust calls.
+#[test]
+fn name_the_emitted_code_uses_itself() {
+    for name in [
+        "math",
+        "stdio",
+        "stdlib",
+        "string",
+        "time",
+        "example_main",
+        "libm",
+        "core",
+    ] {
+        check(
+            &edited("name = \"axis\"", &format!("name = \"{name}\"")),
+            "name",
+            Some((1, 8, &format!("\"{name}\""))),
+            &format!("\"{name}\" is a name the emitted code uses itself"),
+        );
+    }
+}
+
+#[test]
+fn state_named_like_a_c23_keyword() {
+    check(
+        &edited(
+            "states = [\"p\", \"v\", \"a\"]",
+            "states = [\"p\", \"v\", \"bool\"]",
+        ),
+        "model.states[2]",
+        Some((10, 10, "[\"p\"")),
+        "\"bool\" is a C keyword",
     );
 }
 

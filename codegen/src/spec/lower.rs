@@ -23,6 +23,7 @@ use crate::spec::file::{
     SolverSpec, SpecFile, TerminalSpec, WeightEntry, WeightSpec,
 };
 use crate::spec::model::{block_diag, input_rate, stack_axes, zero_order_hold};
+use crate::spec::names;
 use crate::spec::problem::{
     BoundSlot, DiscreteModel, PolytopeGroup, Problem, RowTemplate, Settings, Softness, StageSet,
     TerminalRow, Value, Var,
@@ -42,21 +43,6 @@ const MAX_BACKTRACKS: usize = 200;
 /// these, so `exp([A B; 0 0] dt)` stays finite and its scaling and squaring short.
 const MAX_A_DT_NORM: f64 = 500.0;
 const MAX_B_DT_NORM: f64 = 1e6;
-
-/// Names no variable or spec may take: they become symbols in emitted Rust and C.
-const RUST_KEYWORDS: &[&str] = &[
-    "abstract", "as", "async", "await", "become", "box", "break", "const", "continue", "crate",
-    "do", "dyn", "else", "enum", "extern", "false", "final", "fn", "for", "gen", "if", "impl",
-    "in", "let", "loop", "macro", "match", "mod", "move", "mut", "override", "priv", "pub", "ref",
-    "return", "self", "static", "struct", "super", "trait", "true", "try", "type", "typeof",
-    "unsafe", "unsized", "use", "virtual", "where", "while", "yield",
-];
-const C_KEYWORDS: &[&str] = &[
-    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else",
-    "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register",
-    "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef",
-    "union", "unsigned", "void", "volatile", "while",
-];
 
 /// Read, parse and validate a spec file.
 pub fn load(path: impl AsRef<Path>) -> Result<Problem, Error> {
@@ -306,6 +292,16 @@ impl Source<'_> {
                 format!(
                     "expected an identifier of lower-case letters, digits and `_`, \
                      starting with a letter and not a Rust or C keyword, found {value:?}"
+                ),
+            ));
+        }
+        if let Some(why) = names::reserved(value) {
+            return Err(self.error_at(
+                "name",
+                name.span(),
+                format!(
+                    "{value:?} is {why}; expected another name (it names the Rust module \
+                     and prefixes every C symbol and file)"
                 ),
             ));
         }
@@ -672,6 +668,16 @@ impl Source<'_> {
                     format!("{field}[{i}]"),
                     list.span(),
                     format!("expected {expected}, found {name:?}"),
+                ));
+            }
+            if let (NameRule::Variable, Some(why)) = (rule, names::keyword(name)) {
+                return Err(self.error_at(
+                    format!("{field}[{i}]"),
+                    list.span(),
+                    format!(
+                        "{name:?} is {why}; expected another name (names become \
+                         symbols of the emitted Rust and C)"
+                    ),
                 ));
             }
             if values[..i].contains(name) {
@@ -1348,13 +1354,11 @@ fn default_axis_names(axes: usize) -> Vec<String> {
         .collect()
 }
 
-/// A lower-case identifier, usable as a symbol in Rust and C.
+/// A lower-case identifier (keywords are checked apart, with their own message).
 fn is_identifier(s: &str) -> bool {
     s.chars().next().is_some_and(|c| c.is_ascii_lowercase())
         && s.chars()
             .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
-        && !RUST_KEYWORDS.contains(&s)
-        && !C_KEYWORDS.contains(&s)
 }
 
 /// Largest column sum of absolute values.

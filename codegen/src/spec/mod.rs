@@ -1,11 +1,13 @@
 //! The problem spec and its validation: the TOML file as written
 //! ([`file`]), its checks and lowering ([`lower`]) into the validated
 //! [`Problem`] ([`problem`]), with the model's discretisation, input-rate
-//! augmentation and axis stacking ([`model`]).
+//! augmentation and axis stacking ([`model`]), and the names a spec may
+//! not take ([`names`]).
 
 pub mod file;
 pub mod lower;
 pub mod model;
+pub mod names;
 pub mod problem;
 
 pub use lower::{load, parse};

@@ -18,6 +18,7 @@ use minijinja::Environment;
 use crate::describe::interp::ParamValues;
 use crate::describe::ir::Program;
 use crate::error::Error;
+use crate::spec::names;
 use template::Model;
 
 pub use super::folder::{EmittedFile, write_files};
@@ -106,71 +107,28 @@ fn internal(message: String) -> Error {
     Error::Internal(format!("the C emitter: {message}"))
 }
 
-/// C keywords (C99 and later) that a field name must not be.
-const C_KEYWORDS: [&str; 44] = [
-    "auto",
-    "break",
-    "case",
-    "char",
-    "const",
-    "continue",
-    "default",
-    "do",
-    "double",
-    "else",
-    "enum",
-    "extern",
-    "float",
-    "for",
-    "goto",
-    "if",
-    "inline",
-    "int",
-    "long",
-    "register",
-    "restrict",
-    "return",
-    "short",
-    "signed",
-    "sizeof",
-    "static",
-    "struct",
-    "switch",
-    "typedef",
-    "union",
-    "unsigned",
-    "void",
-    "volatile",
-    "while",
-    "_Bool",
-    "_Complex",
-    "_Imaginary",
-    "bool",
-    "true",
-    "false",
-    "alignas",
-    "alignof",
-    "static_assert",
-    "thread_local",
-];
-
+/// Whether `name` can prefix every C symbol and file: an identifier, and no
+/// name the spec validation refuses ([`crate::spec::names::reserved`]).
 fn check_identifier(name: &str) -> Result<(), String> {
     let mut chars = name.chars();
     let valid = chars
         .next()
         .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
-    if !valid || C_KEYWORDS.contains(&name) {
+    if !valid {
         return Err(format!(
-            "`{name}` cannot name a C symbol: expected letters, digits and `_`, not starting with a digit, and no C keyword"
+            "`{name}` cannot name a C symbol: expected letters, digits and `_`, not starting with a digit"
         ));
+    }
+    if let Some(why) = names::reserved(name) {
+        return Err(format!("`{name}` cannot name a C symbol: it is {why}"));
     }
     Ok(())
 }
 
 /// A C field or variable name for an IR name (a keyword gets a trailing `_`).
 fn c_name(name: &str) -> String {
-    if C_KEYWORDS.contains(&name) {
+    if names::C_KEYWORDS.contains(&name) {
         format!("{name}_")
     } else {
         name.to_string()
@@ -236,6 +194,7 @@ mod tests {
     #[test]
     fn keywords_cannot_prefix_symbols() {
         assert!(check_identifier("double").is_err());
+        assert!(check_identifier("bool").is_err() && check_identifier("math").is_err());
         assert!(check_identifier("9lives").is_err());
         assert!(check_identifier("ardrone_axis").is_ok());
         assert_eq!(c_name("for"), "for_");
