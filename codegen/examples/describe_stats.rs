@@ -93,7 +93,7 @@ fn main() {
         let mut params = fastmpc_codegen::Params::zeros(&p);
         params.x0[0] = 1.0;
         let pv = describe::interp::param_values(&p, &params);
-        let mut m = Machine::new(&prog);
+        let mut m = Machine::new(&prog).expect("a valid description");
         for it in [6, 6, 30] {
             m.run(&prog, prog.layout.solve, &pv, it);
             let s = &m.scalars;

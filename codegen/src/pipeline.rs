@@ -7,7 +7,7 @@
 //! and the tests. [`load`] (and [`parse`], for text in memory) is the one
 //! function that decides whether a spec is accepted: it validates the file
 //! and describes the solver, which refuses a structurally singular Newton
-//! system. So `inspect`, `solve`, `export-qp`, `generate` and the Builder
+//! system, and checks the description ([`Program::validate`]). So `inspect`, `solve`, `export-qp`, `generate` and the Builder
 //! accept and refuse the same specs with the same message.
 
 use std::path::Path;
@@ -41,6 +41,7 @@ pub fn parse(text: &str, file: &str, options: Options) -> Result<Accepted, Error
     let problem = spec::parse(text, file)?;
     let program = describe::describe(&problem, options)
         .map_err(|s| singular_error(&problem, file, Some(text), s))?;
+    program.validate()?;
     Ok(Accepted { problem, program })
 }
 
@@ -49,6 +50,7 @@ pub fn parse(text: &str, file: &str, options: Options) -> Result<Accepted, Error
 pub fn describe(problem: Problem, options: Options, file: &str) -> Result<Accepted, Error> {
     let program = describe::describe(&problem, options)
         .map_err(|s| singular_error(&problem, file, None, s))?;
+    program.validate()?;
     Ok(Accepted { problem, program })
 }
 
@@ -56,7 +58,6 @@ impl Accepted {
     /// The Rust module `pub mod <name> { ... }`; `source` names the spec in its header.
     pub fn rust_module(&self, source: &str) -> Result<String, Error> {
         crate::emit::rust::emit_module(&self.program, source)
-            .map_err(|e| Error::Internal(format!("the emitted Rust does not parse: {e}")))
     }
 
     /// A standalone crate: `Cargo.toml` (libm only) and `src/lib.rs` holding

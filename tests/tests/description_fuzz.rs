@@ -167,8 +167,8 @@ fn random_specs_interpreted_match_the_reference() {
             let qp = StructuredQp::new(&problem, &params);
             let pv = interp::param_values(&problem, &params);
             let mut reference = ReferenceSolver::new(&problem);
-            let mut looped = interp::Machine::new(&program);
-            let mut flat_unrolled = interp::Machine::new(&unrolled);
+            let mut looped = interp::Machine::new(&program).expect("a valid description");
+            let mut flat_unrolled = interp::Machine::new(&unrolled).expect("a valid description");
             reference.start(&params);
             looped.run(&program, program.layout.start, &pv, 0);
             flat_unrolled.run(&unrolled, unrolled.layout.start, &pv, 0);

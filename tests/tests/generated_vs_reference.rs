@@ -193,7 +193,7 @@ fn compiled_axis_equals_interpreted_description_bit_for_bit() {
     let problem = load_model("ardrone_axis");
     let program = describe::describe(&problem, Default::default()).expect("describes");
     let mut rng = seeded(7);
-    let mut machine = interp::Machine::new(&program);
+    let mut machine = interp::Machine::new(&program).expect("a valid description");
     let mut generated = ardrone_axis::Solver::new();
     for step in 0..50 {
         let params = random_params(&problem, &mut rng);

@@ -3,6 +3,7 @@
 //! compiling the emitted code (and the emitted code against both).
 
 use super::ir::*;
+use super::validate::Invalid;
 
 /// The state of an interpreted solver: workspace arrays and scalars.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,19 +21,22 @@ enum Flow {
 }
 
 impl Machine {
-    /// A zeroed workspace, as the emitted `new()` makes.
-    pub fn new(p: &Program) -> Machine {
-        Machine {
+    /// A zeroed workspace, as the emitted `new()` makes, for a program
+    /// [`Program::validate`] accepts (else the reason it does not).
+    pub fn new(p: &Program) -> Result<Machine, Invalid> {
+        p.validate()?;
+        Ok(Machine {
             arrays: p
                 .arrays
                 .iter()
                 .map(|a| vec![vec![0.0; a.width]; a.stages])
                 .collect(),
             scalars: vec![0.0; p.scalars.len()],
-        }
+        })
     }
 
-    /// Run function `f` with `iterations` Newton iterations where the program asks for them.
+    /// Run function `f` of `p`, the program this machine was made for, with
+    /// `iterations` Newton iterations where the program asks for them.
     pub fn run(&mut self, p: &Program, f: FunctionId, params: &ParamValues, iterations: usize) {
         let mut temps = vec![0.0; 1 + max_temp(&p.function(f).body, p) as usize];
         let mut loops = Vec::new();

@@ -1,6 +1,7 @@
 //! One description of the whole solve, derived from a validated problem:
 //! [`describe`] traces the algorithm ([`solver`]) over symbols ([`trace`])
-//! into a [`Program`] ([`ir`]) that the emitters print and [`interp`] runs.
+//! into a [`Program`] ([`ir`]) that the emitters print and [`interp`] runs,
+//! each after [`Program::validate`] ([`validate`]) accepts it.
 
 pub mod interp;
 pub mod ir;
@@ -8,6 +9,8 @@ pub mod linalg;
 pub mod prune;
 pub mod solver;
 pub mod trace;
+pub mod validate;
 
 pub use ir::Program;
 pub use solver::{Options, Singular, describe};
+pub use validate::Invalid;

@@ -13,12 +13,16 @@ use quote::{format_ident, quote};
 
 use super::api;
 use crate::describe::ir::*;
+use crate::error::Error;
 
-/// Source of the module `pub mod <name> { ... }` for `program`.
-pub fn emit_module(program: &Program, source: &str) -> Result<String, syn::Error> {
+/// Source of the module `pub mod <name> { ... }` for `program` (refused
+/// unless [`Program::validate`] accepts it).
+pub fn emit_module(program: &Program, source: &str) -> Result<String, Error> {
+    program.validate()?;
     let comments = RefCell::new(Vec::new());
     let tokens = module_tokens(program, source, &comments);
-    let file: syn::File = syn::parse2(tokens)?;
+    let file: syn::File = syn::parse2(tokens)
+        .map_err(|e| Error::Internal(format!("the emitted Rust does not parse: {e}")))?;
     let text = prettyplease::unparse(&file);
     Ok(restore_comments(&text, &comments.borrow()))
 }
@@ -388,23 +392,33 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
     });
 
     let l = &p.layout;
-    let fns = [l.start, l.iterate, l.finish].into_iter().map(|f| {
-        let fun = p.function(f);
-        let id = format_ident!("{}", fun.name);
-        let doc = format!(" {}", fun.doc);
-        let body = cx.function_body(&fun.body);
-        let p_name = if uses_params(p, &fun.body) {
-            format_ident!("p")
-        } else {
-            format_ident!("_p")
-        };
-        quote!(
-            #[doc = #doc]
-            #[doc = ""]
-            #[doc = " Public for step-by-step use and testing; `solve` runs the whole step."]
-            pub fn #id(&mut self, #p_name: &Params) { #body }
-        )
-    });
+    // Every function but solve (which `solve_with_iterations` holds): start,
+    // iterate and finish are public, for step-by-step use.
+    let fns = p
+        .functions
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| FunctionId(i) != l.solve)
+        .map(|(_, fun)| {
+            let id = format_ident!("{}", fun.name);
+            let doc = format!(" {}", fun.doc);
+            let body = cx.function_body(&fun.body);
+            let p_name = if uses_params(p, &fun.body) {
+                format_ident!("p")
+            } else {
+                format_ident!("_p")
+            };
+            if fun.public {
+                quote!(
+                    #[doc = #doc]
+                    #[doc = ""]
+                    #[doc = " Public for step-by-step use and testing; `solve` runs the whole step."]
+                    pub fn #id(&mut self, #p_name: &Params) { #body }
+                )
+            } else {
+                quote!(#[doc = #doc] fn #id(&mut self, #p_name: &Params) { #body })
+            }
+        });
     let solve_body = cx.function_body(&p.function(l.solve).body);
     let sc = |s: ScalarId| cx.scalar(s);
     let (s_primal, s_dual, s_start, s_capped, s_finite, s_iters) = (

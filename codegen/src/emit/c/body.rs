@@ -23,19 +23,9 @@ struct Body<'a> {
 }
 
 /// A function body of `p` at one level of indentation, its symbols named
-/// with `prefix`. `solve` bodies may use the caller's `iterations`.
-pub(super) fn function_body(
-    p: &Program,
-    prefix: &str,
-    body: &[Stmt],
-    solve: bool,
-) -> Result<String, Error> {
-    check_breaks(body, false, false)?;
-    if !solve && uses_iterations(body) {
-        return Err(internal(
-            "only the solve function may run the caller's iteration count".into(),
-        ));
-    }
+/// with `prefix` (only the solve function uses the caller's `iterations`:
+/// [`Program::validate`]).
+pub(super) fn function_body(p: &Program, prefix: &str, body: &[Stmt]) -> Result<String, Error> {
     let mut b = Body {
         p,
         prefix,
@@ -242,44 +232,6 @@ impl Body<'_> {
         }
         Ok(())
     }
-}
-
-/// `break` leaves the innermost loop in C as in Rust; the description means
-/// the innermost `Repeat`, so a `Break` inside a stage loop would differ.
-fn check_breaks(body: &[Stmt], in_repeat: bool, in_for: bool) -> Result<(), Error> {
-    for s in body {
-        match s {
-            Stmt::Break if !in_repeat || in_for => {
-                return Err(internal(
-                    "a Break outside a Repeat or inside a stage loop".into(),
-                ));
-            }
-            Stmt::Repeat { body, .. } => check_breaks(body, true, false)?,
-            Stmt::For { body, .. } => check_breaks(body, in_repeat, true)?,
-            Stmt::Block { body, .. } => check_breaks(body, in_repeat, in_for)?,
-            Stmt::If {
-                then, otherwise, ..
-            } => {
-                check_breaks(then, in_repeat, in_for)?;
-                check_breaks(otherwise, in_repeat, in_for)?;
-            }
-            _ => {}
-        }
-    }
-    Ok(())
-}
-
-fn uses_iterations(body: &[Stmt]) -> bool {
-    body.iter().any(|s| match s {
-        Stmt::Repeat { count, body } => {
-            matches!(count, Count::Iterations { .. }) || uses_iterations(body)
-        }
-        Stmt::For { body, .. } | Stmt::Block { body, .. } => uses_iterations(body),
-        Stmt::If {
-            then, otherwise, ..
-        } => uses_iterations(then) || uses_iterations(otherwise),
-        _ => false,
-    })
 }
 
 /// Whether a body reads the params and whether it touches the workspace.

@@ -64,13 +64,15 @@ impl Config {
     }
 }
 
-/// The C folder for `program`, in memory. `defaults` are the parameters
+/// The C folder for `program` (refused unless [`Program::validate`]
+/// accepts it), in memory. `defaults` are the parameters
 /// `<prefix>_default_params` fills in (in the order of `program.params`).
 pub fn emit(
     program: &Program,
     defaults: &ParamValues,
     config: &Config,
 ) -> Result<Vec<EmittedFile>, Error> {
+    program.validate()?;
     let prefix = config
         .prefix
         .clone()

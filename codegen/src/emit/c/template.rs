@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use super::body::function_body;
-use super::{Config, STRICT_FLAGS, c_double, c_name, check_identifier, comment_text, internal};
+use super::{Config, STRICT_FLAGS, c_double, c_name, comment_text, internal};
 use crate::describe::interp::ParamValues;
 use crate::describe::ir::*;
 use crate::emit::api;
@@ -101,17 +101,6 @@ impl Model {
         prefix: &str,
     ) -> Result<Model, Error> {
         let upper = prefix.to_ascii_uppercase();
-        for name in p
-            .arrays
-            .iter()
-            .map(|a| &a.name)
-            .chain(p.scalars.iter().map(|s| &s.name))
-            .chain(p.params.iter().map(|s| &s.name))
-            .chain(p.consts.iter().map(|s| &s.name))
-            .chain(p.functions.iter().map(|s| &s.name))
-        {
-            check_identifier(&c_name(name)).map_err(internal)?;
-        }
         let l = &p.layout;
         let array = |a: ArrayId| c_name(&p.arrays[a.0].name);
         let scalar = |s: ScalarId| c_name(&p.scalars[s.0].name);
@@ -142,10 +131,8 @@ impl Model {
             .consts
             .iter()
             .map(|c| {
-                let cols = c.rows.first().map_or(0, |r| r.len());
-                if c.rows.is_empty() || cols == 0 {
-                    return Err(internal(format!("constant `{}` is empty", c.name)));
-                }
+                // Rectangular and non-empty: Program::validate checked.
+                let cols = c.rows[0].len();
                 let rows = c
                     .rows
                     .iter()
@@ -166,31 +153,26 @@ impl Model {
                 })
             })
             .collect::<Result<Vec<_>, Error>>()?;
-        let field = |name: &str, doc: &str, dims: Vec<usize>| -> Result<Field, Error> {
-            if dims.contains(&0) {
-                return Err(internal(format!("`{name}` has a zero-length dimension")));
-            }
-            Ok(Field {
-                name: c_name(name),
-                doc: comment_text(doc),
-                dims,
-            })
+        let field = |name: &str, doc: &str, dims: Vec<usize>| Field {
+            name: c_name(name),
+            doc: comment_text(doc),
+            dims,
         };
         let params = p
             .params
             .iter()
             .map(|par| field(&par.name, &par.doc, param_dims(&par.shape)))
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Vec<_>>();
         let arrays = p
             .arrays
             .iter()
             .map(|a| field(&a.name, &a.doc, vec![a.stages, a.width]))
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Vec<_>>();
         let scalars = p
             .scalars
             .iter()
             .map(|s| field(&s.name, &s.doc, vec![]))
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Vec<_>>();
 
         let mut public_functions = Vec::new();
         let mut private_functions = Vec::new();
@@ -201,7 +183,7 @@ impl Model {
             let fc = FunctionC {
                 name: format!("{prefix}_{}", f.name),
                 doc: comment_text(&f.doc),
-                body: function_body(p, prefix, &f.body, false)?,
+                body: function_body(p, prefix, &f.body)?,
             };
             if f.public {
                 public_functions.push(fc);
@@ -217,11 +199,6 @@ impl Model {
             .map(|c| TargetC {
                 name: format!("{prefix}_{}", c.name),
             });
-        if let Some(c) = p.consts.iter().find(|c| c.name == "TARGET_MATRIX")
-            && (c.rows.len() != p.nx || c.rows[0].len() != p.nx + p.ny)
-        {
-            return Err(internal("TARGET_MATRIX is not NX x (NX + NY)".into()));
-        }
         Ok(Model {
             name: p.name.clone(),
             prefix: prefix.to_string(),
@@ -252,7 +229,7 @@ impl Model {
             private_functions,
             public_functions,
             solve_doc: comment_text(&solve.doc),
-            solve_body: function_body(p, prefix, &solve.body, true)?,
+            solve_body: function_body(p, prefix, &solve.body)?,
             layout: LayoutC {
                 x: array(l.x),
                 du: array(l.du),
