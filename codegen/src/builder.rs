@@ -10,11 +10,12 @@
 //! and in the crate: `include!(concat!(env!("OUT_DIR"), "/ardrone_axis.rs"));`,
 //! which defines `pub mod ardrone_axis`. The work is [`crate::pipeline`]'s.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use crate::describe::Options;
-use crate::error::Error;
-use crate::pipeline;
+use crate::error::{Error, SpecError};
+use crate::{pipeline, spec};
 
 /// Generates one Rust solver module per spec into `OUT_DIR`.
 #[derive(Debug, Clone, Default)]
@@ -47,8 +48,10 @@ impl Builder {
         self
     }
 
-    /// Validate every spec, then write `<name>.rs` for each. Emits
-    /// `cargo:rerun-if-changed` for each spec when run from a build script.
+    /// Validate every spec and print its module, then write `<name>.rs`
+    /// for each: nothing is written unless every spec is accepted and no two
+    /// have the same `name`. Emits `cargo:rerun-if-changed` for each spec
+    /// when run from a build script.
     pub fn generate(self) -> Result<Vec<PathBuf>, Error> {
         let out_dir = match self.out_dir {
             Some(d) => d,
@@ -56,17 +59,42 @@ impl Builder {
                 Error::Usage("OUT_DIR is not set: run from a build script or call out_dir()".into())
             })?),
         };
-        let mut written = Vec::new();
+        let mut modules: Vec<(PathBuf, String)> = Vec::new();
+        let mut named: HashMap<String, &Path> = HashMap::new();
         for spec in &self.specs {
             if std::env::var_os("CARGO").is_some() {
                 println!("cargo:rerun-if-changed={}", spec.display());
             }
             let accepted = pipeline::load(spec, self.options)?;
+            let name = &accepted.problem.name;
+            if let Some(first) = named.insert(name.clone(), spec) {
+                return Err(same_name(spec, first, name));
+            }
             let source = accepted.rust_module(&spec.display().to_string())?;
-            let path = out_dir.join(format!("{}.rs", accepted.problem.name));
+            modules.push((out_dir.join(format!("{name}.rs")), source));
+        }
+        let mut written = Vec::new();
+        for (path, source) in modules {
             std::fs::write(&path, source).map_err(Error::io(&path))?;
             written.push(path);
         }
         Ok(written)
     }
+}
+
+/// Two specs of one Builder named alike would write the same `<name>.rs`.
+fn same_name(spec: &Path, first: &Path, name: &str) -> Error {
+    let line_col = std::fs::read_to_string(spec)
+        .ok()
+        .and_then(|text| spec::lower::name_location(&text));
+    Error::Spec(SpecError {
+        file: spec.display().to_string(),
+        field: "name".into(),
+        line_col,
+        message: format!(
+            "{name:?} is the name of {} too, and both would be written to {name}.rs; \
+             expected a name no other spec of this Builder has",
+            first.display()
+        ),
+    })
 }

@@ -101,8 +101,7 @@ pub enum Error {
     #[error(transparent)]
     Singular(#[from] SingularError),
     /// The caller asked for what cannot be done: no `OUT_DIR` outside a
-    /// build script, a C prefix that is not an identifier, two specs of
-    /// one `Builder` with the same name.
+    /// build script, a C prefix that is not an identifier or is refused.
     #[error("{0}")]
     Usage(String),
     /// An external tool (`make`, `valgrind`) could not run or failed.

@@ -61,6 +61,13 @@ pub fn parse(text: &str, file: &str) -> Result<Problem, SpecError> {
     source.lower(&spec)
 }
 
+/// Line and column of the `name` value in valid spec text.
+pub fn name_location(text: &str) -> Option<(usize, usize)> {
+    let source = Source { text, file: "" };
+    let spec = source.deserialize().ok()?;
+    source.location(&spec.name.span())
+}
+
 /// Line and column of entry `index` of the weight `cost.<key>` (`q`, `qf` or
 /// `r`) in valid spec text: the diagonal entry, or the row of a full matrix.
 /// `None` when the weight is not written (`qf` defaults to `q`).
