@@ -118,14 +118,18 @@
 //! in 6 iterations and du(0) is at the saturation towards the band from the
 //! third. Warm starts near the previous solution do not meet this.
 //!
-//! # Convergence helper (tests only)
+//! # Convergence helper (the golden tests and the bench)
 //!
 //! [`converge`] is not the embedded algorithm: it follows the central path,
 //! starting at kappa = [`CONVERGE_KAPPA_START`] and lowering kappa tenfold
 //! per round (through the spec's kappa) down to a final value, each round
-//! run to a tiny residual or to the round-off floor (where the line search
-//! can no longer reduce it), with a longer but still bounded line search
-//! ([`CONVERGE_MAX_BACKTRACKS`]). The golden tests compare it with Clarabel.
+//! run to a tiny residual or to the round-off floor
+//! ([`ReferenceSolver::residual_floor`]), at most
+//! [`CONVERGE_MAX_ITERATIONS`] iterations, with a longer but still bounded
+//! line search ([`CONVERGE_MAX_BACKTRACKS`]). A capped line search does not
+//! end a round: only the tolerance or the floor counts as settled. The
+//! golden tests compare it with Clarabel; the bench's Clarabel rows are
+//! checked against it.
 
 use nalgebra::{DMatrix, DVector, DVectorView};
 
@@ -674,8 +678,10 @@ impl ReferenceSolver {
 
     /// Run Newton at the current kappa from the current point until the
     /// residual norm is at most `tolerance` or at the round-off floor
-    /// ([`ReferenceSolver::residual_floor`], times 10), an iteration cannot
-    /// reduce it any more (line search capped), or `max_iterations` are done.
+    /// ([`ReferenceSolver::residual_floor`], times 10), or `max_iterations`
+    /// are done. A capped line search is no reason to stop: from a cold
+    /// start the fraction-to-the-boundary step is capped and still makes
+    /// progress, and only the floor says the residual cannot fall further.
     pub fn converge_at(
         &mut self,
         qp: &StructuredQp,
@@ -686,7 +692,7 @@ impl ReferenceSolver {
             iterations: 0,
             residual: self.residuals(qp).norm(),
             reached: false,
-            stalled: false,
+            capped: 0,
         };
         let goal = |solver: &Self| tolerance.max(10.0 * solver.residual_floor(qp));
         while done.iterations < max_iterations {
@@ -696,10 +702,7 @@ impl ReferenceSolver {
             let info = self.iterate(qp);
             done.iterations += 1;
             done.residual = info.residual_after;
-            if info.capped {
-                done.stalled = true;
-                break;
-            }
+            done.capped += usize::from(info.capped);
         }
         done.reached = done.residual <= goal(self);
         done
@@ -742,7 +745,8 @@ impl ReferenceSolver {
 
     /// Continuation: converge at `from`, then at kappa lowered tenfold per
     /// round (the last round exactly at `to`). Returns whether every round
-    /// settled ([`Convergence::settled`]). Leaves kappa at `to`.
+    /// reached its tolerance or the round-off floor ([`Convergence::reached`]).
+    /// Leaves kappa at `to`.
     pub fn continuation(&mut self, qp: &StructuredQp, from: f64, to: f64) -> bool {
         let mut kappa = from;
         let mut settled = true;
@@ -750,7 +754,7 @@ impl ReferenceSolver {
             self.set_kappa(kappa);
             settled &= self
                 .converge_at(qp, CONVERGE_TOLERANCE, CONVERGE_MAX_ITERATIONS)
-                .settled();
+                .reached;
             if kappa <= to {
                 return settled;
             }
@@ -902,25 +906,19 @@ pub struct Convergence {
     pub iterations: usize,
     /// Residual norm at the end.
     pub residual: f64,
-    /// The residual norm reached the tolerance.
+    /// The residual norm reached the tolerance or the round-off floor: the
+    /// only way a round counts as settled (the iteration cap does not).
     pub reached: bool,
-    /// An iteration could not reduce the residual norm (line search capped).
-    pub stalled: bool,
+    /// Iterations whose line search hit its cap (they count, and do not stop the round).
+    pub capped: usize,
 }
 
-impl Convergence {
-    /// Ended by the tolerance or at the round-off floor, not by the iteration cap.
-    pub fn settled(&self) -> bool {
-        self.reached || self.stalled
-    }
-}
-
-/// A solver run to convergence (tests only; see the module docs).
+/// A solver run to convergence (the golden tests and the bench; see the module docs).
 #[derive(Debug, Clone)]
 pub struct Converged {
     pub solver: ReferenceSolver,
     pub status: Status,
-    /// Whether every round settled ([`Convergence::settled`]). Not a proof of
+    /// Whether every round settled ([`Convergence::reached`]). Not a proof of
     /// optimality: the golden tests compare the point with Clarabel's.
     pub converged: bool,
     /// The kappa of the last round.
@@ -1079,6 +1077,37 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Issue 13 item 10, as a new user tried it: the axis model with v just
+    /// inside its soft bound, setpoint 1 through eq. 10, p bounds +-2, from a
+    /// cold start. The continuation met capped line searches (fraction to the
+    /// boundary) and reported success at primal residual 0.46 and dual
+    /// residual 1.0e3. Success means the tolerance or the round-off floor.
+    #[test]
+    fn continuation_settles_only_at_the_tolerance_or_the_round_off_floor() {
+        let p = model("ardrone_axis");
+        let mut params = Params::zeros(&p);
+        params.x0 = DVector::from_vec(vec![0.178074, 0.499333, 0.004174, 0.060854]);
+        let setpoint = DVector::from_element(1, 1.0);
+        params.target = crate::instance::target::target_state(&p, &setpoint, &params.w);
+        params.bounds = vec![-2.0, 2.0];
+        let qp = StructuredQp::new(&p, &params);
+        let mut solver = ReferenceSolver::new(&p);
+        solver.reset();
+        solver.start(&params);
+        let settled = solver.continuation(&qp, 0.01, 1e-8);
+        let residual = solver.residuals(&qp).norm();
+        let goal = CONVERGE_TOLERANCE.max(10.0 * solver.residual_floor(&qp));
+        let status = solver.status(&qp);
+        assert!(
+            !settled || residual <= goal,
+            "reported settled at residual {residual:.3e} (goal {goal:.3e}): {status:?}"
+        );
+        assert!(
+            settled,
+            "did not settle: residual {residual:.3e}, goal {goal:.3e}"
+        );
     }
 
     #[test]
