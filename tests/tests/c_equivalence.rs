@@ -268,8 +268,8 @@ fn cmake_builds_the_library_and_the_example() {
 #[test]
 fn callgrind_counts_the_instructions_of_one_solve() {
     use fastmpc_codegen::emit::c::{self, tools};
-    if !tools::valgrind_available() {
-        println!("valgrind not found: skipping the instruction count");
+    // Fails under CI=true when valgrind is missing (a skip would pass).
+    if !require("valgrind", "the instruction count") {
         return;
     }
     let dir = scratch("callgrind");

@@ -32,17 +32,29 @@ fn axis_snapshot_is_fresh() {
     );
 }
 
-/// The generated crate compiles exactly the snapshot's text for this model.
+/// The generated crate compiles exactly what the generator prints now, for
+/// every shipped model (with the source name its build.rs passes), so with
+/// `axis_snapshot_is_fresh` the crate compiles the snapshot's text.
 #[test]
 fn generated_crate_uses_the_same_generator() {
-    let text = axis_module();
-    // Constants the crate exposes are the ones printed in the text.
-    let flops = format!(
-        "pub const FLOPS_PER_SOLVE: usize = {};",
-        fastmpc_generated::ardrone_axis::FLOPS_PER_SOLVE
-    );
-    assert!(
-        text.contains(&flops),
-        "the generated crate and the generator disagree on {flops}"
-    );
+    use fastmpc_generated::sources;
+    for (name, compiled) in [
+        ("ardrone_axis", sources::ARDRONE_AXIS),
+        ("ardrone_planar", sources::ARDRONE_PLANAR),
+        ("masses", sources::MASSES),
+    ] {
+        let now = pipeline::load(model_path(name), Default::default())
+            .and_then(|model| model.rust_module(&format!("models/{name}.toml")))
+            .expect("generates");
+        if compiled != now {
+            let line = compiled
+                .lines()
+                .zip(now.lines())
+                .position(|(a, b)| a != b)
+                .map_or_else(|| "the end".to_string(), |i| format!("line {}", i + 1));
+            panic!(
+                "fastmpc-generated compiled another {name} module than the generator prints now (first difference at {line})"
+            );
+        }
+    }
 }
