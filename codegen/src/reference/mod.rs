@@ -1,7 +1,7 @@
 //! The reference Fast MPC solver: run-time sizes (nalgebra), dense. It is
 //! the yardstick every generated solver must match to 1e-12, iteration by
 //! iteration, so the algorithm is pinned down here exactly, down to the order
-//! of operations ([`newton`]): the multipliers inherit the conditioning of Y
+//! of operations (`reference/newton.rs`): the multipliers inherit the conditioning of Y
 //! (barrier curvatures up to 1e6 next to 2R = 1), and two solvers that sum in
 //! different orders differ in nu by up to ~1e-11. The solver description
 //! (`crate::describe`) follows the same text; what it adds (sparsity,
@@ -68,7 +68,7 @@
 //! 2. decrease (only when step > 0): `for j in 0..M { if ||r(z + step dz,
 //!    s + step ds, nu + step dnu)||^2 <= (1 - alpha step)^2 ||r(z, s, nu)||^2 { ok;
 //!    break } step *= beta }`, the residual along the step formed from the
-//!    carried pieces ([`newton`]); if not ok, the iteration is capped, and the
+//!    carried pieces (`reference/newton.rs`); if not ok, the iteration is capped, and the
 //!    step the loop leaves (beta^M times the step phase 2 started from; never
 //!    tested itself, still feasible when the current point is) is taken anyway.
 //!

@@ -1,5 +1,5 @@
 //! The problem spec and its validation: the TOML file as written
-//! ([`file`]), its checks and lowering ([`lower`]) into the validated
+//! ([`file`][mod@file]), its checks and lowering ([`lower`]) into the validated
 //! [`Problem`] ([`problem`]), with the model's discretisation, input-rate
 //! augmentation and axis stacking ([`model`]), and the names a spec may
 //! not take ([`names`]).

@@ -1,6 +1,6 @@
 //! What the control loop needs from an MPC solver, whoever implements it
-//! (the generated modules through [`generated_axis_mpc!`] and
-//! [`generated_planar_mpc!`], or an adapter around the reference solver).
+//! (the generated modules through [`generated_axis_mpc!`](crate::generated_axis_mpc) and
+//! [`generated_planar_mpc!`](crate::generated_planar_mpc), or an adapter around the reference solver).
 //!
 //! Sizes are const generics so the loop stays allocation-free: `NX` states,
 //! `NU` decisions (input changes), `NY` outputs (positions), horizon `H`.
@@ -133,7 +133,7 @@ macro_rules! generated_axis_mpc {
     };
 }
 
-/// Wraps a generated planar module (as [`generated_axis_mpc!`], with the
+/// Wraps a generated planar module (as [`generated_axis_mpc!`](crate::generated_axis_mpc), with the
 /// fields `polytope0_a` and `polytope0_b` instead of the position bounds)
 /// in a new type `$name` implementing [`PlanarMpc`].
 ///
