@@ -38,7 +38,7 @@ impl Machine {
     /// Run function `f` of `p`, the program this machine was made for, with
     /// `iterations` Newton iterations where the program asks for them.
     pub fn run(&mut self, p: &Program, f: FunctionId, params: &ParamValues, iterations: usize) {
-        let mut temps = vec![0.0; 1 + max_temp(&p.function(f).body, p) as usize];
+        let mut temps = vec![0.0; 1 + max_temp(&p.function(f).body) as usize];
         let mut loops = Vec::new();
         self.exec(
             p,
@@ -131,7 +131,7 @@ impl Machine {
                 }
                 Stmt::Break => return Flow::Break,
                 Stmt::Call(f) => {
-                    let mut inner = vec![0.0; 1 + max_temp(&p.function(*f).body, p) as usize];
+                    let mut inner = vec![0.0; 1 + max_temp(&p.function(*f).body) as usize];
                     let mut inner_loops = Vec::new();
                     self.exec(
                         p,
@@ -213,17 +213,16 @@ fn stage(s: StageIndex, loops: &[(LoopId, usize)]) -> usize {
     }
 }
 
-fn max_temp(body: &[Stmt], p: &Program) -> u32 {
-    let _ = p;
+fn max_temp(body: &[Stmt]) -> u32 {
     body.iter()
         .map(|s| match s {
             Stmt::Let(t, _) => *t,
             Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
-                max_temp(body, p)
+                max_temp(body)
             }
             Stmt::If {
                 then, otherwise, ..
-            } => max_temp(then, p).max(max_temp(otherwise, p)),
+            } => max_temp(then).max(max_temp(otherwise)),
             _ => 0,
         })
         .max()

@@ -855,7 +855,7 @@ impl Desc<'_> {
         let (fs, fi, ff) = (FunctionId(0), FunctionId(1), FunctionId(2));
         // solve = start, the Newton iterations, finish
         self.t.call(fs);
-        let max = 100;
+        let max = crate::spec::problem::MAX_ITERATIONS;
         self.t.repeat(Count::Iterations { max }, |t| t.call(fi));
         self.t.call(ff);
         functions.push(Function {
@@ -1087,7 +1087,7 @@ impl Desc<'_> {
         });
         Function {
             name: "start".into(),
-            doc: "Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (reference.rs, ALGORITHM.md section 2).".into(),
+            doc: "Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (as fastmpc_codegen::reference::ReferenceSolver::start).".into(),
             body: self.t.take_body(),
             public: true,
         }
@@ -1613,7 +1613,7 @@ impl Desc<'_> {
         });
         Function {
             name: "iterate".into(),
-            doc: "One infeasible-start Newton iteration with the bounded line search (ALGORITHM.md sections 2-3).".into(),
+            doc: "One infeasible-start Newton iteration with the bounded line search (as fastmpc_codegen::reference::ReferenceSolver::iterate).".into(),
             body: self.t.take_body(),
             public: true,
         }

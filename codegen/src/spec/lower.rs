@@ -25,8 +25,8 @@ use crate::spec::file::{
 use crate::spec::model::{block_diag, input_rate, stack_axes, zero_order_hold};
 use crate::spec::names;
 use crate::spec::problem::{
-    BoundSlot, DiscreteModel, PolytopeGroup, Problem, RowTemplate, Settings, Softness, StageSet,
-    TerminalRow, Value, Var,
+    BoundSlot, DiscreteModel, MAX_ITERATIONS, PolytopeGroup, Problem, RowTemplate, Settings,
+    Softness, StageSet, TerminalRow, Value, Var,
 };
 
 /// Longest horizon accepted.
@@ -37,7 +37,6 @@ const MAX_AXES: usize = 16;
 const MAX_VARIABLES: usize = 256;
 /// Most rows of one polytope group per stage.
 const MAX_POLYTOPE_ROWS: usize = 100;
-const MAX_ITERATIONS: usize = 100;
 const MAX_BACKTRACKS: usize = 200;
 /// Zero-order hold: `||A dt||` and `||B dt||` (induced 1-norms) at most
 /// these, so `exp([A B; 0 0] dt)` stays finite and its scaling and squaring short.

@@ -9,6 +9,10 @@
 
 use nalgebra::{DMatrix, DVector};
 
+/// Most Newton iterations of one solve: the spec's `solver.iterations` at
+/// most, and the cap of the emitted `solve_with_iterations`.
+pub const MAX_ITERATIONS: usize = 100;
+
 /// Solver settings (ALGORITHM.md section 2).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Settings {

@@ -356,7 +356,7 @@ ardrone_axis_status ardrone_axis_solve_iterations(ardrone_axis_workspace *ws, co
     return ardrone_axis_last_status(ws);
 }
 
-/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (reference.rs, ALGORITHM.md section 2). */
+/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (as fastmpc_codegen::reference::ReferenceSolver::start). */
 void ardrone_axis_start(ardrone_axis_workspace *ws, const ardrone_axis_params *p)
 {
     /* x(0) = x0 */
@@ -1019,7 +1019,7 @@ void ardrone_axis_start(ardrone_axis_workspace *ws, const ardrone_axis_params *p
     }
 }
 
-/* One infeasible-start Newton iteration with the bounded line search (ALGORITHM.md sections 2-3). */
+/* One infeasible-start Newton iteration with the bounded line search (as fastmpc_codegen::reference::ReferenceSolver::iterate). */
 void ardrone_axis_iterate(ardrone_axis_workspace *ws, const ardrone_axis_params *p)
 {
     (void)p;

@@ -433,7 +433,7 @@ ardrone_planar_status ardrone_planar_solve_iterations(ardrone_planar_workspace *
     return ardrone_planar_last_status(ws);
 }
 
-/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (reference.rs, ALGORITHM.md section 2). */
+/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (as fastmpc_codegen::reference::ReferenceSolver::start). */
 void ardrone_planar_start(ardrone_planar_workspace *ws, const ardrone_planar_params *p)
 {
     /* x(0) = x0 */
@@ -1775,7 +1775,7 @@ void ardrone_planar_start(ardrone_planar_workspace *ws, const ardrone_planar_par
     }
 }
 
-/* One infeasible-start Newton iteration with the bounded line search (ALGORITHM.md sections 2-3). */
+/* One infeasible-start Newton iteration with the bounded line search (as fastmpc_codegen::reference::ReferenceSolver::iterate). */
 void ardrone_planar_iterate(ardrone_planar_workspace *ws, const ardrone_planar_params *p)
 {
     /* soft rows eliminated, Phi_k = L D L', the stage's pieces of Y and beta: stage 0 */

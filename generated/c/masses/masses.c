@@ -291,7 +291,7 @@ masses_status masses_solve_iterations(masses_workspace *ws, const masses_params 
     return masses_last_status(ws);
 }
 
-/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (reference.rs, ALGORITHM.md section 2). */
+/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (as fastmpc_codegen::reference::ReferenceSolver::start). */
 void masses_start(masses_workspace *ws, const masses_params *p)
 {
     /* x(0) = x0 */
@@ -3154,7 +3154,7 @@ void masses_start(masses_workspace *ws, const masses_params *p)
     }
 }
 
-/* One infeasible-start Newton iteration with the bounded line search (ALGORITHM.md sections 2-3). */
+/* One infeasible-start Newton iteration with the bounded line search (as fastmpc_codegen::reference::ReferenceSolver::iterate). */
 void masses_iterate(masses_workspace *ws, const masses_params *p)
 {
     (void)p;

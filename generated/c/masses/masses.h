@@ -19,7 +19,8 @@
  *     masses_first_input(&ws, du0);
  *
  * The workspace keeps the solution, so the next solve is warm-started from
- * it (shifted by one stage). Equations refer to ALGORITHM.md.
+ * it (shifted by one stage). Equation numbers are Greatwood and Richards'
+ * (AIAA GNC 2013), as in fastmpc's README ("The problem spec").
  */
 #ifndef MASSES_H
 #define MASSES_H
@@ -240,9 +241,9 @@ masses_status masses_solve_iterations(masses_workspace *ws, const masses_params 
  * Step by step (masses_solve_iterations is start, `iterations` times
  * iterate, finish), for testing and for spreading a solve over time slots.
  */
-/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (reference.rs, ALGORITHM.md section 2). */
+/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (as fastmpc_codegen::reference::ReferenceSolver::start). */
 void masses_start(masses_workspace *ws, const masses_params *p);
-/* One infeasible-start Newton iteration with the bounded line search (ALGORITHM.md sections 2-3). */
+/* One infeasible-start Newton iteration with the bounded line search (as fastmpc_codegen::reference::ReferenceSolver::iterate). */
 void masses_iterate(masses_workspace *ws, const masses_params *p);
 /* The status of a solve: residual norms at the returned point and whether it is finite. */
 void masses_finish(masses_workspace *ws, const masses_params *p);
