@@ -14,12 +14,13 @@ fn axis_text() -> String {
     std::fs::read_to_string(path).expect("the shipped axis spec")
 }
 
-/// A fresh folder of this test run.
-fn scratch(tag: &str) -> PathBuf {
+/// A fresh folder of this test run and an empty output folder in it.
+fn scratch(tag: &str) -> (PathBuf, PathBuf) {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("builder-{tag}"));
     let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("create a scratch folder");
-    dir
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).expect("create a scratch folder");
+    (dir, out)
 }
 
 fn write(dir: &Path, file: &str, text: &str) -> PathBuf {
@@ -42,86 +43,78 @@ fn files_in(dir: &Path) -> Vec<String> {
     names
 }
 
-#[test]
-fn two_specs_with_one_name_are_refused_before_anything_is_written() {
-    let dir = scratch("same-name");
-    let out = dir.join("out");
-    std::fs::create_dir_all(&out).unwrap();
+/// The shipped axis spec and a copy with `name` and `horizon` replaced, both
+/// given to one Builder writing into a fresh folder: (the folder, the two
+/// spec paths, the Builder's result).
+fn generate_two(tag: &str, name: &str, horizon: &str) -> Two {
+    let (dir, out) = scratch(tag);
     let axis = axis_text();
     let first = write(&dir, "first.toml", &axis);
-    // Another horizon, the same name: both would be `ardrone_axis.rs`.
-    let second = write(
-        &dir,
-        "second.toml",
-        &axis.replace("horizon = 20", "horizon = 10"),
-    );
-    let e = Builder::new()
+    let edited = axis
+        .replace("name = \"ardrone_axis\"", &format!("name = \"{name}\""))
+        .replace("horizon = 20", &format!("horizon = {horizon}"));
+    let second = write(&dir, "second.toml", &edited);
+    let result = Builder::new()
         .spec(&first)
         .spec(&second)
         .out_dir(&out)
-        .generate()
-        .expect_err("two specs named ardrone_axis");
+        .generate();
+    Two {
+        out,
+        first,
+        second,
+        line_of_name: 1 + axis
+            .lines()
+            .position(|l| l.starts_with("name = "))
+            .expect("a name line"),
+        result,
+    }
+}
+
+struct Two {
+    out: PathBuf,
+    first: PathBuf,
+    second: PathBuf,
+    line_of_name: usize,
+    result: Result<Vec<PathBuf>, fastmpc_codegen::Error>,
+}
+
+#[test]
+fn two_specs_with_one_name_are_refused_before_anything_is_written() {
+    // Another horizon, the same name: both would be `ardrone_axis.rs`.
+    let two = generate_two("same-name", "ardrone_axis", "10");
+    let e = two.result.expect_err("two specs named ardrone_axis");
     let shown = e.to_string();
-    let line = 1 + axis
-        .lines()
-        .position(|l| l.starts_with("name = "))
-        .expect("a name line");
+    let at = format!(
+        "{}:{}:8: field `name`: ",
+        two.second.display(),
+        two.line_of_name
+    );
     assert!(
         matches!(e, fastmpc_codegen::Error::Spec(_))
-            && shown.starts_with(&format!("{}:{line}:8: field `name`: ", second.display()))
-            && shown.contains(&first.display().to_string()),
+            && shown.starts_with(&at)
+            && shown.contains(&two.first.display().to_string()),
         "{shown}"
     );
-    assert_eq!(files_in(&out), Vec::<String>::new(), "{shown}");
+    assert_eq!(files_in(&two.out), Vec::<String>::new(), "{shown}");
 }
 
 #[test]
 fn a_bad_spec_after_a_good_one_leaves_nothing_written() {
-    let dir = scratch("validate-first");
-    let out = dir.join("out");
-    std::fs::create_dir_all(&out).unwrap();
-    let axis = axis_text();
-    let good = write(&dir, "good.toml", &axis);
-    let bad = write(
-        &dir,
-        "bad.toml",
-        &axis
-            .replace("name = \"ardrone_axis\"", "name = \"other\"")
-            .replace("horizon = 20", "horizon = 0"),
-    );
-    let e = Builder::new()
-        .spec(&good)
-        .spec(&bad)
-        .out_dir(&out)
-        .generate()
-        .expect_err("the second spec is bad");
+    let two = generate_two("validate-first", "other", "0");
+    let e = two.result.expect_err("the second spec is bad");
     assert!(e.to_string().contains("field `horizon`"), "{e}");
-    assert_eq!(files_in(&out), Vec::<String>::new(), "{e}");
+    assert_eq!(files_in(&two.out), Vec::<String>::new(), "{e}");
 }
 
 #[test]
 fn distinct_specs_are_all_written() {
-    let dir = scratch("distinct");
-    let out = dir.join("out");
-    std::fs::create_dir_all(&out).unwrap();
-    let axis = axis_text();
-    let a = write(&dir, "a.toml", &axis);
-    let b = write(
-        &dir,
-        "b.toml",
-        &axis
-            .replace("name = \"ardrone_axis\"", "name = \"axis_short\"")
-            .replace("horizon = 20", "horizon = 5"),
-    );
-    let written = Builder::new()
-        .spec(&a)
-        .spec(&b)
-        .out_dir(&out)
-        .generate()
-        .expect("two distinct specs");
+    let two = generate_two("distinct", "axis_short", "5");
+    let written = two.result.expect("two distinct specs");
+    let out = &two.out;
     assert_eq!(
         written,
         vec![out.join("ardrone_axis.rs"), out.join("axis_short.rs")]
     );
-    assert_eq!(files_in(&out), ["ardrone_axis.rs", "axis_short.rs"]);
+    assert_eq!(files_in(out), ["ardrone_axis.rs", "axis_short.rs"]);
 }

@@ -50,6 +50,18 @@ fn edited_iterate(model: &Accepted, edit: impl FnOnce(&mut Vec<Stmt>)) -> Progra
     p
 }
 
+/// `x[0][col] = value`: a statement to push into a body.
+fn store_x0(model: &Accepted, col: usize, value: Atom) -> Stmt {
+    Stmt::Store(
+        Place {
+            array: model.program.layout.x,
+            stage: StageIndex::Fixed(0),
+            col,
+        },
+        value,
+    )
+}
+
 /// Every consumer refuses `bad`, each with an error that says `says`.
 fn refused_by_all(model: &Accepted, bad: &Program, says: &str) {
     let rust = rust::emit_module(bad, "bad.toml")
@@ -131,18 +143,9 @@ fn an_array_out_of_range_is_refused() {
 #[test]
 fn a_column_past_the_array_is_refused() {
     let model = axis();
-    let x = model.program.layout.x;
-    let width = model.program.arrays[x.0].width;
-    let bad = edited_iterate(&model, |body| {
-        body.push(Stmt::Store(
-            Place {
-                array: x,
-                stage: StageIndex::Fixed(0),
-                col: width,
-            },
-            Atom::Num(1.0),
-        ))
-    });
+    let width = model.program.arrays[model.program.layout.x.0].width;
+    let store = store_x0(&model, width, Atom::Num(1.0));
+    let bad = edited_iterate(&model, |body| body.push(store));
     refused_by_all(&model, &bad, "is outside its");
 }
 
@@ -169,20 +172,8 @@ fn a_loop_variable_out_of_scope_is_refused() {
 #[test]
 fn a_temporary_read_before_it_is_defined_is_refused() {
     let model = axis();
-    let x = model.program.layout.x;
-    let bad = edited_iterate(&model, |body| {
-        body.insert(
-            0,
-            Stmt::Store(
-                Place {
-                    array: x,
-                    stage: StageIndex::Fixed(0),
-                    col: 0,
-                },
-                Atom::Temp(999_999),
-            ),
-        )
-    });
+    let store = store_x0(&model, 0, Atom::Temp(999_999));
+    let bad = edited_iterate(&model, |body| body.insert(0, store));
     refused_by_all(&model, &bad, "t999999 is read before it is defined");
 }
 
@@ -214,16 +205,7 @@ fn a_call_cycle_is_refused() {
 #[test]
 fn a_constant_that_is_not_finite_is_refused() {
     let model = axis();
-    let x = model.program.layout.x;
-    let bad = edited_iterate(&model, |body| {
-        body.push(Stmt::Store(
-            Place {
-                array: x,
-                stage: StageIndex::Fixed(0),
-                col: 0,
-            },
-            Atom::Num(f64::NAN),
-        ))
-    });
+    let store = store_x0(&model, 0, Atom::Num(f64::NAN));
+    let bad = edited_iterate(&model, |body| body.push(store));
     refused_by_all(&model, &bad, "the constant NaN is not finite");
 }

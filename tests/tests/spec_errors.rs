@@ -358,13 +358,18 @@ fn name_is_a_c99_to_c23_keyword() {
         "noreturn",
         "xor",
     ] {
-        check(
-            &edited("name = \"axis\"", &format!("name = \"{name}\"")),
-            "name",
-            Some((1, 8, &format!("\"{name}\""))),
-            "C keyword; expected another name",
-        );
+        check_name(name, "C keyword; expected another name");
     }
+}
+
+/// The base named `name` is refused at its `name` with a message that says `says`.
+fn check_name(name: &str, says: &str) {
+    check(
+        &edited("name = \"axis\"", &format!("name = \"{name}\"")),
+        "name",
+        Some((1, 8, &format!("\"{name}\""))),
+        says,
+    );
 }
 
 /// A spec named like a C standard header would shadow it (the emitted folder
@@ -382,10 +387,8 @@ fn name_the_emitted_code_uses_itself() {
         "libm",
         "core",
     ] {
-        check(
-            &edited("name = \"axis\"", &format!("name = \"{name}\"")),
-            "name",
-            Some((1, 8, &format!("\"{name}\""))),
+        check_name(
+            name,
             &format!("\"{name}\" is a name the emitted code uses itself"),
         );
     }
