@@ -2,6 +2,8 @@
 //! helpers: the shipped models, seeded random instances, Clarabel on the flat
 //! QP, and a dense Newton step to check the structured one against.
 
+pub mod c;
+
 use std::path::PathBuf;
 
 use fastmpc_codegen::instance::clarabel_qp::clarabel::solver::{
@@ -15,8 +17,14 @@ use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// The models shipped in `generated/models/`.
-pub const MODELS: [&str; 3] = ["ardrone_axis", "ardrone_planar", "masses"];
+/// The models shipped in `generated/models/` (`shipped_models` checks the list).
+pub const MODELS: [&str; 5] = [
+    "ardrone_axis",
+    "ardrone_planar",
+    "crazyflie",
+    "crazyflie_t20",
+    "masses",
+];
 
 /// `generated/models/` of this workspace.
 pub fn models_dir() -> PathBuf {
@@ -28,9 +36,11 @@ pub fn model_path(name: &str) -> PathBuf {
     models_dir().join(format!("{name}.toml"))
 }
 
-/// Load a shipped model; panics with the spec error (a test failure).
+/// Load a shipped model as every doorway accepts it (validated and
+/// described, so `solver.factorization = "auto"` is resolved to the one the
+/// generated solver uses); panics with the error (a test failure).
 pub fn load_model(name: &str) -> Problem {
-    fastmpc_codegen::load(model_path(name)).unwrap_or_else(|e| panic!("{e}"))
+    fastmpc_codegen::pipeline::load_problem(model_path(name)).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// A seeded generator, the same on every machine.

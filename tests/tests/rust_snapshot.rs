@@ -37,14 +37,19 @@ fn axis_snapshot_is_fresh() {
 /// `axis_snapshot_is_fresh` the crate compiles the snapshot's text.
 #[test]
 fn generated_crate_uses_the_same_generator() {
-    use fastmpc_generated::sources;
-    for (name, compiled) in [
-        ("ardrone_axis", sources::ARDRONE_AXIS),
-        ("ardrone_planar", sources::ARDRONE_PLANAR),
-        ("masses", sources::MASSES),
-    ] {
-        let now = pipeline::load(model_path(name), Default::default())
-            .and_then(|model| model.rust_module(&format!("models/{name}.toml")))
+    let generated = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../generated");
+    let shipped = std::fs::read_dir(generated.join("models"))
+        .expect("generated/models")
+        .filter(|e| {
+            e.as_ref()
+                .is_ok_and(|e| e.path().extension().is_some_and(|x| x == "toml"))
+        })
+        .count();
+    let modules = fastmpc_generated::sources::MODULES;
+    assert_eq!(modules.len(), shipped, "one module per shipped spec");
+    for &(spec, compiled) in modules {
+        let now = pipeline::load(generated.join(spec), Default::default())
+            .and_then(|model| model.rust_module(spec))
             .expect("generates");
         if compiled != now {
             let line = compiled
@@ -53,7 +58,7 @@ fn generated_crate_uses_the_same_generator() {
                 .position(|(a, b)| a != b)
                 .map_or_else(|| "the end".to_string(), |i| format!("line {}", i + 1));
             panic!(
-                "fastmpc-generated compiled another {name} module than the generator prints now (first difference at {line})"
+                "fastmpc-generated compiled another module for {spec} than the generator prints now (first difference at {line})"
             );
         }
     }

@@ -12,5 +12,5 @@ pub mod trace;
 pub mod validate;
 
 pub use ir::Program;
-pub use solver::{Options, Singular, describe};
+pub use solver::{DescribeError, MAX_PASSES, Options, Singular, describe, describe_with};
 pub use validate::Invalid;

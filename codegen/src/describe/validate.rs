@@ -170,6 +170,8 @@ impl Program {
             l.status_start,
             l.status_capped,
             l.status_finite,
+            l.status_factored,
+            l.status_code,
             l.status_iterations,
         ] {
             if s.0 >= self.scalars.len() {
@@ -180,12 +182,14 @@ impl Program {
                 ));
             }
         }
-        let functions = [l.solve, l.start, l.iterate, l.finish];
+        let functions = [l.solve, l.check, l.start, l.iterate, l.finish];
         if functions.iter().any(|f| f.0 >= self.functions.len()) {
             return invalid("the layout names a function that does not exist".into());
         }
         if functions.iter().collect::<HashSet<_>>().len() != functions.len() {
-            return invalid("solve, start, iterate and finish are not four functions".into());
+            return invalid(
+                "solve, check, start, iterate and finish are not five functions".into(),
+            );
         }
         if l.soft_rows.len() != self.horizon + 1 {
             return invalid(format!(
