@@ -1,4 +1,5 @@
-//! `fastmpc`: fly the simulated quadrotor (`fly`). Each subcommand is one
+//! `fastmpc`: fly the simulated quadrotor (`fly`), sweep random fields
+//! (`sweep`), time the solvers (`bench`). Each subcommand is one
 //! variant of [`Command`] and one module under `commands/`.
 
 use std::process::ExitCode;
@@ -7,6 +8,7 @@ use clap::{Parser, Subcommand};
 
 mod commands {
     pub mod fly;
+    pub mod sweep;
 }
 
 #[derive(Debug, Parser)]
@@ -24,12 +26,15 @@ struct Cli {
 enum Command {
     /// Fly a scenario with the paper's convexifiers; print a table (or JSON) and write plots.
     Fly(commands::fly::FlyArgs),
+    /// Fly many seeded random fields with and without the route planner; print the summary.
+    Sweep(commands::sweep::SweepArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Fly(args) => commands::fly::run(&args),
+        Command::Sweep(args) => commands::sweep::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -10,10 +10,14 @@
 //!    on the other axis. The result's interior meets no obstacle: an obstacle
 //!    not separated in x (it straddles `r_x`) is separated in y, unless the
 //!    vehicle is inside it.
-//! 2. **Vehicle inside an inflated obstacle** (the paper does not say): the
-//!    construction starts from the nearest point of that obstacle's boundary
-//!    instead, so the rectangle stays obstacle-free and the soft position
-//!    bounds pull the vehicle out.
+//! 2. **Vehicle inside an inflated obstacle or outside the arena** (the
+//!    paper does not say): the construction starts from the nearest point
+//!    that is in the arena and outside every obstacle instead
+//!    ([`crate::geometry::nearest_free_point`]: overlapping obstacles and
+//!    walls included), so the rectangle stays obstacle-free, its sides stay
+//!    in order (`min <= max`), and the soft position bounds pull the vehicle
+//!    out. When no point is free the rectangle is that clamped position
+//!    alone and the setpoint is it: the vehicle holds still.
 //! 3. **Expansion towards the destination.** The primary axis is the one
 //!    along which `|target - r|` is larger (x on a tie); in the loop, the
 //!    previous step's expansion axis stays primary until the other axis's
@@ -27,10 +31,19 @@
 //!    rectangle's range on that axis, or the side cannot move by more than
 //!    [`MIN_EXPANSION`]. Then the other axis is tried the same way; if
 //!    neither moves, there is no expansion. One expansion at most.
+//!    **A target next to a side** (the paper does not say; off unless
+//!    [`OrthogonalConvexifier::with_side_room`] sets it, as flights with the
+//!    route planner do): when nothing expanded because the target already
+//!    lies within the rectangle, but within `side_room` of a side, the
+//!    nearest such side that can move is moved out the same way. Otherwise a side set by an obstacle far along
+//!    the other axis (eq. 2-5 count it whatever its extent) holds the
+//!    target against the soft bound, whose barrier keeps the vehicle
+//!    centimetres short of it, for good.
 //! 4. **Setpoint.** The target if it is inside the (expanded) rectangle, else
 //!    the rectangle's nearest point to it (the target clamped to it).
 
-use crate::geometry::{Rect, Vec2};
+use crate::config::{ConfigError, check};
+use crate::geometry::{ConvexObstacles, Rect, Vec2, nearest_free_point};
 
 /// How much further the target must be along the other axis before the
 /// primary axis changes from the previous step's expansion axis (m).
@@ -38,6 +51,9 @@ pub const AXIS_HYSTERESIS: f64 = 0.1;
 
 /// Smallest outward move of a side that counts as an expansion (m).
 pub const MIN_EXPANSION: f64 = 1e-6;
+
+/// The `side_room` flights with the route planner use (m, step 3).
+pub const SIDE_ROOM: f64 = 0.15;
 
 /// Which axis the rectangle was expanded along.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -62,13 +78,40 @@ pub struct OperatingRectangle {
 /// Builds [`OperatingRectangle`]s inside an arena.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OrthogonalConvexifier {
-    /// The flyable area (already shrunk by the margin).
-    pub arena: Rect,
+    arena: Rect,
+    side_room: f64,
 }
 
 impl OrthogonalConvexifier {
-    pub fn new(arena: Rect) -> Self {
-        OrthogonalConvexifier { arena }
+    /// `arena` is the flyable area (already shrunk by the margin): finite,
+    /// with `min` below `max` on both axes.
+    pub fn new(arena: Rect) -> Result<Self, ConfigError> {
+        check(
+            arena.is_valid() && arena.min.x < arena.max.x && arena.min.y < arena.max.y,
+            "OrthogonalConvexifier.arena",
+            "finite corners with min below max on both axes",
+        )?;
+        Ok(OrthogonalConvexifier {
+            arena,
+            side_room: 0.0,
+        })
+    }
+
+    /// Move a side out when the target lies within `side_room` of it inside
+    /// the rectangle (step 3); 0, the default, is the paper's rule. A value
+    /// that is not finite or is negative counts as 0.
+    pub fn with_side_room(mut self, side_room: f64) -> Self {
+        self.side_room = if side_room.is_finite() && side_room > 0.0 {
+            side_room
+        } else {
+            0.0
+        };
+        self
+    }
+
+    /// The flyable area.
+    pub fn arena(&self) -> Rect {
+        self.arena
     }
 
     /// The operating rectangle for a vehicle at `position` heading for
@@ -88,6 +131,16 @@ impl OrthogonalConvexifier {
         previous: Expansion,
     ) -> OperatingRectangle {
         let r = self.reference_point(position, obstacles);
+        if obstacles.any_contains(r, 0.0) {
+            // No free point: hold still (step 2).
+            let here = Rect::new(r, r);
+            return OperatingRectangle {
+                rect: here,
+                initial: here,
+                expansion: Expansion::None,
+                setpoint: r,
+            };
+        }
         let initial = self.initial(r, obstacles);
         let (dx, dy) = ((target.x - r.x).abs(), (target.y - r.y).abs());
         let primary = match previous {
@@ -98,45 +151,60 @@ impl OrthogonalConvexifier {
         };
         let mut rect = initial;
         let mut expansion = Expansion::None;
-        for axis in [primary, 1 - primary] {
-            if let Some(expanded) = self.expand(&initial, axis, target, obstacles) {
-                rect = expanded;
-                expansion = if axis == 0 {
-                    Expansion::X
-                } else {
-                    Expansion::Y
-                };
-                break;
-            }
+        let axes = [primary, 1 - primary];
+        let towards = axes.into_iter().find_map(|axis| {
+            let t = target.get(axis);
+            let outward = if t > initial.max_along(axis) {
+                true
+            } else if t < initial.min_along(axis) {
+                false
+            } else {
+                return None;
+            };
+            Some(axis).zip(self.push_side(&initial, axis, outward, obstacles))
+        });
+        let beside = || {
+            // The sides within `side_room` of the target, nearest first.
+            let t = target;
+            let mut sides = [
+                (initial.max.x - t.x, 0, true),
+                (t.x - initial.min.x, 0, false),
+                (initial.max.y - t.y, 1, true),
+                (t.y - initial.min.y, 1, false),
+            ];
+            sides.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            sides
+                .into_iter()
+                .filter(|(gap, _, _)| *gap >= 0.0 && *gap < self.side_room)
+                .find_map(|(_, axis, outward)| {
+                    Some(axis).zip(self.push_side(&initial, axis, outward, obstacles))
+                })
+        };
+        if let Some((axis, expanded)) = towards.or_else(beside) {
+            rect = expanded;
+            expansion = if axis == 0 {
+                Expansion::X
+            } else {
+                Expansion::Y
+            };
         }
         OperatingRectangle {
             rect,
             initial,
             expansion,
-            setpoint: rect.clamp(target),
+            setpoint: rect.nearest_point(target),
         }
     }
 
-    /// `position`, or the nearest boundary point of the first inflated
-    /// obstacle that contains it (step 2 above).
+    /// `position`, or the nearest point in the arena outside every
+    /// obstacle (step 2 above). Eq. 2-5 from a point in the arena that no
+    /// obstacle strictly contains give `min <= r <= max` on both axes.
     fn reference_point(&self, position: Vec2, obstacles: &[Rect]) -> Vec2 {
-        let mut r = self.arena.clamp(position);
-        if let Some(o) = obstacles.iter().find(|o| o.contains_strictly(r)) {
-            let exits = [
-                (r.x - o.min.x, Vec2::new(o.min.x, r.y)),
-                (o.max.x - r.x, Vec2::new(o.max.x, r.y)),
-                (r.y - o.min.y, Vec2::new(r.x, o.min.y)),
-                (o.max.y - r.y, Vec2::new(r.x, o.max.y)),
-            ];
-            let mut best = exits[0];
-            for e in exits {
-                if e.0 < best.0 {
-                    best = e;
-                }
-            }
-            r = best.1;
+        let r = self.arena.nearest_point(position);
+        if !obstacles.any_contains(r, 0.0) {
+            return r;
         }
-        r
+        nearest_free_point(position, self.arena, obstacles, 0.0).unwrap_or(r)
     }
 
     /// Eq. 2-5 from reference point `r`.
@@ -158,18 +226,24 @@ impl OrthogonalConvexifier {
         rect
     }
 
-    /// `rect` with its side facing `target` along `axis` moved out as far as
-    /// the obstacles and the arena allow, or `None` when it cannot move.
-    fn expand(&self, rect: &Rect, axis: usize, target: Vec2, obstacles: &[Rect]) -> Option<Rect> {
+    /// `rect` with its upper (`outward`) or lower side along `axis` moved
+    /// out as far as the obstacles and the arena allow, or `None` when it
+    /// cannot move by more than [`MIN_EXPANSION`].
+    fn push_side(
+        &self,
+        rect: &Rect,
+        axis: usize,
+        outward: bool,
+        obstacles: &[Rect],
+    ) -> Option<Rect> {
         let other = 1 - axis;
-        let t = target.get(axis);
         let (lo_o, hi_o) = (rect.min_along(other), rect.max_along(other));
-        let overlaps_other = |o: &Rect| o.min_along(other) < hi_o && o.max_along(other) > lo_o;
+        let overlaps_other = |o: &&Rect| o.min_along(other) < hi_o && o.max_along(other) > lo_o;
         let mut out = *rect;
-        if t > rect.max_along(axis) {
+        if outward {
             let side = rect.max_along(axis);
             let mut limit = self.arena.max_along(axis);
-            for o in obstacles.iter().filter(|o| overlaps_other(o)) {
+            for o in obstacles.iter().filter(overlaps_other) {
                 if o.min_along(axis) >= side - MIN_EXPANSION {
                     limit = limit.min(o.min_along(axis));
                 }
@@ -178,10 +252,10 @@ impl OrthogonalConvexifier {
                 return None;
             }
             out.max.set(axis, limit);
-        } else if t < rect.min_along(axis) {
+        } else {
             let side = rect.min_along(axis);
             let mut limit = self.arena.min_along(axis);
-            for o in obstacles.iter().filter(|o| overlaps_other(o)) {
+            for o in obstacles.iter().filter(overlaps_other) {
                 if o.max_along(axis) <= side + MIN_EXPANSION {
                     limit = limit.max(o.max_along(axis));
                 }
@@ -190,8 +264,6 @@ impl OrthogonalConvexifier {
                 return None;
             }
             out.min.set(axis, limit);
-        } else {
-            return None;
         }
         Some(out)
     }
