@@ -4,10 +4,11 @@
 
 use fastmpc_codegen::instance::clarabel_qp::SolverStatus;
 use fastmpc_codegen::instance::export::export_qp;
+use fastmpc_codegen::instance::target::target_state;
 use fastmpc_codegen::reference::{
     CONVERGE_KAPPA_START, ReferenceSolver, converge, convergence_settings,
 };
-use fastmpc_codegen::{Problem, StructuredQp};
+use fastmpc_codegen::{Params, Problem, StructuredQp};
 use fastmpc_tests::{
     clarabel_solve, dense_newton_step, hard_version, load_model, outside_start, random_params,
     seeded,
@@ -307,4 +308,47 @@ fn terminal_equalities_hold_at_convergence() {
             );
         }
     }
+}
+
+/// Issue 13 item 10, the instance a new user tried: the axis model, v just
+/// inside its soft bound, setpoint 1 through eq. 10, p bounds +-2, a cold
+/// start and the continuation from kappa 0.01 to 1e-8. Its first rounds
+/// meet capped (fraction-to-the-boundary) line searches; the continuation
+/// used to stop there and report success at primal residual 0.46 and dual
+/// residual 1.0e3. It must instead reach Clarabel's optimum (about -12.204277).
+#[test]
+fn continuation_from_a_cold_start_reaches_clarabels_optimum() {
+    let problem = load_model("ardrone_axis");
+    let mut params = Params::zeros(&problem);
+    params.x0 = DVector::from_vec(vec![0.178074, 0.499333, 0.004174, 0.060854]);
+    let setpoint = DVector::from_element(1, 1.0);
+    params.target = target_state(&problem, &setpoint, &params.w);
+    params.bounds = vec![-2.0, 2.0];
+    let flat = export_qp(&problem, &params);
+    let clarabel = clarabel_solve(&flat);
+    assert!(clarabel.solved(), "Clarabel {:?}", clarabel.status);
+    assert!(
+        (clarabel.objective + 12.204277).abs() < 1e-4,
+        "the issue's instance: Clarabel's optimum is {}",
+        clarabel.objective
+    );
+
+    let qp = StructuredQp::new(&problem, &params);
+    let mut solver = ReferenceSolver::new(&problem);
+    solver.reset();
+    solver.start(&params);
+    let settled = solver.continuation(&qp, 0.01, KAPPA_FINAL);
+    let j = flat.objective_at(solver.z(), solver.slacks());
+    let status = solver.status(&qp);
+    assert!(
+        settled,
+        "the continuation did not settle: J = {j}, {status:?}"
+    );
+    assert!(
+        (j - clarabel.objective).abs() <= 1e-6 * (1.0 + j.abs()),
+        "settled at J = {j}, Clarabel's optimum J* = {}: {status:?}",
+        clarabel.objective
+    );
+    let distance = scaled_distance(&point(&solver), &clarabel.x);
+    assert!(distance <= 1e-4, "max |x - x*| = {distance:e}");
 }
