@@ -438,7 +438,7 @@ impl Desc<'_> {
     }
 
     /// `2 H_k v + g_k` (g only when `with_g`).
-    fn two_h(&mut self, k: usize, st: Stage, v: &[Sym], with_g: bool) -> Vec<Sym> {
+    fn two_h(&mut self, k: usize, v: &[Sym], with_g: bool) -> Vec<Sym> {
         let h = self.h_block(k);
         let n = self.nx + self.nu;
         let mut out = vec![Sym::ZERO; n];
@@ -455,7 +455,6 @@ impl Desc<'_> {
             }
             out[c] = acc;
         }
-        let _ = st;
         out
     }
 

@@ -11,8 +11,6 @@ use crate::describe::trace::{Stage, Sym};
 use super::{Desc, mat};
 
 impl Desc<'_> {
-    /// Residuals at the current point for stage k; returns (rd, rs, rp) sums of squares,
-    /// and stores what `prepare` needs when `for_newton`.
     /// The residual at a point, for stage k (ALGORITHM.md section 2). At the
     /// start of a solve the point is (z, s, nu) itself; in the line search it
     /// is the trial point, where every row slack, the linear part of the dual
@@ -56,7 +54,7 @@ impl Desc<'_> {
                 rlin[c] = self.t.fma(r, step, d);
             }
         } else {
-            let two_hz = self.two_h(k, st, &z, true);
+            let two_hz = self.two_h(k, &z, true);
             let ctnu = self.c_transpose(k, st, self.a.nu, self.a.nuf);
             for &c in &live {
                 rlin[c] = self.t.add(two_hz[c], ctnu[c]);
