@@ -2,7 +2,8 @@
  regenerate instead. The workspace is `Solver`; one MPC step is `Solver::solve`.
  Equation numbers are Greatwood and Richards' (AIAA GNC 2013), as in fastmpc's README
  ("The problem spec"); the order of operations is that of fastmpc-codegen's reference
- solver, `fastmpc_codegen::reference`, which this module equals bit for bit.*/
+ solver, `fastmpc_codegen::reference`, which this module equals bit for bit.
+ The Newton system is solved through the Schur complement Y = C Phi^-1 C' (Wang and Boyd), Phi_k and Y factored as L D L'.*/
 #[allow(unused_assignments)]
 pub mod ardrone_axis {
     /// States (stacked axes, input-rate form included).

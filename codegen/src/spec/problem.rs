@@ -164,6 +164,19 @@ impl Factorization {
             Factorization::Riccati => "riccati",
         }
     }
+
+    /// How the emitted code solves the Newton system, for its module doc.
+    pub fn summary(self) -> &'static str {
+        match self {
+            Factorization::Auto => "by the cheaper of the Schur complement and a Riccati recursion",
+            Factorization::Schur => {
+                "through the Schur complement Y = C Phi^-1 C' (Wang and Boyd), Phi_k and Y factored as L D L'"
+            }
+            Factorization::Riccati => {
+                "by a Riccati recursion over the stages, R + B' P B factored as L D L'"
+            }
+        }
+    }
 }
 
 impl Default for Settings {

@@ -24,6 +24,8 @@ pub(super) struct Model {
     prefix_option: String,
     version: &'static str,
     strict_flags: String,
+    /// How the Newton system is solved ([`crate::spec::problem::Factorization::summary`]).
+    factorization: String,
     macros: Vec<Macro>,
     consts: Vec<ConstC>,
     soft_rows: String,
@@ -223,6 +225,7 @@ impl Model {
             },
             version: env!("CARGO_PKG_VERSION"),
             strict_flags: STRICT_FLAGS.join(" "),
+            factorization: p.factorization.summary().to_string(),
             macros,
             consts,
             soft_rows: l
