@@ -6,11 +6,11 @@
 //! implementations that themselves implement the control loop's
 //! [`Mpc`] trait, so the flight code is the same whichever flies. Adding an
 //! implementation (issue 10's f32 solvers) is one variant here and one arm
-//! in [`dispatch!`].
+//! in `dispatch!` (the macro below).
 //!
 //! - [`generated`]: the generated modules (`fastmpc_generated::{ardrone_axis,
 //!   ardrone_planar}`) through the macros of `fastmpc-control`.
-//! - [`reference`]: `fastmpc_codegen::reference::ReferenceSolver` (run-time
+//! - [`reference`][mod@reference]: `fastmpc_codegen::reference::ReferenceSolver` (run-time
 //!   sizes) on the same shipped specs; it equals the generated solvers bit
 //!   for bit, so flights with it are a cross-check.
 

@@ -6,17 +6,18 @@
 //! agree bit for bit. Reordering a sum here needs the same change there (the
 //! multipliers inherit the Newton system's conditioning).
 //!
-//! One module per phase of the solve (ALGORITHM.md sections 2, 3 and 8):
-//! - [`workspace`]: the arrays, scalars and parameters;
-//! - [`start`]: x(0), the tracking cost, warm or cold start, pull inside,
+//! One module per phase of the solve (ALGORITHM.md sections 2, 3 and 8; the
+//! modules are private, so their names are plain text here):
+//! - `workspace`: the arrays, scalars and parameters;
+//! - `start`: x(0), the tracking cost, warm or cold start, pull inside,
 //!   soft slacks, the residual at the start;
-//! - [`residual`]: the residual of a point (and of a trial point);
-//! - per Newton iteration ([`Desc::iterate_fn`], below): the stage systems
+//! - `residual`: the residual of a point (and of a trial point);
+//! - per Newton iteration (`Desc::iterate_fn`, below): the stage systems
 //!   (soft rows eliminated into Phi_k and rt_d), the step `(dz, dnu)` by one
-//!   of the [`factor`]isations (Schur complement or Riccati recursion), the
-//!   shared rest of the [`step`] (ds, dt, the step bound), the
-//!   [`line_search`], the [`update`];
-//! - [`status`]: the residual norms and finiteness of the returned point.
+//!   of the factorisations of `factor` (Schur complement or Riccati
+//!   recursion), the shared rest of the `step` (ds, dt, the step bound), the
+//!   `line_search`, the `update`;
+//! - `status`: the residual norms and finiteness of the returned point.
 
 // Index loops here read as the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
