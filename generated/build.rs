@@ -27,15 +27,21 @@ fn run() -> Result<(), String> {
     specs.sort();
     let out = PathBuf::from(std::env::var_os("OUT_DIR").ok_or("OUT_DIR is not set")?);
     // The f64 solvers at the top, the same specs in f32 under `f32/`.
-    write_models(&specs, &out, Precision::F64)?;
+    let modules = write_models(&specs, &out, Precision::F64)?;
+    write_sources(&specs, &modules, &out)?;
     let single = out.join("f32");
     std::fs::create_dir_all(&single).map_err(|e| format!("{}: {e}", single.display()))?;
-    write_models(&specs, &single, Precision::F32)
+    write_models(&specs, &single, Precision::F32)?;
+    Ok(())
 }
 
 /// Generate every spec in `precision` into `dir`, and `dir/models.rs`
 /// including them all.
-fn write_models(specs: &[PathBuf], dir: &Path, precision: Precision) -> Result<(), String> {
+fn write_models(
+    specs: &[PathBuf],
+    dir: &Path,
+    precision: Precision,
+) -> Result<Vec<PathBuf>, String> {
     let builder = specs.iter().fold(
         fastmpc_codegen::Builder::new()
             .out_dir(dir)
@@ -48,5 +54,25 @@ fn write_models(specs: &[PathBuf], dir: &Path, precision: Precision) -> Result<(
         .map(|module| format!("include!({:?});\n", module.display().to_string()))
         .collect();
     let path = dir.join("models.rs");
-    std::fs::write(&path, includes).map_err(|e| format!("{}: {e}", path.display()))
+    std::fs::write(&path, includes).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(modules)
+}
+
+/// `sources::MODULES`: (spec, text) of each f64 module, for the test that
+/// the crate compiles what the generator prints.
+fn write_sources(specs: &[PathBuf], modules: &[PathBuf], out: &Path) -> Result<(), String> {
+    let entries: String = specs
+        .iter()
+        .zip(modules)
+        .map(|(spec, module)| {
+            format!(
+                "    ({:?}, include_str!({:?})),\n",
+                spec.display().to_string(),
+                module.display().to_string()
+            )
+        })
+        .collect();
+    let path = out.join("sources.rs");
+    let text = format!("pub const MODULES: &[(&str, &str)] = &[\n{entries}];\n");
+    std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -15,3 +15,12 @@ include!(concat!(env!("OUT_DIR"), "/models.rs"));
 pub mod f32 {
     include!(concat!(env!("OUT_DIR"), "/f32/models.rs"));
 }
+
+/// `(spec, text)` of each f64 module, as the build script generated and
+/// this crate compiled it, so a test can check the text is what the
+/// generator prints now (tests/tests/rust_snapshot.rs). Constants only:
+/// nothing of it is in a binary that does not read it.
+#[doc(hidden)]
+pub mod sources {
+    include!(concat!(env!("OUT_DIR"), "/sources.rs"));
+}

@@ -635,11 +635,11 @@ pub fn interpreted_answers<F: Float>(problem: &Problem, steps: &[Step]) -> Vec<A
         .unwrap_or_else(|e| panic!("{}: {e}", problem.name))
         .program;
     let l = &program.layout;
-    let mut m: Machine<F> = Machine::zeroed(&program);
+    let mut m: Machine<F> = Machine::zeroed(&program).expect("a valid description");
     let mut answers = Vec::new();
     for step in steps {
         match step {
-            Step::Reset => m = Machine::zeroed(&program),
+            Step::Reset => m = Machine::zeroed(&program).expect("a valid description"),
             Step::Solve {
                 params,
                 iterations,

@@ -50,7 +50,7 @@ impl<'a, F: Float> Interpreted<'a, F> {
         Interpreted {
             program,
             problem,
-            machine: Machine::zeroed(program),
+            machine: Machine::zeroed(program).expect("a valid description"),
         }
     }
 

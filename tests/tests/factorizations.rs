@@ -68,7 +68,7 @@ fn interpreted_description_equals_the_reference_for_both_factorizations() {
                 let qp = StructuredQp::new(&problem, &params);
                 let pv = interp::param_values(&problem, &params);
                 let mut reference = ReferenceSolver::new(&problem);
-                let mut machine = interp::Machine::new(&program);
+                let mut machine = interp::Machine::new(&program).expect("a valid description");
                 reference.start(&params);
                 machine.run(&program, program.layout.start, &pv, 0);
                 for it in 1..=problem.settings.iterations {
@@ -166,7 +166,7 @@ factorization = "schur"
     let qp = StructuredQp::new(&problem, &params);
     let pv = interp::param_values(&problem, &params);
     let mut reference = ReferenceSolver::new(&problem);
-    let mut machine = interp::Machine::new(&program);
+    let mut machine = interp::Machine::new(&program).expect("a valid description");
     reference.start(&params);
     machine.run(&program, program.layout.start, &pv, 0);
     let before = reference_flat(&reference);

@@ -288,7 +288,7 @@ fn divisions_and_roots(problem: &fastmpc_codegen::Problem, steps: &[Step]) -> f6
     )
     .unwrap_or_else(|e| panic!("{e}"))
     .program;
-    let mut m: Machine<f32> = Machine::zeroed(&program);
+    let mut m: Machine<f32> = Machine::zeroed(&program).expect("a valid description");
     let mut counted = Vec::new();
     for step in steps {
         if let Step::Solve {

@@ -32,17 +32,34 @@ fn axis_snapshot_is_fresh() {
     );
 }
 
-/// The generated crate compiles exactly the snapshot's text for this model.
+/// The generated crate compiles exactly what the generator prints now, for
+/// every shipped model (with the source name its build.rs passes), so with
+/// `axis_snapshot_is_fresh` the crate compiles the snapshot's text.
 #[test]
 fn generated_crate_uses_the_same_generator() {
-    let text = axis_module();
-    // Constants the crate exposes are the ones printed in the text.
-    let flops = format!(
-        "pub const FLOPS_PER_SOLVE: usize = {};",
-        fastmpc_generated::ardrone_axis::FLOPS_PER_SOLVE
-    );
-    assert!(
-        text.contains(&flops),
-        "the generated crate and the generator disagree on {flops}"
-    );
+    let generated = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../generated");
+    let shipped = std::fs::read_dir(generated.join("models"))
+        .expect("generated/models")
+        .filter(|e| {
+            e.as_ref()
+                .is_ok_and(|e| e.path().extension().is_some_and(|x| x == "toml"))
+        })
+        .count();
+    let modules = fastmpc_generated::sources::MODULES;
+    assert_eq!(modules.len(), shipped, "one module per shipped spec");
+    for &(spec, compiled) in modules {
+        let now = pipeline::load(generated.join(spec), Default::default())
+            .and_then(|model| model.rust_module(spec))
+            .expect("generates");
+        if compiled != now {
+            let line = compiled
+                .lines()
+                .zip(now.lines())
+                .position(|(a, b)| a != b)
+                .map_or_else(|| "the end".to_string(), |i| format!("line {}", i + 1));
+            panic!(
+                "fastmpc-generated compiled another module for {spec} than the generator prints now (first difference at {line})"
+            );
+        }
+    }
 }

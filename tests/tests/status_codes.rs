@@ -214,7 +214,7 @@ factorization = "schur"
 
     let program = &accepted.program;
     let pv = interp::param_values(&problem, &params);
-    let mut machine = interp::Machine::new(program);
+    let mut machine = interp::Machine::new(program).expect("a valid description");
     machine.run(program, program.layout.solve, &pv, k as usize);
     let code = machine.scalars[program.layout.status_code.0];
     assert_eq!(code, StatusCode::Stalled as i32 as f64, "interpreter");

@@ -13,6 +13,7 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use super::ir::*;
 use super::prune::op_atoms;
+use super::validate::Invalid;
 
 /// The arithmetic of one precision: IEEE add, subtract, multiply, divide,
 /// negate and square root, each correctly rounded to the type.
@@ -90,16 +91,19 @@ enum Flow {
 }
 
 impl Machine<f64> {
-    /// A zeroed f64 workspace, as the emitted `new()` makes.
-    pub fn new(p: &Program) -> Machine<f64> {
+    /// A zeroed f64 workspace, as the emitted `new()` makes, for a program
+    /// [`Program::validate`] accepts (else the reason it does not).
+    pub fn new(p: &Program) -> Result<Machine<f64>, Invalid> {
         Machine::zeroed(p)
     }
 }
 
 impl<F: Float> Machine<F> {
-    /// A zeroed workspace in precision `F`.
-    pub fn zeroed(p: &Program) -> Machine<F> {
-        Machine {
+    /// A zeroed workspace in precision `F`, for a program
+    /// [`Program::validate`] accepts (else the reason it does not).
+    pub fn zeroed(p: &Program) -> Result<Machine<F>, Invalid> {
+        p.validate()?;
+        Ok(Machine {
             arrays: p
                 .arrays
                 .iter()
@@ -107,10 +111,11 @@ impl<F: Float> Machine<F> {
                 .collect(),
             scalars: vec![F::ZERO; p.scalars.len()],
             executed: Executed::default(),
-        }
+        })
     }
 
-    /// Run function `f` with `iterations` Newton iterations where the program asks for them.
+    /// Run function `f` of `p`, the program this machine was made for, with
+    /// `iterations` Newton iterations where the program asks for them.
     pub fn run(&mut self, p: &Program, f: FunctionId, params: &ParamValues, iterations: usize) {
         self.run_observed(p, f, params, iterations, None);
     }

@@ -318,7 +318,7 @@ crazyflie_status crazyflie_solve_iterations(crazyflie_workspace *ws, const crazy
     return crazyflie_last_status(ws);
 }
 
-/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (reference.rs, ALGORITHM.md section 2). */
+/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (as fastmpc_codegen::reference::ReferenceSolver::start). */
 void crazyflie_start(crazyflie_workspace *ws, const crazyflie_params *p)
 {
     /* x(0) = x0 */
@@ -2187,7 +2187,7 @@ void crazyflie_start(crazyflie_workspace *ws, const crazyflie_params *p)
     }
 }
 
-/* One infeasible-start Newton iteration with the bounded line search (ALGORITHM.md sections 2-3). */
+/* One infeasible-start Newton iteration with the bounded line search (as fastmpc_codegen::reference::ReferenceSolver::iterate). */
 void crazyflie_iterate(crazyflie_workspace *ws, const crazyflie_params *p)
 {
     (void)p;

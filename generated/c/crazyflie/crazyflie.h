@@ -19,7 +19,10 @@
  *     crazyflie_first_input(&ws, du0);
  *
  * The workspace keeps the solution, so the next solve is warm-started from
- * it (shifted by one stage). Equations refer to ALGORITHM.md.
+ * it (shifted by one stage). Equation numbers are Greatwood and Richards'
+ * (AIAA GNC 2013), as in fastmpc's README ("The problem spec").
+ *
+ * The Newton system is solved through the Schur complement Y = C Phi^-1 C' (Wang and Boyd), Phi_k and Y factored as L D L'.
  */
 #ifndef CRAZYFLIE_H
 #define CRAZYFLIE_H
@@ -262,9 +265,9 @@ crazyflie_status crazyflie_solve_iterations(crazyflie_workspace *ws, const crazy
  * Step by step (crazyflie_solve_iterations is start, `iterations` times
  * iterate, finish), for testing and for spreading a solve over time slots.
  */
-/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (reference.rs, ALGORITHM.md section 2). */
+/* Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (as fastmpc_codegen::reference::ReferenceSolver::start). */
 void crazyflie_start(crazyflie_workspace *ws, const crazyflie_params *p);
-/* One infeasible-start Newton iteration with the bounded line search (ALGORITHM.md sections 2-3). */
+/* One infeasible-start Newton iteration with the bounded line search (as fastmpc_codegen::reference::ReferenceSolver::iterate). */
 void crazyflie_iterate(crazyflie_workspace *ws, const crazyflie_params *p);
 /* The status of a solve: residual norms at the returned point and whether it is finite. */
 void crazyflie_finish(crazyflie_workspace *ws, const crazyflie_params *p);

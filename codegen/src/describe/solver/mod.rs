@@ -6,17 +6,18 @@
 //! agree bit for bit. Reordering a sum here needs the same change there (the
 //! multipliers inherit the Newton system's conditioning).
 //!
-//! One module per phase of the solve (ALGORITHM.md sections 2, 3 and 8):
-//! - [`workspace`]: the arrays, scalars and parameters;
-//! - [`start`]: x(0), the tracking cost, warm or cold start, pull inside,
+//! One module per phase of the solve (ALGORITHM.md sections 2, 3 and 8; the
+//! modules are private, so their names are plain text here):
+//! - `workspace`: the arrays, scalars and parameters;
+//! - `start`: x(0), the tracking cost, warm or cold start, pull inside,
 //!   soft slacks, the residual at the start;
-//! - [`residual`]: the residual of a point (and of a trial point);
-//! - per Newton iteration ([`Desc::iterate_fn`], below): the stage systems
+//! - `residual`: the residual of a point (and of a trial point);
+//! - per Newton iteration (`Desc::iterate_fn`, below): the stage systems
 //!   (soft rows eliminated into Phi_k and rt_d), the step `(dz, dnu)` by one
-//!   of the [`factor`]isations (Schur complement or Riccati recursion), the
-//!   shared rest of the [`step`] (ds, dt, the step bound), the
-//!   [`line_search`], the [`update`];
-//! - [`status`]: the residual norms and finiteness of the returned point.
+//!   of the factorisations of `factor` (Schur complement or Riccati
+//!   recursion), the shared rest of the `step` (ds, dt, the step bound), the
+//!   `line_search`, the `update`;
+//! - `status`: the residual norms and finiteness of the returned point.
 
 // Index loops here read as the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
@@ -442,7 +443,7 @@ impl Desc<'_> {
     }
 
     /// `2 H_k v + g_k` (g only when `with_g`).
-    fn two_h(&mut self, k: usize, st: Stage, v: &[Sym], with_g: bool) -> Vec<Sym> {
+    fn two_h(&mut self, k: usize, v: &[Sym], with_g: bool) -> Vec<Sym> {
         let h = self.h_block(k);
         let n = self.nx + self.nu;
         let mut out = vec![Sym::ZERO; n];
@@ -459,7 +460,6 @@ impl Desc<'_> {
             }
             out[c] = acc;
         }
-        let _ = st;
         out
     }
 
@@ -664,7 +664,7 @@ impl Desc<'_> {
         });
         Function {
             name: "iterate".into(),
-            doc: "One infeasible-start Newton iteration with the bounded line search (ALGORITHM.md sections 2-3).".into(),
+            doc: "One infeasible-start Newton iteration with the bounded line search (as fastmpc_codegen::reference::ReferenceSolver::iterate).".into(),
             body: self.t.take_body(),
             public: true,
         }

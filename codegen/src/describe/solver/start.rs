@@ -177,7 +177,7 @@ impl Desc<'_> {
         });
         Function {
             name: "start".into(),
-            doc: "Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (reference.rs, ALGORITHM.md section 2).".into(),
+            doc: "Start of a solve: x(0) = x0, the tracking cost, the warm start (shifted previous solution) or a cold start, pulled inside the hard boxes, and the soft-row slacks (as fastmpc_codegen::reference::ReferenceSolver::start).".into(),
             body: self.t.take_body(),
             public: true,
         }
