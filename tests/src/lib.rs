@@ -1,6 +1,9 @@
 //! Cross-crate tests live in `tests/tests/`; this library holds their shared
 //! helpers: the shipped models, seeded random instances, Clarabel on the flat
-//! QP, and a dense Newton step to check the structured one against.
+//! QP, a dense Newton step to check the structured one against, and seeded
+//! random specs ([`random_spec`]).
+
+pub mod random_spec;
 
 use std::path::PathBuf;
 
@@ -8,6 +11,7 @@ use fastmpc_codegen::clarabel_qp::clarabel::solver::{DefaultSettings, DefaultSet
 use fastmpc_codegen::export::{FlatQp, INFINITE_BOUND};
 use fastmpc_codegen::params::PolytopeStage;
 use fastmpc_codegen::problem::{Value, Var};
+use fastmpc_codegen::reference::ReferenceSolver;
 use fastmpc_codegen::{Params, Problem};
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
@@ -79,16 +83,19 @@ fn is_input_state(problem: &Problem, i: usize) -> bool {
     i % per_axis >= per_axis - inputs_per_axis
 }
 
-/// A random instance that is feasible for the hard rows of every shipped
-/// model, with the soft rows often violated and constraints often active:
+/// A random instance whose start is inside the hard rows (for every shipped
+/// model and every [`random_spec`]; feasible for the shipped models), with
+/// the soft rows often violated and constraints often active:
 /// - x0: inside 20 % of a hard state box around its centre (80 % of the box
 ///   for a remembered input), within 1.5 times a soft box, else in [-1, 1];
 /// - w: up to 0.01 on each plant state (zero on remembered inputs);
 /// - target (tracking problems): eq. 10 for a setpoint up to 2 away from C x0;
 /// - run-time bounds: a band of half-width 0.1..1.5 around x0 + [-1, 1]
 ///   (around x0 itself, containing it, when the box is hard);
-/// - polytopes: `rows` faces with spread-out normals around a centre near
-///   x0 (at x0 when hard), offsets 0.2..1.5, the centre drifting per stage.
+/// - polytopes: `rows` faces with spread-out normals, offsets 0.2..1.5,
+///   around a centre near x0 drifting per stage when soft; when hard, around
+///   the cold start's x(k) at every stage (the start, which the solvers do not
+///   pull inside polytope rows, is then inside them).
 pub fn random_params(problem: &Problem, rng: &mut impl Rng) -> Params {
     let (nx, ny) = (problem.nx(), problem.ny());
     let mut params = Params::zeros(problem);
@@ -142,6 +149,12 @@ pub fn random_params(problem: &Problem, rng: &mut impl Rng) -> Params {
         params.bounds[slot] = if s.upper { centre + hw } else { centre - hw };
     }
 
+    // The cold start (it does not depend on the polytopes): x(1..=T).
+    let cold = problem.polytopes.iter().any(|g| g.soft.is_none()).then(|| {
+        let mut solver = ReferenceSolver::new(problem);
+        solver.start(&params);
+        solver.states()
+    });
     for (g, group) in problem.polytopes.iter().enumerate() {
         let d = group.states.len();
         let x = DVector::from_fn(d, |j, _| params.x0[group.states[j]]);
@@ -159,7 +172,12 @@ pub fn random_params(problem: &Problem, rng: &mut impl Rng) -> Params {
         let offsets = DVector::from_fn(group.rows, |_, _| rng.random_range(0.2..=1.5));
         params.polytopes[g] = (1..=problem.horizon)
             .map(|k| {
-                let c = &centre + &drift * k as f64;
+                let c = match &cold {
+                    Some(states) if group.soft.is_none() => {
+                        DVector::from_fn(d, |j, _| states[k - 1][group.states[j]])
+                    }
+                    _ => &centre + &drift * k as f64,
+                };
                 PolytopeStage {
                     b: DVector::from_fn(group.rows, |i, _| {
                         a.row(i).dot(&c.transpose()) + offsets[i]
@@ -224,17 +242,29 @@ pub fn hard_version(qp: &FlatQp) -> FlatQp {
 }
 
 /// The Newton step of the barrier problem on the flat QP, from the dense
-/// KKT system solved by LU with partial pivoting:
-/// `[H A_eq'; A_eq 0] [dx; dnu] = -[P x + q + kappa sum +-a_i / t_i + A_eq' nu; A_eq x - b]`,
-/// `H = P + kappa sum a_i a_i' / t_i^2`, with `t_i = u_i - a_i'x` for a finite
-/// upper side and `a_i'x - l_i` for a finite lower side. The first `n_eq`
-/// rows are the equalities. Returns `(dx, dnu)`, or None when singular.
+/// KKT system ([`dense_kkt`]) solved by LU with partial pivoting. Returns
+/// `(dx, dnu)`, or None when singular.
 pub fn dense_newton_step(
     qp: &FlatQp,
     x: &[f64],
     nu: &[f64],
     kappa: f64,
 ) -> Option<(DVector<f64>, DVector<f64>)> {
+    let (kkt, rhs) = dense_kkt(qp, x, nu, kappa);
+    let solution = kkt.lu().solve(&rhs)?;
+    let n = qp.n;
+    Some((
+        solution.rows(0, n).into_owned(),
+        solution.rows(n, qp.n_eq).into_owned(),
+    ))
+}
+
+/// The dense KKT system of the barrier problem's Newton step on the flat QP:
+/// `[H A_eq'; A_eq 0] [dx; dnu] = -[P x + q + kappa sum +-a_i / t_i + A_eq' nu; A_eq x - b]`,
+/// `H = P + kappa sum a_i a_i' / t_i^2`, with `t_i = u_i - a_i'x` for a finite
+/// upper side and `a_i'x - l_i` for a finite lower side. The first `n_eq`
+/// rows are the equalities. Returns the matrix and the right-hand side.
+pub fn dense_kkt(qp: &FlatQp, x: &[f64], nu: &[f64], kappa: f64) -> (DMatrix<f64>, DVector<f64>) {
     let (n, ne) = (qp.n, qp.n_eq);
     // A by rows (the barrier terms are sums over rows).
     let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); qp.m];
@@ -280,11 +310,7 @@ pub fn dense_newton_step(
         }
         rhs[n + r] = -(ax - qp.u[r]);
     }
-    let solution = kkt.lu().solve(&rhs)?;
-    Some((
-        solution.rows(0, n).into_owned(),
-        solution.rows(n, ne).into_owned(),
-    ))
+    (kkt, rhs)
 }
 
 /// An instance of a model with soft rows whose start is far outside them.
