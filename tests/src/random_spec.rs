@@ -618,19 +618,17 @@ impl Plan {
                 };
                 (lower, upper, None)
             };
-            // A run-time hard box never meets another hard box on the same
-            // variable (its band might miss the other's interior).
-            if soft.is_none() {
-                let runtime =
-                    matches!(lower, Some(Bound::Runtime)) || matches!(upper, Some(Bound::Runtime));
-                let clash = axes.iter().any(|&ax| {
-                    let b = &bounded[ax][v];
-                    b.runtime_hard
-                        || (runtime && (b.hard_lower.is_some() || b.hard_upper.is_some()))
-                });
-                if clash && !comparable {
-                    continue;
-                }
+            // Outside the comparable family (where every hard box holds 0) a
+            // hard box never meets another on the same variable: a run-time
+            // band might miss the other's interior, and two fixed boxes drawn
+            // apart need not overlap (the deliberate overlapping second box
+            // is added below).
+            let clash = axes.iter().any(|&ax| {
+                let b = &bounded[ax][v];
+                b.runtime_hard || b.hard_lower.is_some() || b.hard_upper.is_some()
+            });
+            if soft.is_none() && clash && !comparable {
+                continue;
             }
             let mut on = vec![self.full_name(name, axis)];
             // Sometimes a list: another unboxed variable of the same kind.
