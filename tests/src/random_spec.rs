@@ -44,8 +44,8 @@
 //! a single state, as many terminal rows as the reachability rank allows, and
 //! a state with no weight and no row.
 
-use fastmpc_codegen::model::{input_rate, zero_order_hold};
-use fastmpc_codegen::problem::DiscreteModel;
+use fastmpc_codegen::spec::model::{input_rate, zero_order_hold};
+use fastmpc_codegen::spec::problem::DiscreteModel;
 use fastmpc_codegen::{Params, Problem, StructuredQp};
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;

@@ -9,15 +9,15 @@
 //! be clean (any report ends the harness with an error), and the emitted
 //! Makefile, CMakeLists.txt and example must build and print the first input.
 
-#[path = "../c/common.rs"]
-mod common;
-
 use std::process::Command;
 
-use common::*;
 use fastmpc_codegen::describe::interp::param_values;
-use fastmpc_codegen::params_file::default_params;
+use fastmpc_codegen::instance::params_file::default_params;
+use fastmpc_tests::c::*;
 use fastmpc_tests::load_model;
+
+/// Where the scratch folders go.
+const TMP: &str = env!("CARGO_TARGET_TMPDIR");
 
 const INSTANCES: usize = 500;
 
@@ -25,7 +25,7 @@ const INSTANCES: usize = 500;
 /// compare every answer with the generated Rust bit for bit.
 fn c_equals_rust(name: &str, tag: &str, flags: &[&str]) {
     let problem = load_model(name);
-    let dir = scratch(&format!("{tag}-{name}"));
+    let dir = scratch(TMP, &format!("{tag}-{name}"));
     let folder = emit_model(name, &dir);
     let binary = dir.join("harness");
     compile_harness("gcc", &folder, name, flags, &binary).unwrap_or_else(|e| panic!("{e}"));
@@ -82,6 +82,16 @@ fn masses_c_equals_rust_bit_for_bit() {
     c_equals_rust("masses", "o2", &["-O2"]);
 }
 
+#[test]
+fn crazyflie_c_equals_rust_bit_for_bit() {
+    c_equals_rust("crazyflie", "o2", &["-O2"]);
+}
+
+#[test]
+fn crazyflie_t20_c_equals_rust_bit_for_bit() {
+    c_equals_rust("crazyflie_t20", "o2", &["-O2"]);
+}
+
 /// What the benchmark links: -O3 must not change a bit either.
 #[test]
 fn axis_c_at_o3_equals_rust_bit_for_bit() {
@@ -101,7 +111,7 @@ fn fused_multiply_adds_would_change_the_bits() {
     }
     let name = "ardrone_axis";
     let problem = load_model(name);
-    let dir = scratch("fma");
+    let dir = scratch(TMP, "fma");
     let folder = emit_model(name, &dir);
     let binary = dir.join("harness");
     // Later flags win: this undoes the -ffp-contract=off of STRICT.
@@ -149,11 +159,18 @@ fn masses_c_is_clean_under_asan_and_ubsan() {
     c_equals_rust("masses", "asan", &SANITIZE);
 }
 
+/// The T = 10 quadrotor only: its T = 20 variant is the same code with
+/// other loop bounds and numbers, and each sanitizer build costs seconds.
+#[test]
+fn crazyflie_c_is_clean_under_asan_and_ubsan() {
+    c_equals_rust("crazyflie", "asan", &SANITIZE);
+}
+
 /// The sanitizer run can fail: an out-of-bounds read is reported and ends
 /// the harness with an error, which `run` turns into `Err`.
 #[test]
 fn sanitizer_reports_fail_the_run() {
-    let dir = scratch("asan-probe");
+    let dir = scratch(TMP, "asan-probe");
     let source = dir.join("probe.c");
     std::fs::write(
         &source,
@@ -183,7 +200,7 @@ fn sanitizer_reports_fail_the_run() {
 fn make_builds_the_example_and_it_prints_the_rust_first_input() {
     let name = "ardrone_axis";
     let problem = load_model(name);
-    let dir = scratch("make");
+    let dir = scratch(TMP, "make");
     let folder = emit_model(name, &dir);
     let mut rust = fastmpc_generated::ardrone_axis::Solver::new();
     let mut p = fastmpc_generated::ardrone_axis::Params::zeroed();
@@ -231,7 +248,7 @@ fn cmake_builds_the_library_and_the_example() {
         return;
     }
     let name = "ardrone_axis";
-    let dir = scratch("cmake");
+    let dir = scratch(TMP, "cmake");
     let folder = emit_model(name, &dir);
     let build = dir.join("build");
     for args in [
@@ -272,16 +289,19 @@ fn callgrind_counts_the_instructions_of_one_solve() {
         println!("valgrind not found: skipping the instruction count");
         return;
     }
-    let problem = load_model("ardrone_axis");
-    let dir = scratch("callgrind");
+    let dir = scratch(TMP, "callgrind");
     let prefix = "axis_bench";
     let folder = dir.join(prefix);
-    c::write_problem(
-        &problem,
+    fastmpc_codegen::pipeline::load(
+        fastmpc_tests::model_path("ardrone_axis"),
         Default::default(),
-        &c::Config::new("ardrone_axis.toml").with_prefix(prefix),
-        &folder,
     )
+    .and_then(|model| {
+        model.write_c_folder(
+            &c::Config::new("ardrone_axis.toml").with_prefix(prefix),
+            &folder,
+        )
+    })
     .expect("emit");
     let built = tools::make(&folder, &dir.join("build-o2"), prefix, "-O2").expect("make");
     assert!(built.library.is_file(), "{}", built.library.display());

@@ -82,6 +82,8 @@ macro_rules! generated_model {
 generated_model!(ardrone_axis);
 generated_model!(ardrone_planar);
 generated_model!(masses);
+generated_model!(crazyflie);
+generated_model!(crazyflie_t20);
 
 fn set_polytopes<P: SetPolytopes>(problem: &Problem, p: &Params, g: &mut P) {
     g.set(problem, p);
@@ -94,6 +96,12 @@ impl SetPolytopes for fastmpc_generated::ardrone_axis::Params {
     fn set(&mut self, _: &Problem, _: &Params) {}
 }
 impl SetPolytopes for fastmpc_generated::masses::Params {
+    fn set(&mut self, _: &Problem, _: &Params) {}
+}
+impl SetPolytopes for fastmpc_generated::crazyflie::Params {
+    fn set(&mut self, _: &Problem, _: &Params) {}
+}
+impl SetPolytopes for fastmpc_generated::crazyflie_t20::Params {
     fn set(&mut self, _: &Problem, _: &Params) {}
 }
 impl SetPolytopes for fastmpc_generated::ardrone_planar::Params {
@@ -186,6 +194,20 @@ iteration_by_iteration!(
     "masses",
     500
 );
+iteration_by_iteration!(
+    crazyflie_matches_reference_iteration_by_iteration,
+    crazyflie,
+    "crazyflie",
+    500
+);
+// Fewer: the same code at another horizon, and the dense reference costs
+// four times the T = 10 one per iteration.
+iteration_by_iteration!(
+    crazyflie_t20_matches_reference_iteration_by_iteration,
+    crazyflie_t20,
+    "crazyflie_t20",
+    100
+);
 
 /// The compiled module runs exactly the program the interpreter runs.
 #[test]
@@ -232,7 +254,7 @@ fn axis_closed_loop_setpoint_change_agrees_at_every_step() {
         let setpoint = if step < 20 { 0.0 } else { 1.5 };
         let mut params = Params::zeros(&problem);
         params.bounds = vec![-2.0, 2.0];
-        params.target = fastmpc_codegen::target::target_state(
+        params.target = fastmpc_codegen::instance::target::target_state(
             &problem,
             &DVector::from_element(1, setpoint),
             &DVector::zeros(nx),

@@ -1,0 +1,135 @@
+//! The status of a solve: residual norms at the returned point and whether
+//! the solution is finite.
+
+// Index loops here read as the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
+use crate::describe::ir::*;
+use crate::describe::trace::{CondKind, Stage, Sym, Tracer};
+
+use super::Desc;
+use crate::spec::problem::StatusCode;
+
+impl Desc<'_> {
+    pub(super) fn finish_fn(&mut self) -> Function {
+        let th = self.horizon;
+        self.t.set_scalar(self.s.fin, Sym::ZERO);
+        self.per_stage(
+            "0 * v summed over the solution: NaN iff some v is not finite",
+            0..th + 1,
+            Self::stage_sig,
+            false,
+            &mut |d, st| d.finite_stage(st),
+        );
+        let s = &self.s;
+        let (res2, rp2, primal, dual, fin, finite) =
+            (s.res2, s.rp2, s.primal, s.dual, s.fin, s.finite);
+        self.t.block("status: residual norms at the returned point (kept from its line search) and finiteness", |t| {
+            let r = t.load_scalar(res2);
+            let p = t.load_scalar(rp2);
+            let d = t.sub(r, p);
+            let d0 = t.max(d, Sym::ZERO);
+            let pn = t.sqrt(p);
+            let dn = t.sqrt(d0);
+            t.set_scalar(primal, pn);
+            t.set_scalar(dual, dn);
+            t.set_scalar(finite, Sym::ZERO);
+        });
+        self.t.if_then(
+            |t| (t.load_scalar(fin), CondKind::Le, Sym::ZERO),
+            |t| t.set_scalar(finite, Sym::ONE),
+            |_| {},
+        );
+        self.status_code();
+        Function {
+            name: "finish".into(),
+            doc: "The status of a solve: residual norms at the returned point and whether it is finite.".into(),
+            body: self.t.take_body(),
+            public: true,
+        }
+    }
+
+    /// The status code: each test in rising order of seriousness overrides
+    /// the one before (see `StatusCode`); after `Stalled` or `NotFinite` the
+    /// warm start is forgotten, so the next solve starts cold.
+    fn status_code(&mut self) {
+        let s = &self.s;
+        let (code, res2, start2, rp2, moved, finite, warm) =
+            (s.code, s.res2, s.start2, s.rp2, s.moved, s.finite, s.warm);
+        let tol = self.p.settings.primal_tolerance;
+        let set = |t: &mut Tracer, c: StatusCode| t.set_scalar(code, Sym::C(c as u8 as f64));
+        self.t
+            .comment("the status code, the most serious that applies");
+        set(&mut self.t, StatusCode::Ok);
+        self.t.if_then(
+            |t| (t.load_scalar(rp2), CondKind::Gt, Sym::C(tol * tol)),
+            |t| set(t, StatusCode::PrimalResidual),
+            |_| {},
+        );
+        self.t.if_then(
+            |t| (t.load_scalar(res2), CondKind::Gt, t.load_scalar(start2)),
+            |t| set(t, StatusCode::ResidualGrew),
+            |_| {},
+        );
+        self.t.if_then(
+            |t| (t.load_scalar(moved), CondKind::Lt, Sym::C(0.5)),
+            |t| set(t, StatusCode::Stalled),
+            |_| {},
+        );
+        // finite: the solution (z, s, nu) and both residual norms
+        self.t.if_then(
+            |t| {
+                let a = t.load_scalar(res2);
+                let b = t.load_scalar(start2);
+                let za = t.mul_unfolded(a, Sym::ZERO);
+                let zb = t.mul_unfolded(b, Sym::ZERO);
+                let z = t.add(za, zb);
+                let f = t.load_scalar(finite);
+                let nf = t.sub(Sym::ONE, f);
+                (t.add(z, nf), CondKind::Le, Sym::ZERO)
+            },
+            |_| {},
+            |t| set(t, StatusCode::NotFinite),
+        );
+        if self.p.settings.warm_start {
+            self.t.if_then(
+                |t| (t.load_scalar(code), CondKind::Gt, Sym::C(2.5)),
+                |t| {
+                    t.comment("stalled or not finite: the next solve starts cold");
+                    t.set_scalar(warm, Sym::ZERO);
+                },
+                |_| {},
+            );
+        }
+    }
+
+    pub(super) fn finite_stage(&mut self, st: Stage) {
+        let k = st.representative();
+        let z = self.load_z(st, k, self.a.x, self.a.du);
+        let mut acc = self.t.load_scalar(self.s.fin);
+        let mut add0 = |t: &mut Tracer, v: Sym| {
+            // 0 * v is 0 for finite v and NaN otherwise; NaN survives the sum.
+            if let Sym::T(_) = v {
+                let z0 = t.mul_unfolded(v, Sym::ZERO);
+                acc = t.add(acc, z0);
+            }
+        };
+        for c in self.live(k) {
+            add0(&mut self.t, z[c]);
+        }
+        if k < self.horizon {
+            for i in 0..self.nx {
+                let v = self.t.load(self.a.nu, st.here(), i);
+                add0(&mut self.t, v);
+            }
+        }
+        if let Some(s) = self.a.s {
+            let count = self.rows[k].iter().filter(|r| r.soft.is_some()).count();
+            for i in 0..count {
+                let v = self.t.load(s, st.here(), i);
+                add0(&mut self.t, v);
+            }
+        }
+        self.t.set_scalar(self.s.fin, acc);
+    }
+}
