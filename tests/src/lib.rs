@@ -14,8 +14,8 @@ use fastmpc_codegen::instance::clarabel_qp::clarabel::solver::{
 };
 use fastmpc_codegen::instance::export::{FlatQp, INFINITE_BOUND};
 use fastmpc_codegen::instance::params::PolytopeStage;
-use fastmpc_codegen::spec::problem::{Value, Var};
 use fastmpc_codegen::reference::ReferenceSolver;
+use fastmpc_codegen::spec::problem::{Value, Var};
 use fastmpc_codegen::{Params, Problem};
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};

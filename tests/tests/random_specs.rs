@@ -6,23 +6,18 @@
 //!    on the comparable specs (instances with a strictly feasible point).
 //! 2. The interpreted solver description equals the reference bit for bit,
 //!    iteration by iteration (z, slacks, nu, status), over a cold and a
-//!    warm-started solve.
-//! 3. Every well-posed spec passes validation and `describe()`: ignored
-//!    until the Riccati factorisation lands (issue 12 item 1), since today
-//!    `describe()` refuses a Phi made singular by a zero weight on a state
-//!    with no row. The default run checks what holds today: validation
-//!    accepts every spec, and every refusal names a state that really has
-//!    no cost and no row.
-//! 4. The reference's Newton step equals the dense LU solution of the KKT
-//!    system to 1e-9 relative (or, where the KKT system is too
-//!    ill-conditioned for that, solves it to rounding).
+//!    warm-started solve: for the factorisation auto picks, and for the
+//!    other one too where the Schur complement applies.
+//! 3. Every spec (each is well-posed by construction) is accepted by the one
+//!    decision every doorway takes (`pipeline::parse`).
 //!
-//! And the emitters print accepted specs without a panic or an error. Tests
-//! 1, 2 and 4 run on the specs `describe()` accepts today and say how many
-//! it refused. A failure lists every failing seed (with the spec of the
-//! first few) instead of stopping at the first; a panic anywhere in the
-//! pipeline is caught and reported as a finding. Divergences found in
-//! today's code ([`Known`]) are listed by every run and fail only a strict one.
+//! And the emitters print accepted specs without a panic or an error. The
+//! dense LU check of the Newton step on random specs, for both
+//! factorisations, is in `factorizations.rs`. A failure lists every failing
+//! seed (with the spec of the first few) instead of stopping at the first;
+//! a panic anywhere in the pipeline is caught and reported as a finding.
+//! Divergences found in today's code ([`Known`]) are listed by every run
+//! and fail only a strict one.
 //!
 //! Environment:
 //! - `FASTMPC_RANDOM_SPECS=N`: N specs of each family (default
@@ -30,40 +25,31 @@
 //!   of them compared with Clarabel);
 //! - `FASTMPC_RANDOM_SPEC_SEED=S`: only seed S (to reproduce a finding);
 //! - `FASTMPC_RANDOM_STRICT=1`: the [`Known`] divergences fail too;
-//! - `FASTMPC_DENSE_KKT_MAX=N`, `FASTMPC_RANDOM_EMIT_EVERY=N`: the largest KKT
-//!   system solved densely, how often a spec is emitted;
-//! - `FASTMPC_FACTORIZATION=schur|riccati`: write `[solver] factorization`
-//!   into every spec (issue 12 item 1, once the key exists).
+//! - `FASTMPC_RANDOM_EMIT_EVERY=N`: how often a spec is emitted.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::OnceLock;
 use std::time::Instant;
 
-use fastmpc_codegen::describe::{self, Options, Program, Singular, interp};
+use fastmpc_codegen::describe::{self, Options, Program, interp};
 use fastmpc_codegen::emit;
-use fastmpc_codegen::export::export_qp;
-use fastmpc_codegen::problem::Var;
+use fastmpc_codegen::instance::export::export_qp;
+use fastmpc_codegen::pipeline::{self, Accepted};
 use fastmpc_codegen::reference::{
     CONVERGE_KAPPA_START, CONVERGE_TOLERANCE, ReferenceSolver, SLACK_MARGIN, Status,
     convergence_settings,
 };
+use fastmpc_codegen::spec::problem::Factorization;
 use fastmpc_codegen::{Params, Problem, StructuredQp};
 use fastmpc_tests::random_spec::{
     Family, RandomSpec, SpecOptions, comparable_instance, random_spec_with,
 };
-use fastmpc_tests::{clarabel_solve, dense_kkt, dense_newton_step, random_params, seeded};
-use nalgebra::{DMatrix, DVector};
+use fastmpc_tests::{clarabel_solve, random_params, seeded};
 
 /// Specs of each family in the default run.
 const DEFAULT_SPECS: u64 = 150;
 /// Where the continuation drives kappa to before comparing with Clarabel (golden.rs's).
 const KAPPA_FINAL: f64 = 1e-8;
-/// The dense LU test skips KKT systems larger than this in the default run
-/// (an n^3 solve: 0.8 s at 1000); `FASTMPC_DENSE_KKT_MAX` changes it.
-const DENSE_KKT_MAX: usize = 800;
-/// Row-wise backward error the reference's Newton step must reach where
-/// the KKT system is ill-conditioned ([`backward_error`]).
-const BACKWARD_TOLERANCE: f64 = 1e-10;
 /// The emitter test prints every this many accepted specs.
 const EMIT_EVERY: u64 = 16;
 /// How many failing specs a report prints in full.
@@ -72,10 +58,13 @@ const PRINTED_SPECS: usize = 5;
 /// One generated spec and what the pipeline made of it.
 struct Case {
     spec: RandomSpec,
-    /// Validation's verdict.
-    problem: Result<Problem, String>,
-    /// `describe()`'s verdict (None when validation refused, or it panicked).
-    program: Option<Result<Program, Singular>>,
+    /// The one decision every doorway takes (`pipeline::parse`): the
+    /// problem with `auto` resolved, and its description.
+    accepted: Result<Accepted, String>,
+    /// The other factorisation's description where it applies (Riccati
+    /// when auto picked Schur; Schur when auto picked Riccati and Phi is
+    /// structurally non-singular), with the problem set to it.
+    other: Option<(Problem, Program)>,
     /// A panic while parsing or describing.
     panic: Option<String>,
 }
@@ -87,20 +76,13 @@ fn env_number(key: &str) -> Option<u64> {
     })
 }
 
-fn dense_kkt_max() -> usize {
-    env_number("FASTMPC_DENSE_KKT_MAX").map_or(DENSE_KKT_MAX, |n| n as usize)
-}
-
 /// The seeds of this run, and the run-wide options.
 fn run_seeds() -> (Vec<u64>, SpecOptions) {
     let seeds = match env_number("FASTMPC_RANDOM_SPEC_SEED") {
         Some(seed) => vec![seed],
         None => (0..env_number("FASTMPC_RANDOM_SPECS").unwrap_or(DEFAULT_SPECS)).collect(),
     };
-    let options = SpecOptions {
-        factorization: std::env::var("FASTMPC_FACTORIZATION").ok(),
-    };
-    (seeds, options)
+    (seeds, SpecOptions::default())
 }
 
 fn panic_text(e: Box<dyn std::any::Any + Send>) -> String {
@@ -121,24 +103,23 @@ fn cases() -> &'static [Case] {
             for &seed in &seeds {
                 let spec = random_spec_with(seed, family, &options);
                 let made = catch_unwind(AssertUnwindSafe(|| {
-                    let problem = spec.parse().map_err(|e| e.to_string());
-                    let program = problem
-                        .as_ref()
-                        .ok()
-                        .map(|p| describe::describe(p, Options::default()));
-                    (problem, program)
+                    let accepted =
+                        pipeline::parse(&spec.text, &spec.file_name(), Options::default())
+                            .map_err(|e| e.to_string());
+                    let other = accepted.as_ref().ok().and_then(other_factorization);
+                    (accepted, other)
                 }));
                 out.push(match made {
-                    Ok((problem, program)) => Case {
+                    Ok((accepted, other)) => Case {
                         spec,
-                        problem,
-                        program,
+                        accepted,
+                        other,
                         panic: None,
                     },
                     Err(e) => Case {
                         spec,
-                        problem: Err("panicked".into()),
-                        program: None,
+                        accepted: Err("panicked".into()),
+                        other: None,
                         panic: Some(panic_text(e)),
                     },
                 });
@@ -153,13 +134,33 @@ fn cases() -> &'static [Case] {
     })
 }
 
+/// The factorisation auto did not pick, described, where it applies.
+fn other_factorization(accepted: &Accepted) -> Option<(Problem, Program)> {
+    let other = match accepted.program.factorization {
+        Factorization::Schur => Factorization::Riccati,
+        _ => Factorization::Schur,
+    };
+    let program = describe::describe_with(&accepted.problem, Options::default(), other).ok()?;
+    let mut problem = accepted.problem.clone();
+    problem.settings.factorization = other;
+    Some((problem, program))
+}
+
 impl Case {
-    /// The problem and its description, when both were made.
+    /// The problem and its description, when the spec was accepted.
     fn accepted(&self) -> Option<(&Problem, &Program)> {
-        match (&self.problem, &self.program) {
-            (Ok(p), Some(Ok(program))) => Some((p, program)),
-            _ => None,
-        }
+        self.accepted
+            .as_ref()
+            .ok()
+            .map(|a| (&a.problem, &a.program))
+    }
+
+    /// Every accepted factorisation: auto's pick, then the other where it applies.
+    fn factorizations(&self) -> Vec<(&Problem, &Program)> {
+        self.accepted()
+            .into_iter()
+            .chain(self.other.as_ref().map(|(p, program)| (p, program)))
+            .collect()
     }
 
     fn label(&self) -> String {
@@ -172,38 +173,11 @@ impl Case {
 /// `FASTMPC_RANDOM_STRICT=1` fails on them too. Remove one when it is fixed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Known {
-    /// The reference raises the start's soft slacks with nalgebra's `dot`
-    /// (`reference/mod.rs`, `raise_slacks`), which sums in eight interleaved
-    /// partial sums; the description sums a row's terms in the order of the
-    /// spec. For a soft polytope row with two or more terms the start's
-    /// slacks then differ in the last bits (the shipped planar model's two
-    /// terms at stage positions 0 and 4 happen to sum alike).
-    StartSlackDot,
-    /// A pivot of Phi or Y that is not positive at run time: the reference
-    /// finds no direction (step 0, capped), the description divides by it
-    /// and steps (`describe/linalg.rs` `ldl` has no run-time check). Meets
-    /// accepted specs whose Phi is numerically singular (a rank-deficient
-    /// full Q, a zero-weight state whose only row is far from active).
+    /// A pivot of the Newton system that is not positive at run time: the
+    /// reference finds no direction (step 0, capped) in the continuation
+    /// towards a tiny kappa, so the comparison with Clarabel stops there.
+    /// Meets specs whose Newton system is numerically singular there.
     RuntimePivot,
-    /// `describe()` refuses a state with no weight and no inequality row but
-    /// a terminal equality as having "no cost and no constraint row".
-    TerminalRowRefusal,
-    /// `describe()` refuses a Phi made singular by a rank-deficient full
-    /// weight on states without rows, saying the state it names "has no
-    /// cost": it has a weight, the weight is singular.
-    SingularWeightRefusal,
-    /// `ReferenceSolver::converge_at` ends a round at the first capped
-    /// iteration as a stall at the round-off floor, and since the
-    /// fraction-to-the-boundary rule a capped iteration is also a step 0.99 of
-    /// the way to the boundary: from a start far outside the soft rows
-    /// `continuation` reports every round settled with the residual at 1e2-1e3.
-    ContinuationSettlesWhenCapped,
-    /// `describe()` checks Phi's constant pivots for `> 0` only: a pivot that
-    /// is zero up to rounding (a rank-deficient full Q or Qf on states
-    /// without rows) is accepted when its rounding lands positive, and the
-    /// Newton step through `Phi^-1` is then wrong (backward error O(1) in
-    /// the KKT system the dense LU solves to 1e-16).
-    AcceptedSingularPhi,
     /// From a start outside a soft row the slack starts at the violation
     /// plus `SLACK_MARGIN` (1e-3), so the row's margin is 1e-3 and the
     /// Newton direction crosses it many times over: every step is about
@@ -305,86 +279,37 @@ fn refused(cases: &[&Case]) -> usize {
 
 // ---- 3. every well-posed spec accepted ------------------------------------
 
-/// Whether `describe()`'s refusal is the known limitation: the variable it
-/// names really has no cost and no row at that stage (a terminal row is
-/// [`Known::TerminalRowRefusal`]).
-fn refusal_is_true(problem: &Problem, s: &Singular) -> Result<(), (String, Option<Known>)> {
-    let Some(i) = problem.state_names.iter().position(|n| *n == s.variable) else {
-        return Err((
-            format!(
-                "refused on `{}`, which is not a state (R > 0 weighs every decision)",
-                s.variable
-            ),
-            None,
-        ));
-    };
-    let (k, t) = (s.stage, problem.horizon);
-    if !(1..=t).contains(&k) {
-        return Err((
-            format!("refused on state `{}` at stage {k}", s.variable),
-            None,
-        ));
-    }
-    let weight = if k == t { &problem.qf } else { &problem.q };
-    if has_row(problem, k, i) {
-        return Err((
-            format!("refused on `{}` at stage {k}, which has a row", s.variable),
-            None,
-        ));
-    }
-    if weight[(i, i)] != 0.0 {
-        // True only if the weight on the states without rows is singular.
-        let singular = singular_free_weight(problem).filter(|&(stage, _)| stage == k);
-        return Err((
-            format!(
-                "refused on `{}` at stage {k} as having no cost, whose weight is {} (the weight on the states without rows there is singular: {})",
-                s.variable,
-                weight[(i, i)],
-                singular.is_some()
-            ),
-            singular.map(|_| Known::SingularWeightRefusal),
-        ));
-    }
-    if k == t && problem.terminal.iter().any(|r| r.state == i) {
-        return Err((
-            format!(
-                "refused on `{}` at stage {k} as having no constraint row, but it has a terminal row: {s}",
-                s.variable
-            ),
-            Some(Known::TerminalRowRefusal),
-        ));
-    }
-    Ok(())
-}
-
-/// What holds today: validation accepts every random spec (all are
-/// well-posed), nothing panics, and every refusal of `describe()` is the
-/// documented one, on a variable that has no cost and no row.
+/// Item 4's "0 well-posed specs refused": every random spec is well-posed
+/// by construction (R > 0, Q, Qf >= 0, independent and reachable terminal
+/// rows, hard rows with an interior: `fastmpc_tests::random_spec`), so the
+/// one decision every doorway takes (`pipeline::parse`) accepts each, and
+/// nothing panics. Counts the factorisations auto picks.
 #[test]
-fn random_specs_pass_validation_and_refusals_are_the_known_one() {
+fn every_well_posed_random_spec_is_accepted() {
     let cases = cases();
     let mut findings = Findings::default();
     pipeline_panics(&mut findings, cases);
-    let (mut valid, mut refusals) = (0, 0);
+    let (mut schur, mut riccati, mut schur_applies) = (0, 0, 0);
     for case in cases.iter().filter(|c| c.panic.is_none()) {
-        match (&case.problem, &case.program) {
-            (Err(e), _) => findings.add(case, format!("validation refused it: {e}"), None),
-            (Ok(problem), Some(Err(s))) => {
-                valid += 1;
-                refusals += 1;
-                if let Err((e, known)) = refusal_is_true(problem, s) {
-                    findings.add(case, e, known);
+        match &case.accepted {
+            Err(e) => findings.add(case, format!("refused: {e}"), None),
+            Ok(a) => {
+                match a.program.factorization {
+                    Factorization::Schur => schur += 1,
+                    _ => riccati += 1,
+                }
+                if a.program.factorization == Factorization::Schur || case.other.is_some() {
+                    schur_applies += 1;
                 }
             }
-            _ => valid += 1,
         }
     }
     eprintln!(
-        "validation: {valid} of {} specs accepted; describe() refused {refusals} ({:.0} %)",
-        cases.len(),
-        100.0 * refusals as f64 / cases.len().max(1) as f64
+        "acceptance: {} of {} well-posed specs refused; auto picked Schur on {schur}, Riccati on {riccati}; Schur applies to {schur_applies}",
+        findings.list.len(),
+        cases.len()
     );
-    findings.assert_none("validation");
+    findings.assert_none("well-posed specs refused");
 }
 
 /// Every `EMIT_EVERY`-th accepted spec (by default; every one with
@@ -403,16 +328,15 @@ fn accepted_random_specs_are_emitted_in_rust_and_c() {
         .filter(|c| c.accepted().is_some())
         .step_by(every)
     {
-        let Some((problem, program)) = case.accepted() else {
+        let Ok(accepted) = &case.accepted else {
             continue;
         };
         findings.run(case, |found| {
             let file = case.spec.file_name();
-            if let Err(e) = emit::rust::emit_module(program, &file) {
+            if let Err(e) = accepted.rust_module(&file) {
                 found.push((format!("Rust emitter: {e}"), None));
             }
-            let config = emit::c::Config::new(file);
-            match emit::c::emit_problem(problem, Options::default(), &config) {
+            match accepted.c_folder(&emit::c::Config::new(file)) {
                 Ok(files) if files.iter().all(|f| !f.contents.is_empty()) => {}
                 Ok(_) => found.push(("C emitter: an empty file".into(), None)),
                 Err(e) => found.push((format!("C emitter: {e}"), None)),
@@ -425,31 +349,6 @@ fn accepted_random_specs_are_emitted_in_rust_and_c() {
         clock.elapsed().as_secs_f64()
     );
     findings.assert_none("emitters");
-}
-
-/// Item 4's "0 well-posed specs refused": every random spec passes
-/// validation and `describe()`. Counts and names the refused ones.
-#[test]
-#[ignore = "needs the Riccati factorisation (issue 12 item 1): today describe() refuses a Q with zeros on states that have no row"]
-fn every_well_posed_random_spec_is_accepted() {
-    let cases = cases();
-    let mut findings = Findings::default();
-    pipeline_panics(&mut findings, cases);
-    for case in cases.iter().filter(|c| c.panic.is_none()) {
-        match (&case.problem, &case.program) {
-            (Err(e), _) => findings.add(case, format!("validation refused it: {e}"), None),
-            (Ok(_), Some(Err(s))) => {
-                findings.add(case, format!("describe() refused it: {s}"), None)
-            }
-            _ => {}
-        }
-    }
-    eprintln!(
-        "{} of {} well-posed specs refused",
-        findings.list.len(),
-        cases.len()
-    );
-    findings.assert_none("well-posed specs refused");
 }
 
 // ---- 1. the reference against Clarabel --------------------------------------
@@ -486,8 +385,7 @@ fn point(solver: &ReferenceSolver) -> Vec<f64> {
 
 /// Why a continuation round did not end where it says it settled: the
 /// reference found no direction ([`Known::RuntimePivot`]), or the round
-/// ended at a capped step ([`Known::ContinuationSettlesWhenCapped`]) with the
-/// residual norm far above its goal.
+/// stalled with the residual norm far above its goal.
 fn unsettled(solver: &ReferenceSolver, qp: &StructuredQp) -> Option<(String, Option<Known>)> {
     let (dz, _, _) = solver.newton_step(qp);
     if dz.iter().any(|v| v.is_nan()) {
@@ -501,15 +399,13 @@ fn unsettled(solver: &ReferenceSolver, qp: &StructuredQp) -> Option<(String, Opt
     if residual <= 1e3 * goal {
         return None;
     }
-    // The direction exists (above), so the round ended at a capped step.
     let next = solver.clone().iterate(qp);
-    let known = Some(Known::ContinuationSettlesWhenCapped);
     Some((
         format!(
             "continuation settled with residual norm {residual:e} (goal {goal:e}; the next step {:e}, to the boundary: {})",
             next.step, next.to_boundary
         ),
-        known,
+        None,
     ))
 }
 
@@ -524,7 +420,9 @@ fn starts_outside_soft_rows(problem: &Problem, params: &Params) -> bool {
 /// `0 <= J - J* <= kappa p` (to 1e-6 (1 + |J|)); continued to
 /// [`KAPPA_FINAL`], the same, the point within 1e-4 (scaled) of Clarabel's,
 /// and the terminal rows held to 1e-8 at both.
-fn compare_with_clarabel(problem: &Problem, params: &Params, found: &mut Found) {
+/// `worst` keeps the largest `|J - J*| / (kappa p + tolerance)` seen (the
+/// error relative to the bound; at most 1 when the check holds).
+fn compare_with_clarabel(problem: &Problem, params: &Params, found: &mut Found, worst: &mut f64) {
     let flat = export_qp(problem, params);
     let clarabel = clarabel_solve(&flat);
     if !clarabel.solved() {
@@ -565,6 +463,7 @@ fn compare_with_clarabel(problem: &Problem, params: &Params, found: &mut Found) 
         let j = flat.objective_at(solver.z(), solver.slacks());
         let tolerance = 1e-6 * (1.0 + j.abs());
         let gap = j - clarabel.objective;
+        *worst = worst.max(gap.abs() / (to * p + tolerance));
         if !(gap >= -tolerance && gap <= to * p + tolerance) {
             found.push((
                 format!(
@@ -601,21 +500,21 @@ fn reference_matches_clarabel_on_random_specs() {
         .filter(|c| c.spec.family == Family::Comparable)
         .collect();
     let mut findings = Findings::default();
-    let mut compared = 0;
+    let (mut compared, mut worst) = (0, 0.0f64);
     for case in &cases {
         let Some((problem, _)) = case.accepted() else {
             continue;
         };
         findings.run(case, |found| {
             match comparable_instance(problem, &mut seeded(case.spec.seed)) {
-                Some((params, _)) => compare_with_clarabel(problem, &params, found),
+                Some((params, _)) => compare_with_clarabel(problem, &params, found, &mut worst),
                 None => found.push(("no strictly feasible instance (generator)".into(), None)),
             }
         });
         compared += 1;
     }
     eprintln!(
-        "Clarabel: {compared} comparable specs compared, {} refused by describe(), {:.1} s",
+        "Clarabel: {compared} comparable specs compared ({} refused); largest |J - J*| / (kappa p + 1e-6 (1 + |J|)) = {worst:.3}, {:.1} s",
         refused(&cases),
         clock.elapsed().as_secs_f64()
     );
@@ -700,14 +599,6 @@ fn compare_status(m: &interp::Machine, program: &Program, r: &Status) -> Option<
     None
 }
 
-/// Whether the spec has a soft row of two or more terms ([`Known::StartSlackDot`]).
-fn multi_term_soft_row(problem: &Problem) -> bool {
-    problem
-        .polytopes
-        .iter()
-        .any(|g| g.soft.is_some() && g.states.len() > 1)
-}
-
 /// A cold solve on a random instance, then a warm-started one from the
 /// state the first predicted, iteration by iteration. Returns whether the
 /// first solve ended finite.
@@ -744,13 +635,7 @@ fn interpreted_against_reference(
                 ("nu", &got.nu, reference.nu()),
             ] {
                 if let Some(d) = same_bits(a, b.as_slice()) {
-                    let known = if unfactored.is_some() {
-                        Some(Known::RuntimePivot)
-                    } else if multi_term_soft_row(problem) {
-                        Some(Known::StartSlackDot)
-                    } else {
-                        None
-                    };
+                    let known = unfactored.map(|_| Known::RuntimePivot);
                     let pivot = unfactored.map_or(String::new(), |i| {
                         format!(" (the reference found no direction at iteration {i})")
                     });
@@ -786,185 +671,29 @@ fn interpreted_description_equals_the_reference_bit_for_bit_on_random_specs() {
     let clock = Instant::now();
     let cases: Vec<&Case> = cases().iter().collect();
     let mut findings = Findings::default();
-    let (mut checked, mut not_finite) = (0, 0);
+    let (mut checked, mut both, mut not_finite) = (0, 0, 0);
     for case in &cases {
-        let Some((problem, program)) = case.accepted() else {
-            continue;
-        };
-        findings.run(case, |found| {
-            if !interpreted_against_reference(problem, program, case.spec.seed, found) {
-                not_finite += 1;
-            }
-        });
-        checked += 1;
+        let factorizations = case.factorizations();
+        for &(problem, program) in &factorizations {
+            findings.run(case, |found| {
+                let start = found.len();
+                if !interpreted_against_reference(problem, program, case.spec.seed, found) {
+                    not_finite += 1;
+                }
+                let f = program.factorization.name();
+                for (what, _) in &mut found[start..] {
+                    *what = format!("{f}: {what}");
+                }
+            });
+        }
+        checked += usize::from(!factorizations.is_empty());
+        both += usize::from(factorizations.len() == 2);
     }
     eprintln!(
-        "interpreter: {checked} specs checked ({not_finite} first solves end not finite), {} refused by describe(), {:.1} s",
+        "interpreter: {checked} specs checked ({both} with both factorisations; {not_finite} first solves end not finite), {} refused, {:.1} s",
         refused(&cases),
         clock.elapsed().as_secs_f64()
     );
     assert!(checked > 0 || cases.is_empty(), "no spec was accepted");
     findings.assert_none("interpreter against the reference");
-}
-
-// ---- 4. the Newton step against a dense LU solve of the KKT system --------
-
-/// The reference's Newton step against the dense LU solve at the start and
-/// after one and two iterations: equal to 1e-9 relative, or, where the KKT
-/// system is too ill-conditioned for two exact solvers to agree that well
-/// (sets `ill_conditioned`), solving it to a row-wise backward error of
-/// [`BACKWARD_TOLERANCE`]. Returns false when the KKT system is larger than
-/// the run's limit (not checked).
-fn newton_step_against_dense(
-    problem: &Problem,
-    seed: u64,
-    found: &mut Found,
-    ill_conditioned: &mut bool,
-) -> bool {
-    let params = random_params(problem, &mut seeded(seed));
-    let flat = export_qp(problem, &params);
-    if flat.n + flat.n_eq > dense_kkt_max() {
-        return false;
-    }
-    let qp = StructuredQp::new(problem, &params);
-    let mut solver = ReferenceSolver::new(problem);
-    solver.start(&params);
-    for iteration in 0..3 {
-        let (dz, ds, dnu) = solver.newton_step(&qp);
-        let Some((dx_dense, dnu_dense)) = dense_newton_step(
-            &flat,
-            &point(&solver),
-            solver.nu().as_slice(),
-            solver.kappa(),
-        ) else {
-            found.push((
-                format!("iteration {iteration}: the dense KKT matrix is singular"),
-                None,
-            ));
-            return true;
-        };
-        if dz.iter().any(|v| v.is_nan()) {
-            // newton_step's NaN: a pivot that is not positive
-            found.push((
-                format!(
-                    "iteration {iteration}: the reference finds no direction, the dense LU does (|dx| {:e})",
-                    dx_dense.amax()
-                ),
-                Some(Known::RuntimePivot),
-            ));
-            return true;
-        }
-        let dx = DVector::from_iterator(dx_dense.len(), dz.iter().chain(ds.iter()).copied());
-        let scale = 1.0 + dx_dense.amax();
-        let dx_error = (&dx - &dx_dense).amax();
-        let nu_scale = 1.0 + dnu_dense.amax();
-        let dnu_error = (&dnu - &dnu_dense).amax();
-        if !(dx_error <= 1e-9 * scale && dnu_error <= 1e-9 * nu_scale) {
-            // Two exact solvers of an ill-conditioned system differ by its
-            // condition number times their rounding: then the reference's step
-            // must solve the system to rounding, as the LU's does.
-            let (kkt, rhs) = dense_kkt(
-                &flat,
-                &point(&solver),
-                solver.nu().as_slice(),
-                solver.kappa(),
-            );
-            let stacked = |a: &DVector<f64>, b: &DVector<f64>| {
-                DVector::from_iterator(a.len() + b.len(), a.iter().chain(b.iter()).copied())
-            };
-            let reference = backward_error(&kkt, &rhs, &stacked(&dx, &dnu));
-            let lu = backward_error(&kkt, &rhs, &stacked(&dx_dense, &dnu_dense));
-            let what = format!(
-                "iteration {iteration}: |dx - dense| = {dx_error:e} (scale {scale:e}), |dnu - dense| = {dnu_error:e} (scale {nu_scale:e}); backward error {reference:e} (LU's {lu:e})"
-            );
-            if reference > BACKWARD_TOLERANCE {
-                let known = singular_free_weight(problem).map(|_| Known::AcceptedSingularPhi);
-                found.push((what, known));
-                return true;
-            }
-            *ill_conditioned = true;
-        }
-        solver.iterate(&qp);
-    }
-    true
-}
-
-/// A stage (and the smallest eigenvalue) where the weight on the states
-/// without rows is singular: Phi's constant block there is singular
-/// ([`Known::AcceptedSingularPhi`], [`Known::SingularWeightRefusal`]).
-fn singular_free_weight(problem: &Problem) -> Option<(usize, f64)> {
-    (1..=problem.horizon).find_map(|k| {
-        let weight = if k == problem.horizon {
-            &problem.qf
-        } else {
-            &problem.q
-        };
-        let free: Vec<usize> = (0..problem.nx())
-            .filter(|&j| !has_row(problem, k, j))
-            .collect();
-        if free.is_empty() {
-            return None;
-        }
-        let sub = weight.select_rows(&free).select_columns(&free);
-        let smallest = sub.clone().symmetric_eigenvalues().min();
-        (smallest <= 1e-12 * sub.amax().max(1e-300)).then_some((k, smallest))
-    })
-}
-
-/// Whether a row of stage k acts on state j.
-fn has_row(problem: &Problem, k: usize, j: usize) -> bool {
-    problem
-        .stage_rows(k)
-        .iter()
-        .any(|r| r.terms.iter().any(|(v, _)| *v == Var::State(j)))
-}
-
-/// Row-wise backward error of `x` in `K x = b`:
-/// `max_i |(K x - b)_i| / (max_j |K_ij| |x|_inf + |b_i|)`. Measured: about
-/// 1e-17 for both solvers on well-conditioned systems; on the
-/// ill-conditioned ones up to 1e-15 for LU and 7.5e-12 for the reference
-/// (Phi with tiny pivots); a wrong step has O(1).
-fn backward_error(k: &DMatrix<f64>, b: &DVector<f64>, x: &DVector<f64>) -> f64 {
-    let r = k * x - b;
-    let size = x.amax();
-    (0..r.len())
-        .map(|i| r[i].abs() / (k.row(i).amax() * size + b[i].abs()))
-        .fold(0.0, f64::max)
-}
-
-#[test]
-fn newton_step_matches_dense_kkt_on_random_specs() {
-    let clock = Instant::now();
-    let cases: Vec<&Case> = cases().iter().collect();
-    let mut findings = Findings::default();
-    let (mut checked, mut too_large, mut ill) = (0, 0, 0);
-    for case in &cases {
-        let Some((problem, _)) = case.accepted() else {
-            continue;
-        };
-        let (mut dense, mut ill_conditioned) = (true, false);
-        findings.run(case, |found| {
-            dense = newton_step_against_dense(problem, case.spec.seed, found, &mut ill_conditioned);
-        });
-        if dense {
-            checked += 1;
-        } else {
-            too_large += 1;
-        }
-        if ill_conditioned {
-            ill += 1;
-            eprintln!(
-                "dense KKT: {}: ill-conditioned, the reference's step solves it to rounding",
-                case.label()
-            );
-        }
-    }
-    eprintln!(
-        "dense KKT: {checked} specs checked ({ill} ill-conditioned: equal only to the conditioning), {too_large} larger than {} skipped, {} refused by describe(), {:.1} s",
-        dense_kkt_max(),
-        refused(&cases),
-        clock.elapsed().as_secs_f64()
-    );
-    assert!(checked > 0 || cases.is_empty(), "no spec was checked");
-    findings.assert_none("Newton step against dense LU");
 }

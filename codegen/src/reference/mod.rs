@@ -626,13 +626,17 @@ impl ReferenceSolver {
         }
     }
 
-    /// `s_i = max(a_i' z - f_i, 0) + SLACK_MARGIN` for every soft row.
+    /// `s_i = max(a_i' z - f_i, 0) + SLACK_MARGIN` for every soft row, `a_i' z`
+    /// summed in the spec's order of the terms as the description sums it
+    /// (nalgebra's `dot` sums in interleaved partial sums: a row of three or
+    /// more terms then differed in the last bits).
     fn raise_slacks(&mut self, qp: &StructuredQp) {
         for (k, stage) in qp.stages.iter().enumerate() {
-            let zk = self.z.rows(self.offsets[k], self.sizes[k]);
+            let (offset, size) = (self.offsets[k], self.sizes[k]);
             for (i, row) in stage.rows.iter().enumerate() {
                 if let Some(j) = self.slack_of[k][i] {
-                    self.s[j] = (row.a.dot(&zk) - row.rhs).max(0.0) + SLACK_MARGIN;
+                    let az = self.row_dot(qp, k, i, &self.z.as_slice()[offset..offset + size]);
+                    self.s[j] = (az - row.rhs).max(0.0) + SLACK_MARGIN;
                 }
             }
         }
@@ -806,7 +810,8 @@ impl ReferenceSolver {
     /// Run Newton at the current kappa from the current point until the
     /// residual norm is at most `tolerance` or at the round-off floor
     /// ([`ReferenceSolver::residual_floor`], times 10), an iteration cannot
-    /// reduce it any more (line search capped), or `max_iterations` are done.
+    /// reduce it any more (line search capped, other than by a step to the
+    /// boundary), or `max_iterations` are done.
     pub fn converge_at(
         &mut self,
         qp: &StructuredQp,
@@ -827,7 +832,10 @@ impl ReferenceSolver {
             let info = self.iterate(qp);
             done.iterations += 1;
             done.residual = info.residual_after;
-            if info.capped {
+            // A capped step to the boundary moved the point (0.99 of the
+            // way to the nearest boundary, from a start far outside the soft
+            // rows): not a stall at the round-off floor.
+            if info.capped && !(info.to_boundary && info.step > 0.0) {
                 done.stalled = true;
                 break;
             }

@@ -123,7 +123,8 @@ impl ReferenceSolver {
         self.term_order[k][i].iter().map(move |&l| (l, a[l]))
     }
 
-    fn row_dot(&self, qp: &StructuredQp, k: usize, i: usize, v: &[f64]) -> f64 {
+    /// `a_i' v` for row i of stage k, summed in the spec's order of its terms.
+    pub(super) fn row_dot(&self, qp: &StructuredQp, k: usize, i: usize, v: &[f64]) -> f64 {
         self.terms(qp, k, i).fold(0.0, |acc, (l, a)| acc + a * v[l])
     }
 

@@ -13,6 +13,45 @@ use crate::describe::trace::{Stage, Sym};
 
 use super::super::{Desc, Singular, mat, store_packed};
 
+/// How far below its diagonal entry a pivot of Phi's constant block may
+/// fall before it counts as zero: far above the 1e-16 relative rounding
+/// that leaves an exactly singular block, far below a weight drawn by hand.
+const PIVOT_CANCELLATION: f64 = 1e-10;
+
+/// The block of Phi on the variables with no row (their diagonal entry is
+/// a constant: weights only) is constant, and Phi is singular when it is
+/// (a vector on those variables alone meets no barrier term). Its `L D L'`
+/// in f64 with relative pivot tolerance [`PIVOT_CANCELLATION`] finds a
+/// rank-deficient weight, such as a full `cost.q` of rank 3 on 5 states,
+/// that the symbolic pivots miss when their rounding lands positive or
+/// when a variable with a row comes first. Returns the position (in
+/// `phi`) of the first zero pivot.
+fn singular_free_block(phi: &SymMat) -> Option<usize> {
+    let constant = |s: Sym| match s {
+        Sym::C(c) => Some(c),
+        _ => None,
+    };
+    let free: Vec<usize> = (0..phi.len())
+        .filter(|&i| constant(phi[i][i]).is_some())
+        .collect();
+    let n = free.len();
+    let mut l = vec![vec![0.0; n]; n];
+    let mut d = vec![0.0; n];
+    for j in 0..n {
+        let entry = |i: usize| constant(phi[free[i]][free[j]]);
+        let diagonal = entry(j)?;
+        d[j] = diagonal - (0..j).map(|k| l[j][k] * l[j][k] * d[k]).sum::<f64>();
+        if !(d[j] > PIVOT_CANCELLATION * diagonal.abs()) {
+            return Some(free[j]);
+        }
+        for i in j + 1..n {
+            let mij = entry(i)?;
+            l[i][j] = (mij - (0..j).map(|k| l[i][k] * l[j][k] * d[k]).sum::<f64>()) / d[j];
+        }
+    }
+    None
+}
+
 impl Desc<'_> {
     /// Stage k's pieces for the Schur complement at the current point:
     /// Phi_k = L D L' (of the stage system), and Phi_k^-1 applied to the
@@ -24,10 +63,9 @@ impl Desc<'_> {
         let live = self.live(k);
         let m = live.len();
         let (l, invd) = linalg::ldl(&mut self.t, &phi, self.s.factored);
+        let singular_free = singular_free_block(&phi);
         for (ii, d) in invd.iter().enumerate() {
-            if let Sym::C(c) = d
-                && !(c.is_finite() && *c > 0.0)
-            {
+            if singular_free == Some(ii) || matches!(d, Sym::C(c) if !(c.is_finite() && *c > 0.0)) {
                 let c = live[ii];
                 let variable = if c < nx {
                     self.p.state_names[c].clone()
