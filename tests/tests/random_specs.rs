@@ -39,13 +39,15 @@ use fastmpc_codegen::reference::{
     CONVERGE_KAPPA_START, CONVERGE_TOLERANCE, ReferenceSolver, SLACK_MARGIN, Status,
     convergence_settings,
 };
-use fastmpc_codegen::spec::problem::Factorization;
+use fastmpc_codegen::spec::problem::{Factorization, Settings};
 use fastmpc_codegen::{Params, Problem, StructuredQp};
 use fastmpc_tests::random_spec::{
     Family, RandomSpec, SpecOptions, comparable_instance, random_spec_with,
 };
 use fastmpc_tests::{clarabel_solve, random_params, seeded};
 
+/// Extra passes of 200 iterations at the last kappa of a round that ran out.
+const EXTRA_PASSES: usize = 4;
 /// Specs of each family in the default run.
 const DEFAULT_SPECS: u64 = 150;
 /// Where the continuation drives kappa to before comparing with Clarabel (golden.rs's).
@@ -92,39 +94,62 @@ fn panic_text(e: Box<dyn std::any::Any + Send>) -> String {
         .unwrap_or_else(|| "a panic".into())
 }
 
+/// One spec through the one decision every doorway takes; a panic is kept.
+fn make_case(spec: RandomSpec) -> Case {
+    let made = catch_unwind(AssertUnwindSafe(|| {
+        let accepted = pipeline::parse(&spec.text, &spec.file_name(), Options::default())
+            .map_err(|e| e.to_string());
+        let other = accepted.as_ref().ok().and_then(other_factorization);
+        (accepted, other)
+    }));
+    match made {
+        Ok((accepted, other)) => Case {
+            spec,
+            accepted,
+            other,
+            panic: None,
+        },
+        Err(e) => Case {
+            spec,
+            accepted: Err("panicked".into()),
+            other: None,
+            panic: Some(panic_text(e)),
+        },
+    }
+}
+
 /// Every spec of the run (both families), parsed and described once for all tests.
 fn cases() -> &'static [Case] {
     static CASES: OnceLock<Vec<Case>> = OnceLock::new();
     CASES.get_or_init(|| {
         let clock = Instant::now();
         let (seeds, options) = run_seeds();
-        let mut out = Vec::new();
-        for family in [Family::Any, Family::Comparable] {
-            for &seed in &seeds {
-                let spec = random_spec_with(seed, family, &options);
-                let made = catch_unwind(AssertUnwindSafe(|| {
-                    let accepted =
-                        pipeline::parse(&spec.text, &spec.file_name(), Options::default())
-                            .map_err(|e| e.to_string());
-                    let other = accepted.as_ref().ok().and_then(other_factorization);
-                    (accepted, other)
-                }));
-                out.push(match made {
-                    Ok((accepted, other)) => Case {
-                        spec,
-                        accepted,
-                        other,
-                        panic: None,
-                    },
-                    Err(e) => Case {
-                        spec,
-                        accepted: Err("panicked".into()),
-                        other: None,
-                        panic: Some(panic_text(e)),
-                    },
-                });
-            }
-        }
+        let work: Vec<(Family, u64)> = [Family::Any, Family::Comparable]
+            .into_iter()
+            .flat_map(|family| seeds.iter().map(move |&seed| (family, seed)))
+            .collect();
+        // Parsing and describing is most of the set-up: spread over the cores.
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let chunk = work.len().div_ceil(threads).max(1);
+        let out: Vec<Case> = std::thread::scope(|scope| {
+            let handles: Vec<_> = work
+                .chunks(chunk)
+                .map(|part| {
+                    let options = &options;
+                    scope.spawn(move || {
+                        part.iter()
+                            .map(|&(family, seed)| {
+                                make_case(random_spec_with(seed, family, options))
+                            })
+                            .collect::<Vec<Case>>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().expect("make_case catches panics"))
+                .collect()
+        });
         eprintln!(
             "random specs: {} generated, parsed and described in {:.1} s",
             out.len(),
@@ -175,14 +200,15 @@ impl Case {
 enum Known {
     /// A pivot of the Newton system that is not positive at run time: the
     /// reference finds no direction (step 0, capped) in the continuation
-    /// towards a tiny kappa, so the comparison with Clarabel stops there.
-    /// Meets specs whose Newton system is numerically singular there.
+    /// towards a tiny kappa, with Riccati too (a Schur continuation goes on
+    /// with Riccati first), so the comparison with Clarabel stops there.
     RuntimePivot,
     /// From a start outside a soft row the slack starts at the violation
     /// plus `SLACK_MARGIN` (1e-3), so the row's margin is 1e-3 and the
     /// Newton direction crosses it many times over: every step is about
     /// 1 / gamma of the direction (3e-6 on a band 0.06 wide), and the first
-    /// continuation round (kappa 1) does not converge in its 200 iterations.
+    /// continuation round (kappa 1) does not converge in its 200 iterations
+    /// nor in [`EXTRA_PASSES`] more.
     SlowFromOutsideSoftRow,
 }
 
@@ -409,6 +435,23 @@ fn unsettled(solver: &ReferenceSolver, qp: &StructuredQp) -> Option<(String, Opt
     ))
 }
 
+/// What the comparisons with Clarabel measured.
+#[derive(Default)]
+struct ClarabelStats {
+    /// The largest `|J - J*| / (kappa p + tolerance)` (the error relative to
+    /// the bound; at most 1 when the check holds).
+    worst: f64,
+    /// Continuations that went on with Riccati where Schur lost its pivots.
+    riccati_at_small_kappa: usize,
+}
+
+/// `ReferenceSolver::continuation` from `from` to `to`, and when a round
+/// ran out of iterations (from a start far outside a soft row 200 are not
+/// always enough) up to [`EXTRA_PASSES`] more at `to`. Whether it settled.
+fn continue_to(solver: &mut ReferenceSolver, qp: &StructuredQp, from: f64, to: f64) -> bool {
+    solver.continuation(qp, from, to) || (0..EXTRA_PASSES).any(|_| solver.continuation(qp, to, to))
+}
+
 /// Whether a cold start violates a soft row (its slack starts above the margin).
 fn starts_outside_soft_rows(problem: &Problem, params: &Params) -> bool {
     let mut solver = ReferenceSolver::with_settings(problem, convergence_settings(problem));
@@ -420,9 +463,12 @@ fn starts_outside_soft_rows(problem: &Problem, params: &Params) -> bool {
 /// `0 <= J - J* <= kappa p` (to 1e-6 (1 + |J|)); continued to
 /// [`KAPPA_FINAL`], the same, the point within 1e-4 (scaled) of Clarabel's,
 /// and the terminal rows held to 1e-8 at both.
-/// `worst` keeps the largest `|J - J*| / (kappa p + tolerance)` seen (the
-/// error relative to the bound; at most 1 when the check holds).
-fn compare_with_clarabel(problem: &Problem, params: &Params, found: &mut Found, worst: &mut f64) {
+fn compare_with_clarabel(
+    problem: &Problem,
+    params: &Params,
+    found: &mut Found,
+    stats: &mut ClarabelStats,
+) {
     let flat = export_qp(problem, params);
     let clarabel = clarabel_solve(&flat);
     if !clarabel.solved() {
@@ -446,7 +492,7 @@ fn compare_with_clarabel(problem: &Problem, params: &Params, found: &mut Found, 
         rounds.push((kappa, KAPPA_FINAL));
     }
     for (from, to) in rounds {
-        if !solver.continuation(&qp, from, to) {
+        if !continue_to(&mut solver, &qp, from, to) {
             found.push((
                 format!(
                     "no convergence from kappa {from:e} to {to:e}: {:?}",
@@ -456,14 +502,30 @@ fn compare_with_clarabel(problem: &Problem, params: &Params, found: &mut Found, 
             ));
             return;
         }
-        if let Some((what, known)) = unsettled(&solver, &qp) {
+        let mut why = unsettled(&solver, &qp);
+        if matches!(why, Some((_, Some(Known::RuntimePivot))))
+            && solver.settings().factorization == Factorization::Schur
+        {
+            // Schur's pivots lose their sign first at a tiny kappa (barrier
+            // curvatures 1e8 times the weights and more): the comparison
+            // goes on with the Riccati recursion from the same point.
+            let settings = Settings {
+                factorization: Factorization::Riccati,
+                ..*solver.settings()
+            };
+            solver.set_settings(settings);
+            stats.riccati_at_small_kappa += 1;
+            continue_to(&mut solver, &qp, to, to);
+            why = unsettled(&solver, &qp);
+        }
+        if let Some((what, known)) = why {
             found.push((format!("at kappa {to:e}: {what}"), known));
             return;
         }
         let j = flat.objective_at(solver.z(), solver.slacks());
         let tolerance = 1e-6 * (1.0 + j.abs());
         let gap = j - clarabel.objective;
-        *worst = worst.max(gap.abs() / (to * p + tolerance));
+        stats.worst = stats.worst.max(gap.abs() / (to * p + tolerance));
         if !(gap >= -tolerance && gap <= to * p + tolerance) {
             found.push((
                 format!(
@@ -500,22 +562,24 @@ fn reference_matches_clarabel_on_random_specs() {
         .filter(|c| c.spec.family == Family::Comparable)
         .collect();
     let mut findings = Findings::default();
-    let (mut compared, mut worst) = (0, 0.0f64);
+    let (mut compared, mut stats) = (0, ClarabelStats::default());
     for case in &cases {
         let Some((problem, _)) = case.accepted() else {
             continue;
         };
         findings.run(case, |found| {
             match comparable_instance(problem, &mut seeded(case.spec.seed)) {
-                Some((params, _)) => compare_with_clarabel(problem, &params, found, &mut worst),
+                Some((params, _)) => compare_with_clarabel(problem, &params, found, &mut stats),
                 None => found.push(("no strictly feasible instance (generator)".into(), None)),
             }
         });
         compared += 1;
     }
     eprintln!(
-        "Clarabel: {compared} comparable specs compared ({} refused); largest |J - J*| / (kappa p + 1e-6 (1 + |J|)) = {worst:.3}, {:.1} s",
+        "Clarabel: {compared} comparable specs compared ({} refused; {} went on with Riccati where Schur lost its pivots at a small kappa); largest |J - J*| / (kappa p + 1e-6 (1 + |J|)) = {:.3}, {:.1} s",
         refused(&cases),
+        stats.riccati_at_small_kappa,
+        stats.worst,
         clock.elapsed().as_secs_f64()
     );
     assert!(
