@@ -41,7 +41,7 @@ fn singular_free_block(phi: &SymMat) -> Option<usize> {
         let entry = |i: usize| constant(phi[free[i]][free[j]]);
         let diagonal = entry(j)?;
         d[j] = diagonal - (0..j).map(|k| l[j][k] * l[j][k] * d[k]).sum::<f64>();
-        if !(d[j] > PIVOT_CANCELLATION * diagonal.abs()) {
+        if d[j].is_nan() || d[j] <= PIVOT_CANCELLATION * diagonal.abs() {
             return Some(free[j]);
         }
         for i in j + 1..n {
