@@ -630,13 +630,17 @@ impl ReferenceSolver {
         }
     }
 
-    /// `s_i = max(a_i' z - f_i, 0) + SLACK_MARGIN` for every soft row.
+    /// `s_i = max(a_i' z - f_i, 0) + SLACK_MARGIN` for every soft row, `a_i' z`
+    /// summed in the spec's order of the terms as the description sums it
+    /// (nalgebra's `dot` sums in interleaved partial sums: a row of three or
+    /// more terms then differed in the last bits).
     fn raise_slacks(&mut self, qp: &StructuredQp) {
         for (k, stage) in qp.stages.iter().enumerate() {
-            let zk = self.z.rows(self.offsets[k], self.sizes[k]);
+            let (offset, size) = (self.offsets[k], self.sizes[k]);
             for (i, row) in stage.rows.iter().enumerate() {
                 if let Some(j) = self.slack_of[k][i] {
-                    self.s[j] = (row.a.dot(&zk) - row.rhs).max(0.0) + SLACK_MARGIN;
+                    let az = self.row_dot(qp, k, i, &self.z.as_slice()[offset..offset + size]);
+                    self.s[j] = (az - row.rhs).max(0.0) + SLACK_MARGIN;
                 }
             }
         }
