@@ -159,6 +159,7 @@ fn random_specs_interpreted_match_the_reference() {
             &problem,
             Options {
                 unroll_horizon: true,
+                ..Options::default()
             },
         )
         .expect("describes");

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 
-use fastmpc_codegen::describe::Options;
+use fastmpc_codegen::describe::{Kernels, Options};
 use fastmpc_codegen::emit::c;
 use fastmpc_codegen::instance::export::export_qp;
 use fastmpc_codegen::instance::params_file::{bound_name, default_params, load_params};
@@ -74,7 +74,29 @@ enum Command {
         /// Unroll the horizon too: straight-line code for every stage.
         #[arg(long)]
         unroll_horizon: bool,
+        /// Where dense blocks run as loop kernels: `auto` (dense blocks of
+        /// at least MIN_KERNEL_WORK multiplications), `always`, `never`.
+        #[arg(long, value_enum, default_value = "auto")]
+        kernels: KernelsArg,
     },
+}
+
+/// `--kernels` of `generate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum KernelsArg {
+    Auto,
+    Always,
+    Never,
+}
+
+impl From<KernelsArg> for Kernels {
+    fn from(k: KernelsArg) -> Kernels {
+        match k {
+            KernelsArg::Auto => Kernels::Auto,
+            KernelsArg::Always => Kernels::Always,
+            KernelsArg::Never => Kernels::Never,
+        }
+    }
 }
 
 /// Languages of `generate`.
@@ -178,7 +200,17 @@ fn run(command: &Command) -> Result<Value, String> {
             out,
             prefix,
             unroll_horizon,
-        } => generate(spec, *lang, out, prefix.as_deref(), *unroll_horizon),
+            kernels,
+        } => generate(
+            spec,
+            *lang,
+            out,
+            prefix.as_deref(),
+            Options {
+                unroll_horizon: *unroll_horizon,
+                kernels: (*kernels).into(),
+            },
+        ),
     }
 }
 
@@ -188,9 +220,9 @@ fn generate(
     lang: Lang,
     out: &Path,
     prefix: Option<&str>,
-    unroll_horizon: bool,
+    options: Options,
 ) -> Result<Value, String> {
-    let accepted = pipeline::load(spec, Options { unroll_horizon }).map_err(|e| e.to_string())?;
+    let accepted = pipeline::load(spec, options).map_err(|e| e.to_string())?;
     // The file name only, so the output does not depend on where it ran.
     let source = spec.file_name().map_or_else(
         || spec.display().to_string(),

@@ -68,7 +68,7 @@ impl Machine {
                 Stmt::Store(pl, a) => {
                     let v = atom(*a, temps);
                     let k = stage(pl.stage, loops);
-                    self.arrays[pl.array.0][k][pl.col] = v;
+                    self.arrays[pl.array.0][k][col(pl.col, loops)] = v;
                 }
                 Stmt::SetScalar(sc, a) => self.scalars[sc.0] = atom(*a, temps),
                 Stmt::For {
@@ -85,6 +85,31 @@ impl Machine {
                     };
                     for k in ks {
                         loops.push((*var, k));
+                        let flow = self.exec(p, body, params, iters, temps, loops);
+                        loops.pop();
+                        if let Flow::Break = flow {
+                            return Flow::Break;
+                        }
+                    }
+                }
+                Stmt::Loop {
+                    var,
+                    start,
+                    end,
+                    reverse,
+                    body,
+                } => {
+                    let (a, b) = (
+                        start.eval(|v| value(v, loops)),
+                        end.eval(|v| value(v, loops)),
+                    );
+                    let xs: Vec<usize> = if *reverse {
+                        (a..b).rev().collect()
+                    } else {
+                        (a..b).collect()
+                    };
+                    for x in xs {
+                        loops.push((*var, x));
                         let flow = self.exec(p, body, params, iters, temps, loops);
                         loops.pop();
                         if let Flow::Break = flow {
@@ -166,7 +191,12 @@ impl Machine {
             Op::Min(x, y) => min(a(x), a(y)),
             Op::Max(x, y) => max(a(x), a(y)),
             Op::Sqrt(x) => a(x).sqrt(),
-            Op::Load(pl) => self.arrays[pl.array.0][stage(pl.stage, loops)][pl.col],
+            Op::Load(pl) => {
+                self.arrays[pl.array.0][stage(pl.stage, loops)][col(pl.col, loops)]
+            }
+            Op::LoadConst { matrix, row, col: c } => {
+                p.consts[matrix.0].rows[col(*row, loops)][col(*c, loops)]
+            }
             Op::LoadParam(pp) => {
                 let inner = p.params[pp.param.0].shape.inner_len();
                 let k = pp.stage.map_or(0, |s| stage(s, loops));
@@ -194,19 +224,25 @@ fn atom(a: Atom, temps: &[f64]) -> f64 {
     }
 }
 
+/// The value of loop variable `var`, innermost first.
+fn value(var: LoopId, loops: &[(LoopId, usize)]) -> usize {
+    loops
+        .iter()
+        .rev()
+        .find(|(v, _)| *v == var)
+        .map(|&(_, k)| k)
+        .expect("loop variable in scope")
+}
+
 fn stage(s: StageIndex, loops: &[(LoopId, usize)]) -> usize {
     match s {
         StageIndex::Fixed(k) => k,
-        StageIndex::Loop { var, offset } => {
-            let k = loops
-                .iter()
-                .rev()
-                .find(|(v, _)| *v == var)
-                .map(|&(_, k)| k)
-                .expect("loop variable in scope");
-            (k as isize + offset) as usize
-        }
+        StageIndex::Loop { var, offset } => (value(var, loops) as isize + offset) as usize,
     }
+}
+
+fn col(c: Col, loops: &[(LoopId, usize)]) -> usize {
+    c.eval(|v| value(v, loops))
 }
 
 fn max_temp(body: &[Stmt], p: &Program) -> u32 {
@@ -214,9 +250,10 @@ fn max_temp(body: &[Stmt], p: &Program) -> u32 {
     body.iter()
         .map(|s| match s {
             Stmt::Let(t, _) => *t,
-            Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
-                max_temp(body, p)
-            }
+            Stmt::For { body, .. }
+            | Stmt::Loop { body, .. }
+            | Stmt::Repeat { body, .. }
+            | Stmt::Block { body, .. } => max_temp(body, p),
             Stmt::If {
                 then, otherwise, ..
             } => max_temp(then, p).max(max_temp(otherwise, p)),

@@ -40,12 +40,93 @@ pub enum StageIndex {
     },
 }
 
+/// An index within a stage: `base + sum stride * var` over the variables of
+/// enclosing element loops ([`Stmt::Loop`]); a plain number outside them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Col {
+    pub base: usize,
+    pub terms: [Option<(LoopId, usize)>; 2],
+}
+
+impl Col {
+    /// The fixed index `base`.
+    pub const fn fixed(base: usize) -> Col {
+        Col {
+            base,
+            terms: [None, None],
+        }
+    }
+
+    /// `self + stride * var` (a stride of 0 adds nothing).
+    pub fn plus(mut self, var: LoopId, stride: usize) -> Col {
+        if stride == 0 {
+            return self;
+        }
+        let slot = self
+            .terms
+            .iter_mut()
+            .find(|t| t.is_none())
+            .expect("an index of at most two loop variables");
+        *slot = Some((var, stride));
+        self
+    }
+
+    /// The fixed index, when no loop variable enters.
+    pub fn as_fixed(self) -> Option<usize> {
+        self.terms.iter().all(Option::is_none).then_some(self.base)
+    }
+
+    /// The loop variables with their strides.
+    pub fn vars(&self) -> impl Iterator<Item = (LoopId, usize)> + '_ {
+        self.terms.iter().flatten().copied()
+    }
+
+    /// The index with each variable at its value.
+    pub fn eval(&self, value: impl Fn(LoopId) -> usize) -> usize {
+        self.vars().fold(self.base, |acc, (v, s)| acc + s * value(v))
+    }
+}
+
+impl From<usize> for Col {
+    fn from(base: usize) -> Col {
+        Col::fixed(base)
+    }
+}
+
 /// `array[stage][col]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Place {
     pub array: ArrayId,
     pub stage: StageIndex,
-    pub col: usize,
+    pub col: Col,
+}
+
+/// One of the program's constant matrices ([`Program::consts`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ConstId(pub usize);
+
+/// An end of an element loop: a number, or an enclosing loop's variable
+/// plus an offset (triangular loops).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Bound {
+    Fixed(usize),
+    Var { var: LoopId, offset: usize },
+}
+
+impl Bound {
+    pub fn eval(self, value: impl Fn(LoopId) -> usize) -> usize {
+        match self {
+            Bound::Fixed(n) => n,
+            Bound::Var { var, offset } => value(var) + offset,
+        }
+    }
+
+    fn var(self) -> Option<LoopId> {
+        match self {
+            Bound::Fixed(_) => None,
+            Bound::Var { var, .. } => Some(var),
+        }
+    }
 }
 
 /// An element of a parameter: `stage` is the parameter's own first index
@@ -71,13 +152,15 @@ pub enum Op {
     Load(Place),
     LoadParam(ParamPlace),
     LoadScalar(ScalarId),
+    /// `consts[matrix][row][col]`, indices affine in element-loop variables.
+    LoadConst { matrix: ConstId, row: Col, col: Col },
 }
 
 impl Op {
     /// Floating-point operations this op costs (loads and moves are free).
     pub fn flops(&self) -> usize {
         match self {
-            Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) => 0,
+            Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) | Op::LoadConst { .. } => 0,
             _ => 1,
         }
     }
@@ -114,6 +197,15 @@ pub enum Stmt {
         var: LoopId,
         start: usize,
         end: usize,
+        reverse: bool,
+        body: Vec<Stmt>,
+    },
+    /// `for var in start..end` (or reversed) over elements within a stage:
+    /// the dense kernels (`describe/kernel.rs`). Indices [`Col`] use `var`.
+    Loop {
+        var: LoopId,
+        start: Bound,
+        end: Bound,
         reverse: bool,
         body: Vec<Stmt>,
     },
@@ -308,26 +400,54 @@ impl Program {
     }
 
     fn flops_of(&self, body: &[Stmt], iterations: usize) -> usize {
+        self.flops_in(body, iterations, &mut Vec::new())
+    }
+
+    /// `flops_of` with the values of the enclosing element loops.
+    fn flops_in(&self, body: &[Stmt], iterations: usize, env: &mut Vec<(LoopId, usize)>) -> usize {
         body.iter()
             .map(|s| match s {
                 Stmt::Let(_, op) => op.flops(),
                 Stmt::For {
                     start, end, body, ..
-                } => (end - start) * self.flops_of(body, iterations),
+                } => (end - start) * self.flops_in(body, iterations, env),
+                Stmt::Loop {
+                    var,
+                    start,
+                    end,
+                    body,
+                    ..
+                } => {
+                    let value = |env: &Vec<(LoopId, usize)>, v: LoopId| {
+                        env.iter().rev().find(|(w, _)| *w == v).map_or(0, |&(_, x)| x)
+                    };
+                    let (a, b) = (start.eval(|v| value(env, v)), end.eval(|v| value(env, v)));
+                    if !bounds_use(body, *var) {
+                        return b.saturating_sub(a) * self.flops_in(body, iterations, env);
+                    }
+                    (a..b)
+                        .map(|x| {
+                            env.push((*var, x));
+                            let f = self.flops_in(body, iterations, env);
+                            env.pop();
+                            f
+                        })
+                        .sum()
+                }
                 Stmt::Repeat { count, body } => {
                     let n = match count {
                         Count::Fixed(_) => 1,
                         Count::Iterations { .. } => iterations,
                     };
-                    n * self.flops_of(body, iterations)
+                    n * self.flops_in(body, iterations, env)
                 }
                 Stmt::If {
                     then, otherwise, ..
                 } => self
-                    .flops_of(then, iterations)
-                    .max(self.flops_of(otherwise, iterations)),
+                    .flops_in(then, iterations, env)
+                    .max(self.flops_in(otherwise, iterations, env)),
                 Stmt::Call(f) => self.flops_of(&self.function(*f).body, iterations),
-                Stmt::Block { body, .. } => self.flops_of(body, iterations),
+                Stmt::Block { body, .. } => self.flops_in(body, iterations, env),
                 _ => 0,
             })
             .sum()
@@ -344,14 +464,28 @@ impl Program {
     }
 }
 
+/// Whether a loop nested in `body` has a bound that reads `var`.
+fn bounds_use(body: &[Stmt], var: LoopId) -> bool {
+    let mut found = false;
+    walk(body, &mut |s| {
+        if let Stmt::Loop { start, end, .. } = s
+            && (start.var() == Some(var) || end.var() == Some(var))
+        {
+            found = true;
+        }
+    });
+    found
+}
+
 /// Call `f` on every statement of `body`, nested ones included, in order.
 pub fn walk(body: &[Stmt], f: &mut dyn FnMut(&Stmt)) {
     for s in body {
         f(s);
         match s {
-            Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
-                walk(body, f)
-            }
+            Stmt::For { body, .. }
+            | Stmt::Loop { body, .. }
+            | Stmt::Repeat { body, .. }
+            | Stmt::Block { body, .. } => walk(body, f),
             Stmt::If {
                 then, otherwise, ..
             } => {

@@ -4,10 +4,13 @@
 
 pub mod interp;
 pub mod ir;
+pub mod kernel;
 pub mod linalg;
 pub mod prune;
 pub mod solver;
 pub mod trace;
 
 pub use ir::Program;
-pub use solver::{DescribeError, MAX_PASSES, Options, Singular, describe, describe_with};
+pub use solver::{
+    DescribeError, Kernels, MAX_PASSES, MIN_KERNEL_WORK, Options, Singular, describe, describe_with,
+};

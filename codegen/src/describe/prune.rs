@@ -45,9 +45,10 @@ fn walk_mut(body: &mut [Stmt], f: &mut dyn FnMut(&mut Stmt)) {
     for s in body {
         f(s);
         match s {
-            Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
-                walk_mut(body, f)
-            }
+            Stmt::For { body, .. }
+            | Stmt::Loop { body, .. }
+            | Stmt::Repeat { body, .. }
+            | Stmt::Block { body, .. } => walk_mut(body, f),
             Stmt::If {
                 then, otherwise, ..
             } => {
@@ -89,7 +90,7 @@ pub fn op_atoms(op: &Op) -> Vec<Atom> {
         | Op::Min(a, b)
         | Op::Max(a, b) => vec![*a, *b],
         Op::Neg(a) | Op::Sqrt(a) => vec![*a],
-        Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) => vec![],
+        Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) | Op::LoadConst { .. } => vec![],
     }
 }
 
@@ -102,6 +103,19 @@ fn map_bodies(s: Stmt, f: &mut dyn FnMut(Vec<Stmt>) -> Vec<Stmt>) -> Stmt {
             reverse,
             body,
         } => Stmt::For {
+            var,
+            start,
+            end,
+            reverse,
+            body: f(body),
+        },
+        Stmt::Loop {
+            var,
+            start,
+            end,
+            reverse,
+            body,
+        } => Stmt::Loop {
             var,
             start,
             end,
@@ -150,9 +164,10 @@ fn retain_lets(body: Vec<Stmt>, used: &HashSet<TempId>, removed: &mut bool) -> V
 
 fn is_empty(s: &Stmt) -> bool {
     match s {
-        Stmt::For { body, .. } | Stmt::Block { body, .. } | Stmt::Repeat { body, .. } => {
-            body.iter().all(|x| matches!(x, Stmt::Comment(_)))
-        }
+        Stmt::For { body, .. }
+        | Stmt::Loop { body, .. }
+        | Stmt::Block { body, .. }
+        | Stmt::Repeat { body, .. } => body.iter().all(|x| matches!(x, Stmt::Comment(_))),
         _ => false,
     }
 }
@@ -166,7 +181,9 @@ fn drop_empty(body: Vec<Stmt>) -> Vec<Stmt> {
     for s in body {
         if is_empty(&s) {
             // A loop's heading comment goes with it.
-            if matches!(s, Stmt::For { .. }) && matches!(out.last(), Some(Stmt::Comment(_))) {
+            if matches!(s, Stmt::For { .. } | Stmt::Loop { .. })
+                && matches!(out.last(), Some(Stmt::Comment(_)))
+            {
                 out.pop();
             }
             continue;

@@ -108,6 +108,8 @@ pub struct Tracer {
     next_temp: TempId,
     next_loop: usize,
     loops: HashMap<LoopId, (usize, usize)>,
+    /// The element loops open around what is being traced, outermost first.
+    elements: Vec<(LoopId, Bound, Bound)>,
     frames: Vec<Frame>,
     /// What the previous pass found every element to hold.
     known: Knowledge,
@@ -130,6 +132,7 @@ impl Tracer {
             next_temp: 0,
             next_loop: 0,
             loops: HashMap::new(),
+            elements: Vec::new(),
             frames: vec![Frame::default()],
             known,
             written: HashMap::new(),
@@ -341,7 +344,11 @@ impl Tracer {
     /// Load `array[stage][col]`: the number 0 when nothing writes a non-zero
     /// there, the number c when a scratch element is always written with c.
     pub fn load(&mut self, array: ArrayId, stage: StageIndex, col: usize) -> Sym {
-        let place = Place { array, stage, col };
+        let place = Place {
+            array,
+            stage,
+            col: Col::fixed(col),
+        };
         if let Some(&s) = self.frame().loads.get(&place) {
             return s;
         }
@@ -379,7 +386,11 @@ impl Tracer {
     /// may have been before (the workspace starts zeroed).
     pub fn store(&mut self, array: ArrayId, stage: StageIndex, col: usize, v: Sym) {
         debug_assert!(col < self.arrays[array.0].width, "column within the array");
-        let place = Place { array, stage, col };
+        let place = Place {
+            array,
+            stage,
+            col: Col::fixed(col),
+        };
         let stages = self.stages_of(stage);
         let may_be_nonzero = stages.clone().any(|k| {
             !matches!(
@@ -401,7 +412,7 @@ impl Tracer {
         // A fixed stage and a loop stage of the same element may be one place.
         let may_alias = |q: &Place| {
             q.array == array
-                && q.col == col
+                && q.col == place.col
                 && matches!(
                     (q.stage, stage),
                     (StageIndex::Fixed(_), StageIndex::Loop { .. })
@@ -410,6 +421,76 @@ impl Tracer {
         };
         self.frame().loads.retain(|q, _| !may_alias(q));
         self.frame().loads.insert(place, v);
+    }
+
+    // ---- element loops (the dense kernels) ---------------------------------------
+
+    /// `for var in start..end` (or reversed) over elements: `f` traces the
+    /// body once with the loop variable. Nothing in it is folded by value
+    /// (its loads are run-time values), and its stores mark every element
+    /// they reach as computed.
+    pub fn element_loop(
+        &mut self,
+        start: Bound,
+        end: Bound,
+        reverse: bool,
+        f: impl FnOnce(&mut Tracer, LoopId),
+    ) {
+        let var = LoopId(self.next_loop);
+        self.next_loop += 1;
+        self.elements.push((var, start, end));
+        self.open();
+        f(self, var);
+        let body = self.close();
+        self.elements.pop();
+        self.push(Stmt::Loop {
+            var,
+            start,
+            end,
+            reverse,
+            body,
+        });
+    }
+
+    /// `array[stage][col]` through an index of loop variables: never folded.
+    pub fn load_at(&mut self, array: ArrayId, stage: StageIndex, col: Col) -> Sym {
+        if let Some(c) = col.as_fixed() {
+            return self.load(array, stage, c);
+        }
+        let t = self.fresh();
+        self.push(Stmt::Let(t, Op::Load(Place { array, stage, col })));
+        Sym::T(t)
+    }
+
+    /// Store through an index of loop variables; every element it reaches
+    /// (for every value of the open element loops) is computed from now on.
+    pub fn store_at(&mut self, array: ArrayId, stage: StageIndex, col: Col, v: Sym) {
+        if let (Some(c), true) = (col.as_fixed(), self.elements.is_empty()) {
+            return self.store(array, stage, c, v);
+        }
+        let place = Place { array, stage, col };
+        self.push(Stmt::Store(place, v.atom()));
+        let mut cols = Vec::new();
+        let loops = self.elements.clone();
+        each_value(&loops, &mut Vec::new(), &mut |env| {
+            cols.push(col.eval(|var| value_in(env, var)));
+        });
+        let width = self.arrays[array.0].width;
+        for k in self.stages_of(stage) {
+            for &c in &cols {
+                debug_assert!(c < width, "column within the array");
+                self.written.insert((array, k, c), Known::Var);
+            }
+        }
+        // Whatever this scope loaded of the array may have changed.
+        self.frame().loads.retain(|q, _| q.array != array);
+    }
+
+    /// `consts[matrix][row][col]` through indices of loop variables.
+    pub fn load_const(&mut self, matrix: ConstId, row: Col, col: Col) -> Sym {
+        let t = self.fresh();
+        self.push(Stmt::Let(t, Op::LoadConst { matrix, row, col }));
+        Sym::T(t)
     }
 
     pub fn load_param(&mut self, param: ParamId, stage: Option<StageIndex>, col: usize) -> Sym {
@@ -569,6 +650,36 @@ impl Tracer {
     pub fn take_body(&mut self) -> Vec<Stmt> {
         assert_eq!(self.frames.len(), 1, "all scopes closed");
         std::mem::take(&mut self.frames[0]).stmts
+    }
+}
+
+/// The value of `var` in `env`.
+fn value_in(env: &[(LoopId, usize)], var: LoopId) -> usize {
+    env.iter()
+        .rev()
+        .find(|(v, _)| *v == var)
+        .map(|&(_, x)| x)
+        .expect("an index of open element loops only")
+}
+
+/// Call `f` with every combination of values of the loops `rest`.
+fn each_value(
+    rest: &[(LoopId, Bound, Bound)],
+    env: &mut Vec<(LoopId, usize)>,
+    f: &mut dyn FnMut(&[(LoopId, usize)]),
+) {
+    let Some(((var, start, end), inner)) = rest.split_first() else {
+        f(env);
+        return;
+    };
+    let (a, b) = (
+        start.eval(|v| value_in(env, v)),
+        end.eval(|v| value_in(env, v)),
+    );
+    for x in a..b {
+        env.push((*var, x));
+        each_value(inner, env, f);
+        env.pop();
     }
 }
 

@@ -64,7 +64,7 @@ impl Ranges {
             }
             self.depth += 1;
             match s {
-                Stmt::For { body, .. } | Stmt::Repeat { body, .. } => {
+                Stmt::For { body, .. } | Stmt::Loop { body, .. } | Stmt::Repeat { body, .. } => {
                     self.loops.push(p);
                     self.pending.push(Vec::new());
                     self.visit(body);

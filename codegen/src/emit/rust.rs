@@ -60,6 +60,49 @@ fn usize_lit(n: usize) -> Literal {
     Literal::usize_unsuffixed(n)
 }
 
+/// The variable of an element loop (stage loops are `k`).
+fn loop_var(var: LoopId) -> Ident {
+    format_ident!("i{}", var.0)
+}
+
+/// `base + stride * i<n> + ...`, the stride left out where it is 1.
+fn index(c: Col) -> TokenStream {
+    let mut parts: Vec<TokenStream> = c
+        .vars()
+        .map(|(v, s)| {
+            let i = loop_var(v);
+            if s == 1 {
+                quote!(#i)
+            } else {
+                let s = usize_lit(s);
+                quote!(#s * #i)
+            }
+        })
+        .collect();
+    if c.base > 0 || parts.is_empty() {
+        let b = usize_lit(c.base);
+        parts.push(quote!(#b));
+    }
+    quote!(#(#parts)+*)
+}
+
+fn bound(b: Bound) -> TokenStream {
+    match b {
+        Bound::Fixed(n) => {
+            let n = usize_lit(n);
+            quote!(#n)
+        }
+        Bound::Var { var, offset: 0 } => {
+            let i = loop_var(var);
+            quote!(#i)
+        }
+        Bound::Var { var, offset } => {
+            let (i, o) = (loop_var(var), usize_lit(offset));
+            quote!((#i + #o))
+        }
+    }
+}
+
 struct Ctx<'a> {
     p: &'a Program,
     comments: &'a RefCell<Vec<String>>,
@@ -132,7 +175,7 @@ impl Ctx<'_> {
     fn place(&self, pl: &Place) -> TokenStream {
         let arr = format_ident!("{}", self.p.arrays[pl.array.0].name);
         let st = self.stage(pl.stage);
-        let col = usize_lit(pl.col);
+        let col = index(pl.col);
         quote!(self.#arr[#st][#col])
     }
 
@@ -204,6 +247,11 @@ impl Ctx<'_> {
                 let s = self.scalar(*s);
                 quote!(self.#s)
             }
+            Op::LoadConst { matrix, row, col } => {
+                let m = format_ident!("{}", self.p.consts[matrix.0].name);
+                let (r, c) = (index(*row), index(*col));
+                quote!(#m[#r][#c])
+            }
         }
     }
 
@@ -271,6 +319,22 @@ impl Ctx<'_> {
                     quote!(for k in (#s..#e).rev() { #b })
                 } else {
                     quote!(for k in #s..#e { #b })
+                }
+            }
+            Stmt::Loop {
+                var,
+                start,
+                end,
+                reverse,
+                body,
+            } => {
+                let i = loop_var(*var);
+                let (s, e) = (bound(*start), bound(*end));
+                let b = self.body(body);
+                if *reverse {
+                    quote!(for #i in (#s..#e).rev() { #b })
+                } else {
+                    quote!(for #i in #s..#e { #b })
                 }
             }
             Stmt::Repeat { count, body } => {

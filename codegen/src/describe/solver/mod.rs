@@ -30,6 +30,7 @@ use crate::spec::model::rows_of;
 use crate::spec::problem::{Factorization, Problem, Softness, StatusCode, Value, Var};
 
 mod check;
+mod dense;
 mod factor;
 mod line_search;
 mod newton_system;
@@ -47,7 +48,36 @@ use workspace::{Arrays, Params, Scalars};
 pub struct Options {
     /// Unroll the horizon too: every stage gets its own straight-line code.
     pub unroll_horizon: bool,
+    /// Where dense blocks become loop kernels ([`Kernels`]).
+    pub kernels: Kernels,
 }
+
+/// Where the description runs a dense block as a loop kernel
+/// (`describe/kernel.rs`) instead of unrolled scalar code.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Kernels {
+    /// Per block: a loop where it is dense and has at least
+    /// [`MIN_KERNEL_WORK`] multiplications, unrolled code elsewhere.
+    #[default]
+    Auto,
+    /// Every block that has a kernel (for tests on small models).
+    Always,
+    /// Unrolled code everywhere.
+    Never,
+}
+
+/// The dense multiplications (rows x inner x cols) from which a block runs
+/// as a loop kernel under [`Kernels::Auto`]; measured in the README's
+/// "Budgets" section.
+pub const MIN_KERNEL_WORK: usize = 1000;
+
+/// Fraction of structurally non-zero entries from which a constant operand
+/// (A, B) counts as dense.
+const MIN_DENSITY: f64 = 0.5;
+
+/// Indices of the model's A and B in [`Program::consts`].
+pub(crate) const CONST_A: ConstId = ConstId(0);
+pub(crate) const CONST_B: ConstId = ConstId(1);
 
 /// Passes of the structural fixed point before [`describe`] gives up: each
 /// pass can only grow the set of written elements, and the shipped models
@@ -63,7 +93,19 @@ pub fn describe(problem: &Problem, options: Options) -> Result<Program, Describe
         Factorization::Auto => {
             let looped = Options {
                 unroll_horizon: false,
+                ..options
             };
+            // Dense kernels are written for the Riccati recursion: where its
+            // P A is a kernel, the Schur complement (all unrolled) is not
+            // traced at all, so it costs neither time nor a choice.
+            if dense::riccati_is_dense(problem, options.kernels) {
+                match describe_with(problem, options, Factorization::Riccati) {
+                    Err(DescribeError::Singular(_)) => {
+                        return describe_with(problem, options, Factorization::Schur);
+                    }
+                    done => return done,
+                }
+            }
             let riccati = describe_with(problem, looped, Factorization::Riccati);
             let chosen = match describe_with(problem, looped, Factorization::Schur) {
                 Ok(schur) => match riccati {
@@ -171,6 +213,8 @@ struct Desc<'p> {
     p: &'p Problem,
     t: Tracer,
     a: Arrays,
+    /// The kernels' single-stage arrays.
+    k: dense::KernelArrays,
     s: Scalars,
     par: Params,
     nx: usize,
@@ -230,11 +274,15 @@ fn trace_once(
                 .collect()
         })
         .collect();
-    let (a, s, par) = workspace::allocate(&mut t, problem, &rows);
+    let full_p =
+        factorization == Factorization::Riccati && dense::riccati_is_dense(problem, options.kernels);
+    let (a, s, par) = workspace::allocate(&mut t, problem, &rows, full_p);
+    let k = dense::allocate(&mut t, nx, nu);
     let mut d = Desc {
         p: problem,
         t,
         a,
+        k,
         s,
         par,
         nx,
@@ -473,15 +521,27 @@ impl Desc<'_> {
         if k < th {
             let m: Vec<Sym> = (0..nx).map(|i| self.t.load(mu, st.here(), i)).collect();
             if k >= 1 {
+                let atm = self.model_kernel(dense::Model::A, true, &m);
                 for j in 0..nx {
-                    let col: Vec<Sym> = (0..nx).map(|i| a[i][j]).collect();
-                    let v = self.t.dot(&col, &m);
+                    let v = match &atm {
+                        Some(v) => v[j],
+                        None => {
+                            let col: Vec<Sym> = (0..nx).map(|i| a[i][j]).collect();
+                            self.t.dot(&col, &m)
+                        }
+                    };
                     out[j] = self.t.sub(out[j], v);
                 }
             }
+            let btm = self.model_kernel(dense::Model::B, true, &m);
             for j in 0..nu {
-                let col: Vec<Sym> = (0..nx).map(|i| b[i][j]).collect();
-                let v = self.t.dot(&col, &m);
+                let v = match &btm {
+                    Some(v) => v[j],
+                    None => {
+                        let col: Vec<Sym> = (0..nx).map(|i| b[i][j]).collect();
+                        self.t.dot(&col, &m)
+                    }
+                };
                 out[nx + j] = self.t.sub(out[nx + j], v);
             }
         }

@@ -8,6 +8,7 @@
 use crate::describe::ir::*;
 use crate::describe::trace::{Stage, Sym};
 
+use super::dense::Model;
 use super::{Desc, mat};
 
 impl Desc<'_> {
@@ -127,10 +128,18 @@ impl Desc<'_> {
             let xk: Vec<Sym> = (0..nx)
                 .map(|i| self.t.load(self.a.x, st.here(), i))
                 .collect();
+            let ax = self.model_kernel(Model::A, false, &xk);
+            let bu_all = self.model_kernel(Model::B, false, &z[nx..]);
             for i in 0..nx {
                 let next = self.t.load(self.a.x, st.at(1), i);
-                let axi = self.t.dot(&a[i], &xk);
-                let bu = self.t.dot(&b[i], &z[nx..]);
+                let axi = match &ax {
+                    Some(v) => v[i],
+                    None => self.t.dot(&a[i], &xk),
+                };
+                let bu = match &bu_all {
+                    Some(v) => v[i],
+                    None => self.t.dot(&b[i], &z[nx..]),
+                };
                 let wi = self.t.load_param(self.par.w, None, i);
                 let r1 = self.t.sub(next, axi);
                 let r2 = self.t.sub(r1, bu);

@@ -43,6 +43,15 @@ impl Desc<'_> {
                 });
         }
         let a = mat(&self.p.model.a);
+        let (a_value, a_kernel) = (
+            self.p.model.a.clone(),
+            self.kernel_mat_vec(super::dense::Model::A),
+        );
+        let a_x = |t: &mut Tracer, x: &[Sym]| {
+            a_kernel
+                .apply(t, &a_value, false, x)
+                .unwrap_or_else(|| linalg::mat_vec(t, &a, x))
+        };
         let nuf = self.a.nuf;
         let warm_start = self.p.settings.warm_start;
         let warm = self.s.warm;
@@ -58,7 +67,7 @@ impl Desc<'_> {
             });
             t.for_stages("x(k+1) = A x(k) + w", 0, th, false, |t, st| {
                 let xk: Vec<Sym> = (0..nx).map(|i| t.load(ax, st.here(), i)).collect();
-                let ax_k = linalg::mat_vec(t, &a, &xk);
+                let ax_k = a_x(t, &xk);
                 for (i, v) in ax_k.into_iter().enumerate() {
                     let wi = t.load_param(w, None, i);
                     let s = t.add(v, wi);
@@ -84,7 +93,7 @@ impl Desc<'_> {
                     let xt: Vec<Sym> = (0..nx)
                         .map(|i| t.load(ax, StageIndex::Fixed(th), i))
                         .collect();
-                    let axt = linalg::mat_vec(t, &a, &xt);
+                    let axt = a_x(t, &xt);
                     let new_xt: Vec<Sym> = axt
                         .into_iter()
                         .enumerate()

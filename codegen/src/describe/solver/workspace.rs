@@ -102,6 +102,7 @@ pub(super) fn allocate(
     t: &mut Tracer,
     problem: &Problem,
     rows: &[Vec<Row>],
+    full_p: bool,
 ) -> (Arrays, Scalars, Params) {
     let (nx, nu, nf, th) = (
         problem.nx(),
@@ -364,12 +365,21 @@ pub(super) fn allocate(
             2,
             nx,
         ),
-        ric_p: t.scratch_array(
-            "ric_p",
-            "P_k of the Riccati recursion, k = 1..=T (packed lower)",
-            stages,
-            nx * (nx + 1) / 2,
-        ),
+        ric_p: if full_p {
+            t.scratch_array(
+                "ric_p",
+                "P_k of the Riccati recursion, k = 1..=T (nx x nx, both triangles, for the kernels)",
+                stages,
+                nx * nx,
+            )
+        } else {
+            t.scratch_array(
+                "ric_p",
+                "P_k of the Riccati recursion, k = 1..=T (packed lower)",
+                stages,
+                nx * (nx + 1) / 2,
+            )
+        },
         ric_pv: t.scratch_array(
             "ric_pv",
             "p_k of the Riccati recursion, k = 1..=T",

@@ -98,7 +98,7 @@ impl Body<'_> {
             "ws->{}[{}][{}]",
             c_name(&self.p.arrays[pl.array.0].name),
             self.stage(pl.stage),
-            pl.col
+            index(pl.col)
         )
     }
 
@@ -146,6 +146,13 @@ impl Body<'_> {
             Op::Load(pl) => self.place(pl),
             Op::LoadParam(pp) => self.param(pp)?,
             Op::LoadScalar(s) => format!("ws->{}", c_name(&self.p.scalars[s.0].name)),
+            Op::LoadConst { matrix, row, col } => format!(
+                "{}_{}[{}][{}]",
+                self.prefix,
+                self.p.consts[matrix.0].name,
+                index(*row),
+                index(*col)
+            ),
         })
     }
 
@@ -192,6 +199,24 @@ impl Body<'_> {
                     format!("for (int {k} = {}; {k} >= {start}; --{k}) {{", end - 1)
                 } else {
                     format!("for (int {k} = {start}; {k} < {end}; ++{k}) {{")
+                };
+                self.line(level, &head);
+                self.stmts(body, level + 1)?;
+                self.line(level, "}");
+            }
+            Stmt::Loop {
+                var,
+                start,
+                end,
+                reverse,
+                body,
+            } => {
+                let i = loop_var(*var);
+                let (a, b) = (bound(*start), bound(*end));
+                let head = if *reverse {
+                    format!("for (int {i} = {b} - 1; {i} >= {a}; --{i}) {{")
+                } else {
+                    format!("for (int {i} = {a}; {i} < {b}; ++{i}) {{")
                 };
                 self.line(level, &head);
                 self.stmts(body, level + 1)?;
@@ -244,6 +269,34 @@ impl Body<'_> {
     }
 }
 
+/// The C name of an element loop's variable (stage loops are `k<n>`).
+fn loop_var(var: LoopId) -> String {
+    format!("i{}", var.0)
+}
+
+/// `base + stride * i<n> + ...`, the stride left out where it is 1.
+fn index(c: Col) -> String {
+    let mut parts: Vec<String> = c
+        .vars()
+        .map(|(v, s)| match s {
+            1 => loop_var(v),
+            s => format!("{s} * {}", loop_var(v)),
+        })
+        .collect();
+    if c.base > 0 || parts.is_empty() {
+        parts.push(c.base.to_string());
+    }
+    parts.join(" + ")
+}
+
+fn bound(b: Bound) -> String {
+    match b {
+        Bound::Fixed(n) => n.to_string(),
+        Bound::Var { var, offset: 0 } => loop_var(var),
+        Bound::Var { var, offset } => format!("{} + {offset}", loop_var(var)),
+    }
+}
+
 /// `break` leaves the innermost loop in C as in Rust; the description means
 /// the innermost `Repeat`, so a `Break` inside a stage loop would differ.
 fn check_breaks(body: &[Stmt], in_repeat: bool, in_for: bool) -> Result<(), Error> {
@@ -255,7 +308,9 @@ fn check_breaks(body: &[Stmt], in_repeat: bool, in_for: bool) -> Result<(), Erro
                 ));
             }
             Stmt::Repeat { body, .. } => check_breaks(body, true, false)?,
-            Stmt::For { body, .. } => check_breaks(body, in_repeat, true)?,
+            Stmt::For { body, .. } | Stmt::Loop { body, .. } => {
+                check_breaks(body, in_repeat, true)?
+            }
             Stmt::Block { body, .. } => check_breaks(body, in_repeat, in_for)?,
             Stmt::If {
                 then, otherwise, ..
@@ -274,7 +329,9 @@ fn uses_iterations(body: &[Stmt]) -> bool {
         Stmt::Repeat { count, body } => {
             matches!(count, Count::Iterations { .. }) || uses_iterations(body)
         }
-        Stmt::For { body, .. } | Stmt::Block { body, .. } => uses_iterations(body),
+        Stmt::For { body, .. } | Stmt::Loop { body, .. } | Stmt::Block { body, .. } => {
+            uses_iterations(body)
+        }
         Stmt::If {
             then, otherwise, ..
         } => uses_iterations(then) || uses_iterations(otherwise),
@@ -326,6 +383,7 @@ fn hoisted_temps(body: &[Stmt]) -> HashSet<TempId> {
                         self.open.last_mut().expect("a scope").insert(*t);
                     }
                     Stmt::For { body, .. }
+                    | Stmt::Loop { body, .. }
                     | Stmt::Repeat { body, .. }
                     | Stmt::Block { body, .. } => self.walk(body),
                     Stmt::If {
