@@ -3,7 +3,7 @@
 //! reference bit for bit, iteration by iteration, for each; and the two give
 //! the same Newton step, which equals a dense LU solve of the KKT system.
 
-use fastmpc_codegen::describe::{self, Options, interp};
+use fastmpc_codegen::describe::{self, Kernels, Options, interp};
 use fastmpc_codegen::instance::export::export_qp;
 use fastmpc_codegen::reference::ReferenceSolver;
 use fastmpc_codegen::spec::problem::{Factorization, Settings};
@@ -55,32 +55,58 @@ fn reference_flat(r: &ReferenceSolver) -> Vec<f64> {
         .collect()
 }
 
+/// Run `problem` with the reference and the interpreted description of
+/// `options` side by side on `instances` random instances: equal bit for
+/// bit after every iteration.
+fn assert_interpreted_equals_reference(problem: &Problem, options: Options, instances: u64) {
+    let (name, f) = (&problem.name, problem.settings.factorization);
+    let program = describe::describe(problem, options)
+        .unwrap_or_else(|e| panic!("{name} {f:?} {options:?}: {e}"));
+    let mut rng = seeded(77);
+    for instance in 0..instances {
+        let params = random_params(problem, &mut rng);
+        let qp = StructuredQp::new(problem, &params);
+        let pv = interp::param_values(problem, &params);
+        let mut reference = ReferenceSolver::new(problem);
+        let mut machine = interp::Machine::new(&program);
+        reference.start(&params);
+        machine.run(&program, program.layout.start, &pv, 0);
+        for it in 1..=problem.settings.iterations {
+            reference.iterate(&qp);
+            machine.run(&program, program.layout.iterate, &pv, 0);
+            assert_eq!(
+                flat(&machine, &program, problem),
+                reference_flat(&reference),
+                "{name} {f:?} {options:?} instance {instance} iteration {it}"
+            );
+        }
+    }
+}
+
 #[test]
 fn interpreted_description_equals_the_reference_for_both_factorizations() {
     for name in MODELS {
         for f in [Factorization::Schur, Factorization::Riccati] {
             let problem = with(&load_model(name), f);
-            let program = describe::describe(&problem, Options::default())
-                .unwrap_or_else(|e| panic!("{name} {f:?}: {e}"));
-            let mut rng = seeded(77);
-            for instance in 0..INSTANCES {
-                let params = random_params(&problem, &mut rng);
-                let qp = StructuredQp::new(&problem, &params);
-                let pv = interp::param_values(&problem, &params);
-                let mut reference = ReferenceSolver::new(&problem);
-                let mut machine = interp::Machine::new(&program);
-                reference.start(&params);
-                machine.run(&program, program.layout.start, &pv, 0);
-                for it in 1..=problem.settings.iterations {
-                    reference.iterate(&qp);
-                    machine.run(&program, program.layout.iterate, &pv, 0);
-                    assert_eq!(
-                        flat(&machine, &program, &problem),
-                        reference_flat(&reference),
-                        "{name} {f:?} instance {instance} iteration {it}"
-                    );
-                }
-            }
+            assert_interpreted_equals_reference(&problem, Options::default(), INSTANCES);
+        }
+    }
+}
+
+/// The dense loop kernels (forced on every block that has one, so the check
+/// is cheap on the small models): the Riccati recursion on kernels, and the
+/// matrix-vector kernels of the residuals and the start under both
+/// factorisations, equal the reference bit for bit.
+#[test]
+fn interpreted_kernels_equal_the_reference() {
+    let options = Options {
+        kernels: Kernels::Always,
+        ..Options::default()
+    };
+    for name in MODELS {
+        for f in [Factorization::Schur, Factorization::Riccati] {
+            let problem = with(&load_model(name), f);
+            assert_interpreted_equals_reference(&problem, options, 30);
         }
     }
 }

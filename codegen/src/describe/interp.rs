@@ -191,12 +191,12 @@ impl Machine {
             Op::Min(x, y) => min(a(x), a(y)),
             Op::Max(x, y) => max(a(x), a(y)),
             Op::Sqrt(x) => a(x).sqrt(),
-            Op::Load(pl) => {
-                self.arrays[pl.array.0][stage(pl.stage, loops)][col(pl.col, loops)]
-            }
-            Op::LoadConst { matrix, row, col: c } => {
-                p.consts[matrix.0].rows[col(*row, loops)][col(*c, loops)]
-            }
+            Op::Load(pl) => self.arrays[pl.array.0][stage(pl.stage, loops)][col(pl.col, loops)],
+            Op::LoadConst {
+                matrix,
+                row,
+                col: c,
+            } => p.consts[matrix.0].rows[col(*row, loops)][col(*c, loops)],
             Op::LoadParam(pp) => {
                 let inner = p.params[pp.param.0].shape.inner_len();
                 let k = pp.stage.map_or(0, |s| stage(s, loops));

@@ -83,7 +83,8 @@ impl Col {
 
     /// The index with each variable at its value.
     pub fn eval(&self, value: impl Fn(LoopId) -> usize) -> usize {
-        self.vars().fold(self.base, |acc, (v, s)| acc + s * value(v))
+        self.vars()
+            .fold(self.base, |acc, (v, s)| acc + s * value(v))
     }
 }
 
@@ -153,7 +154,11 @@ pub enum Op {
     LoadParam(ParamPlace),
     LoadScalar(ScalarId),
     /// `consts[matrix][row][col]`, indices affine in element-loop variables.
-    LoadConst { matrix: ConstId, row: Col, col: Col },
+    LoadConst {
+        matrix: ConstId,
+        row: Col,
+        col: Col,
+    },
 }
 
 impl Op {
@@ -419,7 +424,10 @@ impl Program {
                     ..
                 } => {
                     let value = |env: &Vec<(LoopId, usize)>, v: LoopId| {
-                        env.iter().rev().find(|(w, _)| *w == v).map_or(0, |&(_, x)| x)
+                        env.iter()
+                            .rev()
+                            .find(|(w, _)| *w == v)
+                            .map_or(0, |&(_, x)| x)
                     };
                     let (a, b) = (start.eval(|v| value(env, v)), end.eval(|v| value(env, v)));
                     if !bounds_use(body, *var) {

@@ -118,7 +118,11 @@ impl Mat {
                 base,
                 row_stride,
                 col_stride,
-            } => (array, stage, sum(base, [r.col(row_stride), c.col(col_stride)])),
+            } => (
+                array,
+                stage,
+                sum(base, [r.col(row_stride), c.col(col_stride)]),
+            ),
             Mat::Const { .. } => unreachable!("a constant is never stored to"),
         }
     }
@@ -171,7 +175,9 @@ pub fn each_element(
     lower: bool,
     mut f: impl FnMut(&mut Tracer, Ix, Ix),
 ) {
-    each(t, rows, |t, i| each_col(t, i, cols, lower, |t, j| f(t, i, j)));
+    each(t, rows, |t, i| {
+        each_col(t, i, cols, lower, |t, j| f(t, i, j))
+    });
 }
 
 /// `out = a b` (`rows x inner` times `inner x cols`), only the lower

@@ -64,6 +64,7 @@ pub(super) struct KernelArrays {
     pub(super) y: ArrayId,
     pub(super) wy: ArrayId,
     pub(super) l: ArrayId,
+    pub(super) invd: ArrayId,
     pub(super) dyh: ArrayId,
     pub(super) gram: ArrayId,
     pub(super) ydy: ArrayId,
@@ -94,6 +95,7 @@ pub(super) fn allocate(t: &mut Tracer, nx: usize, nu: usize) -> KernelArrays {
         ),
         wy: one("kern_wy", "D^-1 Y (nu x nx)", nu * nx),
         l: one("kern_l", "unit lower L of Re = L D L' (nu x nu)", nu * nu),
+        invd: one("kern_inv_d", "1 / D of Re = L D L'", nu),
         dyh: one("kern_dyh", "D^-1 L^-1 h", nu),
         gram: one("kern_gram", "Y' D^-1 Y, lower (nx x nx)", nx * nx),
         ydy: one("kern_ydy", "Y' D^-1 L^-1 h", nx),
@@ -149,13 +151,6 @@ impl Desc<'_> {
         for (i, &x) in v.iter().enumerate() {
             self.t.store(array, StageIndex::Fixed(0), i, x);
         }
-    }
-
-    /// Load `n` entries at the start of `array[0]`.
-    pub(super) fn load_vector(&mut self, array: ArrayId, n: usize) -> Vec<Sym> {
-        (0..n)
-            .map(|i| self.t.load(array, StageIndex::Fixed(0), i))
-            .collect()
     }
 }
 

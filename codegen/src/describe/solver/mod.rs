@@ -274,8 +274,8 @@ fn trace_once(
                 .collect()
         })
         .collect();
-    let full_p =
-        factorization == Factorization::Riccati && dense::riccati_is_dense(problem, options.kernels);
+    let full_p = factorization == Factorization::Riccati
+        && dense::riccati_is_dense(problem, options.kernels);
     let (a, s, par) = workspace::allocate(&mut t, problem, &rows, full_p);
     let k = dense::allocate(&mut t, nx, nu);
     let mut d = Desc {

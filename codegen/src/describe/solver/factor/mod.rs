@@ -3,4 +3,5 @@
 //! the stages ([`riccati`]); both give the same exact Newton step.
 
 mod riccati;
+mod riccati_dense;
 mod schur;

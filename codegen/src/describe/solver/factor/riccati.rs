@@ -47,7 +47,13 @@ impl Desc<'_> {
             0..th,
             Self::pair_sig,
             true,
-            &mut |d, st| d.riccati_backward(st),
+            &mut |d, st| {
+                if d.dense_riccati() {
+                    d.riccati_backward_dense(st)
+                } else {
+                    d.riccati_backward(st)
+                }
+            },
         );
         if self.nf > 0 {
             self.scoped(
@@ -61,7 +67,13 @@ impl Desc<'_> {
             0..th,
             Self::pair_sig,
             false,
-            &mut |d, st| d.riccati_forward(st),
+            &mut |d, st| {
+                if d.dense_riccati() {
+                    d.riccati_forward_dense(st)
+                } else {
+                    d.riccati_forward(st)
+                }
+            },
         );
         self.per_stage(
             "stage T's ds, dt and the step bound",
@@ -86,10 +98,15 @@ impl Desc<'_> {
         let st = Stage::Fixed(th);
         let (phi, rtd) = self.stage_system(st);
         // At stage T the live columns are exactly x.
+        if self.dense_riccati() {
+            self.store_p_whole(st.here(), &phi);
+        }
         for i in 0..nx {
-            for j in 0..=i {
-                self.t
-                    .store(self.a.ric_p, st.here(), packed(i, j), phi[i][j]);
+            if !self.dense_riccati() {
+                for j in 0..=i {
+                    self.t
+                        .store(self.a.ric_p, st.here(), packed(i, j), phi[i][j]);
+                }
             }
             self.t.store(self.a.ric_pv, st.here(), i, rtd[i]);
         }
@@ -113,7 +130,13 @@ impl Desc<'_> {
     }
 
     /// A row-major `rows x cols` matrix from `arr` at `idx`.
-    fn load_dense(&mut self, arr: ArrayId, idx: StageIndex, rows: usize, cols: usize) -> SymMat {
+    pub(super) fn load_dense(
+        &mut self,
+        arr: ArrayId,
+        idx: StageIndex,
+        rows: usize,
+        cols: usize,
+    ) -> SymMat {
         (0..rows)
             .map(|i| {
                 (0..cols)
@@ -146,10 +169,91 @@ impl Desc<'_> {
         out
     }
 
+    /// `Re = L D L'` (each run-time pivot checked), `D^-1 L^-1 h` and the
+    /// feed-forward `kk = -Re^-1 h`, stored; returns `(L, 1/D, D^-1 L^-1 h, kk)`.
+    pub(super) fn riccati_feed_forward(
+        &mut self,
+        st: Stage,
+        re: &SymMat,
+        h: &[Sym],
+    ) -> (SymMat, Vec<Sym>, Vec<Sym>, Vec<Sym>) {
+        let k = st.representative();
+        let (l, invd) = linalg::ldl(&mut self.t, re, self.s.factored);
+        for (i, d) in invd.iter().enumerate() {
+            if structurally_singular(*d) {
+                let variable = self.p.input_names[i].clone();
+                self.singular_at(variable, k);
+            }
+        }
+        let yh = linalg::solve_lower(&mut self.t, &l, h);
+        let dyh = linalg::scale(&mut self.t, &invd, &yh);
+        let kk: Vec<Sym> = linalg::solve_upper(&mut self.t, &l, &dyh)
+            .into_iter()
+            .map(|v| self.t.neg(v))
+            .collect();
+        for (i, &v) in kk.iter().enumerate() {
+            self.t.store(self.a.ric_kk, st.here(), i, v);
+        }
+        (l, invd, dyh, kk)
+    }
+
+    /// The terminal rows' part of backward step k: `B' Pi`, `Z = -Re^-1 B' Pi`,
+    /// Gamma and `EF d0` (accumulated); returns `(B' Pi_(k+1), Pi_(k+1))`.
+    pub(super) fn riccati_terminal_rows(
+        &mut self,
+        st: Stage,
+        l: &SymMat,
+        invd: &[Sym],
+        c: &[Sym],
+        kk: &[Sym],
+    ) -> (SymMat, SymMat) {
+        let (nx, nu, nf) = (self.nx, self.nu, self.nf);
+        let b = mat(&self.p.model.b);
+        // Terminal rows: B' Pi, Z = -Re^-1 B' Pi, Gamma, EF d0.
+        let mut btpi = linalg::zeros(nu, nf);
+        let mut pi = linalg::zeros(nx, nf);
+        if let (Some(api), Some(az), Some(agamma), Some(aed0)) = (
+            self.a.ric_pi,
+            self.a.ric_z,
+            self.a.ric_gamma,
+            self.a.ric_ed0,
+        ) {
+            let f0 = StageIndex::Fixed(0);
+            pi = self.load_dense(api, st.at(1), nx, nf);
+            btpi = (0..nu)
+                .map(|i| {
+                    (0..nf)
+                        .map(|r| self.t.dot(&col(&b, i), &col(&pi, r)))
+                        .collect()
+                })
+                .collect();
+            let yz = linalg::solve_lower_cols(&mut self.t, l, &btpi);
+            let gram = linalg::weighted_gram(&mut self.t, &yz, invd, &yz, true);
+            for r in 0..nf {
+                for s in 0..=r {
+                    let old = self.t.load(agamma, f0, packed(r, s));
+                    let v = self.t.add(old, gram[r][s]);
+                    self.t.store(agamma, f0, packed(r, s), v);
+                }
+            }
+            let z = self.minus_upper_cols(l, invd, &yz);
+            self.store_dense(az, st.here(), &z);
+            for r in 0..nf {
+                let d1 = self.t.dot(&col(&pi, r), c);
+                let d2 = self.t.dot(&col(&btpi, r), kk);
+                let term = self.t.add(d1, d2);
+                let old = self.t.load(aed0, f0, r);
+                let v = self.t.add(old, term);
+                self.t.store(aed0, f0, r, v);
+            }
+        }
+        (btpi, pi)
+    }
+
     /// Backward step k: from `P_(k+1)`, `p_(k+1)` to the gains and `P_k`, `p_k`.
     fn riccati_backward(&mut self, st: Stage) {
         let k = st.representative();
-        let (nx, nu, nf) = (self.nx, self.nu, self.nf);
+        let (nx, nu) = (self.nx, self.nu);
         let a = mat(&self.p.model.a);
         let b = mat(&self.p.model.b);
         let (phi, rtd) = self.stage_system(st);
@@ -187,60 +291,8 @@ impl Desc<'_> {
                 self.t.add(rtd[nx + i], q)
             })
             .collect();
-        let (l, invd) = linalg::ldl(&mut self.t, &re, self.s.factored);
-        for (i, d) in invd.iter().enumerate() {
-            if structurally_singular(*d) {
-                let variable = self.p.input_names[i].clone();
-                self.singular_at(variable, k);
-            }
-        }
-        let yh = linalg::solve_lower(&mut self.t, &l, &h);
-        let dyh = linalg::scale(&mut self.t, &invd, &yh);
-        let kk: Vec<Sym> = linalg::solve_upper(&mut self.t, &l, &dyh)
-            .into_iter()
-            .map(|v| self.t.neg(v))
-            .collect();
-        for (i, &v) in kk.iter().enumerate() {
-            self.t.store(self.a.ric_kk, st.here(), i, v);
-        }
-        // Terminal rows: B' Pi, Z = -Re^-1 B' Pi, Gamma, EF d0.
-        let mut btpi = linalg::zeros(nu, nf);
-        let mut pi = linalg::zeros(nx, nf);
-        if let (Some(api), Some(az), Some(agamma), Some(aed0)) = (
-            self.a.ric_pi,
-            self.a.ric_z,
-            self.a.ric_gamma,
-            self.a.ric_ed0,
-        ) {
-            let f0 = StageIndex::Fixed(0);
-            pi = self.load_dense(api, st.at(1), nx, nf);
-            btpi = (0..nu)
-                .map(|i| {
-                    (0..nf)
-                        .map(|r| self.t.dot(&col(&b, i), &col(&pi, r)))
-                        .collect()
-                })
-                .collect();
-            let yz = linalg::solve_lower_cols(&mut self.t, &l, &btpi);
-            let gram = linalg::weighted_gram(&mut self.t, &yz, &invd, &yz, true);
-            for r in 0..nf {
-                for s in 0..=r {
-                    let old = self.t.load(agamma, f0, packed(r, s));
-                    let v = self.t.add(old, gram[r][s]);
-                    self.t.store(agamma, f0, packed(r, s), v);
-                }
-            }
-            let z = self.minus_upper_cols(&l, &invd, &yz);
-            self.store_dense(az, st.here(), &z);
-            for r in 0..nf {
-                let d1 = self.t.dot(&col(&pi, r), &c);
-                let d2 = self.t.dot(&col(&btpi, r), &kk);
-                let term = self.t.add(d1, d2);
-                let old = self.t.load(aed0, f0, r);
-                let v = self.t.add(old, term);
-                self.t.store(aed0, f0, r, v);
-            }
-        }
+        let (l, invd, dyh, kk) = self.riccati_feed_forward(st, &re, &h);
+        let (btpi, pi) = self.riccati_terminal_rows(st, &l, &invd, &c, &kk);
         if k == 0 {
             return;
         }
@@ -275,12 +327,24 @@ impl Desc<'_> {
             let v = self.t.sub(s, ydy[i]);
             self.t.store(self.a.ric_pv, st.here(), i, v);
         }
+        self.riccati_pi_update(st, &gain, &pi, &btpi);
+    }
+
+    /// `Pi_k = A' Pi_(k+1) + K' (B' Pi_(k+1))` (terminal rows only).
+    pub(super) fn riccati_pi_update(
+        &mut self,
+        st: Stage,
+        gain: &SymMat,
+        pi: &SymMat,
+        btpi: &SymMat,
+    ) {
+        let (nx, nf) = (self.nx, self.nf);
+        let a = mat(&self.p.model.a);
         if let Some(api) = self.a.ric_pi {
-            // Pi_k = A' Pi_(k+1) + K' (B' Pi_(k+1))
             for i in 0..nx {
                 for r in 0..nf {
-                    let d1 = self.t.dot(&col(&a, i), &col(&pi, r));
-                    let d2 = self.t.dot(&col(&gain, i), &col(&btpi, r));
+                    let d1 = self.t.dot(&col(&a, i), &col(pi, r));
+                    let d2 = self.t.dot(&col(gain, i), &col(btpi, r));
                     let v = self.t.add(d1, d2);
                     self.t.store(api, st.here(), i * nf + r, v);
                 }
