@@ -2,14 +2,18 @@
 //! scenario's geometry directly (not through the flight's own measures),
 //! and the control crate's dependency rule.
 
-use fastmpc::flight::{Convexifier, FlightLog, FlightOptions, fly};
+use fastmpc::flight::{Convexifier, FlightLog, FlightOptions, Planner, fly};
 use fastmpc::scenario::Scenario;
 
-fn check_default_flight(convexifier: Convexifier) -> FlightLog {
+fn check_default_flight(convexifier: Convexifier, planner: Planner) -> FlightLog {
     let scenario = Scenario::default_scenario();
-    let log = fly(&scenario, &FlightOptions::new(convexifier));
+    let options = FlightOptions {
+        planner,
+        ..FlightOptions::new(convexifier)
+    };
+    let log = fly(&scenario, &options).expect("a flight");
     let s = &log.summary;
-    let name = convexifier.name();
+    let name = format!("{} {}", convexifier.name(), planner.name());
     assert!(s.reached, "{name}: target not reached: {s:?}");
     let reached = s.time_to_target_s.expect("reached has a time");
     assert!(reached <= 60.0, "{name}: reached only after {reached} s");
@@ -73,14 +77,18 @@ fn check_default_flight(convexifier: Convexifier) -> FlightLog {
 
 #[test]
 fn default_scenario_orthogonal_reaches_the_target_safely() {
-    let log = check_default_flight(Convexifier::Orthogonal);
-    assert!(log.summary.bad_statuses <= 5, "{:?}", log.summary);
+    for planner in [Planner::None, Planner::Route] {
+        let log = check_default_flight(Convexifier::Orthogonal, planner);
+        assert!(log.summary.bad_statuses <= 5, "{:?}", log.summary);
+    }
 }
 
 #[test]
 fn default_scenario_polygon_reaches_the_target_safely() {
-    let log = check_default_flight(Convexifier::Polygon);
-    assert!(log.summary.bad_statuses <= 5, "{:?}", log.summary);
+    for planner in [Planner::None, Planner::Route] {
+        let log = check_default_flight(Convexifier::Polygon, planner);
+        assert!(log.summary.bad_statuses <= 5, "{:?}", log.summary);
+    }
 }
 
 #[test]
@@ -147,7 +155,7 @@ fn polygon_scenario_is_flown_without_collision_by_both_convexifiers() {
         .expect("the shipped scenario is valid");
     assert!(scenario.obstacles.iter().any(|o| !o.rectangle));
     for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
-        let log = fly(&scenario, &FlightOptions::new(convexifier));
+        let log = fly(&scenario, &FlightOptions::new(convexifier)).expect("a flight");
         let name = convexifier.name();
         assert!(log.summary.reached, "{name}: {:?}", log.summary);
         assert_eq!(log.summary.collisions, 0, "{name}");
@@ -164,5 +172,106 @@ fn polygon_scenario_is_flown_without_collision_by_both_convexifiers() {
             (last - scenario.target).norm() <= 0.05,
             "{name}: ended at {last:?}"
         );
+    }
+}
+
+/// Largest distance between two tracks sampled at the same instants.
+fn track_distance(a: &FlightLog, b: &FlightLog) -> f64 {
+    assert_eq!(a.track.len(), b.track.len(), "tracks of different length");
+    a.track
+        .iter()
+        .zip(&b.track)
+        .map(|(p, q)| (*p - *q).norm())
+        .fold(0.0, f64::max)
+}
+
+/// Issue 13, defect 1: `--solver reference` was ignored. The flight reports
+/// the solver that flew it (from the solver objects in the loop), and the
+/// reference flight agrees with the generated one (they solve bit for bit
+/// alike, so the closed loops stay together).
+#[test]
+fn reference_solver_flies_when_asked_and_agrees_with_the_generated_one() {
+    use fastmpc::solvers::SolverKind;
+    let scenario = Scenario::default_scenario();
+    for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
+        let mut options = FlightOptions::new(convexifier);
+        let generated = fly(&scenario, &options).expect("a flight");
+        options.solver = SolverKind::Reference;
+        let reference = fly(&scenario, &options).expect("a flight");
+        let name = convexifier.name();
+        let json = fastmpc::report::json(&[generated.summary.clone(), reference.summary.clone()]);
+        let solvers: Vec<&str> = json
+            .lines()
+            .filter_map(|l| l.trim().strip_prefix("\"solver\": "))
+            .collect();
+        assert_eq!(
+            solvers,
+            ["\"generated\",", "\"reference\","],
+            "{name}: the solvers named in the JSON:\n{json}"
+        );
+        let d = track_distance(&generated, &reference);
+        assert!(d <= 1e-9, "{name}: tracks differ by {d} m");
+        assert!(reference.summary.reached, "{name}: {:?}", reference.summary);
+    }
+}
+
+fn shipped_scenario(name: &str) -> Scenario {
+    let path = format!(
+        "{}/../runtime/scenarios/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    Scenario::load(std::path::Path::new(&path)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Issue 11, field A: the polygon convexifier entered a true obstacle
+/// (14 entries, calm air): it slipped into an inflated obstacle in a narrow
+/// wedge and its regions, shaped about a centre inside that obstacle, held it
+/// there. Checked on the true track, not the flight's count, with and
+/// without the planner (the fix is in the convexifier).
+#[test]
+fn field_a_is_flown_without_collision() {
+    let scenario = shipped_scenario("field_a");
+    for planner in [Planner::None, Planner::Route] {
+        for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
+            let options = FlightOptions {
+                planner,
+                ..FlightOptions::new(convexifier)
+            };
+            let log = fly(&scenario, &options).expect("a flight");
+            let name = format!("{} {}", convexifier.name(), planner.name());
+            for p in &log.track {
+                for o in &scenario.obstacles {
+                    assert!(
+                        !inside_convex(&o.vertices, *p),
+                        "{name}: inside {o:?} at {p:?}"
+                    );
+                }
+            }
+            assert_eq!(log.summary.collisions, 0, "{name}: {:?}", log.summary);
+            if planner == Planner::Route {
+                assert!(log.summary.reached, "{name}: {:?}", log.summary);
+            }
+        }
+    }
+}
+
+/// Issue 11, field B: the orthogonal controller panicked (`f64::clamp` with
+/// crossed bounds in `OrthogonalConvexifier::region_after`: the vehicle was
+/// inside an inflated obstacle whose nearest side lay outside the arena).
+#[test]
+fn field_b_is_flown_without_panic_or_collision() {
+    let scenario = shipped_scenario("field_b");
+    for planner in [Planner::None, Planner::Route] {
+        for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {
+            let options = FlightOptions {
+                planner,
+                ..FlightOptions::new(convexifier)
+            };
+            let name = format!("{} {}", convexifier.name(), planner.name());
+            let log = std::panic::catch_unwind(|| fly(&scenario, &options).expect("a flight"))
+                .unwrap_or_else(|_| panic!("{name}: the flight panicked"));
+            assert_eq!(log.summary.collisions, 0, "{name}: {:?}", log.summary);
+            assert!(log.summary.reached, "{name}: {:?}", log.summary);
+        }
     }
 }
