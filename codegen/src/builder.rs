@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::describe::Options;
+use crate::describe::{Kernels, Options};
 use crate::error::Error;
 use crate::pipeline;
 
@@ -44,6 +44,12 @@ impl Builder {
     /// Unroll the horizon too (straight-line code for every stage).
     pub fn unroll_horizon(mut self, on: bool) -> Builder {
         self.options.unroll_horizon = on;
+        self
+    }
+
+    /// Where dense blocks run as loop kernels ([`Kernels`]; `Auto` unless set).
+    pub fn kernels(mut self, kernels: Kernels) -> Builder {
+        self.options.kernels = kernels;
         self
     }
 

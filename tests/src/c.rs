@@ -37,8 +37,18 @@ pub fn scratch(tmp: &str, tag: &str) -> PathBuf {
 
 /// Emit the C folder of a shipped model into `dir/<name>/` as the CLI does.
 pub fn emit_model(name: &str, dir: &Path) -> PathBuf {
+    emit_model_with(name, dir, Default::default())
+}
+
+/// [`emit_model`] with description `options` (e.g. every dense block on
+/// loop kernels).
+pub fn emit_model_with(
+    name: &str,
+    dir: &Path,
+    options: fastmpc_codegen::describe::Options,
+) -> PathBuf {
     let folder = dir.join(name);
-    pipeline::load(model_path(name), Default::default())
+    pipeline::load(model_path(name), options)
         .and_then(|model| model.write_c_folder(&c::Config::new(format!("{name}.toml")), &folder))
         .unwrap_or_else(|e| panic!("{name}: {e}"));
     folder
@@ -388,11 +398,11 @@ pub trait RustModel {
 }
 
 macro_rules! rust_model {
-    ($m:ident, |$g:ident, $problem:ident, $p:ident| $polytopes:block) => {
+    ($m:ident, $path:path, |$g:ident, $problem:ident, $p:ident| $polytopes:block) => {
         mod $m {
             use super::{Answer, Outcome, Step};
             use fastmpc_codegen::{Params, Problem};
-            use fastmpc_generated::$m as generated;
+            use $path as generated;
 
             pub struct Model(pub Box<generated::Solver>);
 
@@ -475,29 +485,57 @@ macro_rules! rust_model {
     };
 }
 
-rust_model!(ardrone_axis, |g, problem, p| {
+rust_model!(
+    ardrone_axis,
+    fastmpc_generated::ardrone_axis,
+    |g, problem, p| {
+        let _ = (problem, &mut g);
+    }
+);
+rust_model!(masses, fastmpc_generated::masses, |g, problem, p| {
     let _ = (problem, &mut g);
 });
-rust_model!(masses, |g, problem, p| {
+rust_model!(crazyflie, fastmpc_generated::crazyflie, |g, problem, p| {
     let _ = (problem, &mut g);
 });
-rust_model!(crazyflie, |g, problem, p| {
-    let _ = (problem, &mut g);
-});
-rust_model!(crazyflie_t20, |g, problem, p| {
-    let _ = (problem, &mut g);
-});
-rust_model!(ardrone_planar, |g, problem, p| {
-    let group = &problem.polytopes[0];
-    for (k, stage) in p.polytopes[0].iter().enumerate() {
-        for r in 0..group.rows {
-            for c in 0..group.states.len() {
-                g.polytope0_a[k][r][c] = stage.a[(r, c)];
+rust_model!(
+    crazyflie_t20,
+    fastmpc_generated::crazyflie_t20,
+    |g, problem, p| {
+        let _ = (problem, &mut g);
+    }
+);
+rust_model!(
+    ardrone_planar,
+    fastmpc_generated::ardrone_planar,
+    |g, problem, p| {
+        let group = &problem.polytopes[0];
+        for (k, stage) in p.polytopes[0].iter().enumerate() {
+            for r in 0..group.rows {
+                for c in 0..group.states.len() {
+                    g.polytope0_a[k][r][c] = stage.a[(r, c)];
+                }
+                g.polytope0_b[k][r] = stage.b[r];
             }
-            g.polytope0_b[k][r] = stage.b[r];
         }
     }
-});
+);
+// The planar model with every dense block on loop kernels (tests/build.rs).
+rust_model!(
+    ardrone_planar_kernels,
+    crate::kernel_models::ardrone_planar_kernels,
+    |g, problem, p| {
+        let group = &problem.polytopes[0];
+        for (k, stage) in p.polytopes[0].iter().enumerate() {
+            for r in 0..group.rows {
+                for c in 0..group.states.len() {
+                    g.polytope0_a[k][r][c] = stage.a[(r, c)];
+                }
+                g.polytope0_b[k][r] = stage.b[r];
+            }
+        }
+    }
+);
 
 /// The generated Rust of a shipped model (a fresh, boxed workspace).
 pub fn rust_model(name: &str) -> Box<dyn RustModel> {
@@ -516,6 +554,9 @@ pub fn rust_model(name: &str) -> Box<dyn RustModel> {
         ))),
         "crazyflie_t20" => Box::new(crazyflie_t20::Model(Box::new(
             fastmpc_generated::crazyflie_t20::Solver::new(),
+        ))),
+        "ardrone_planar_kernels" => Box::new(ardrone_planar_kernels::Model(Box::new(
+            crate::kernel_models::ardrone_planar_kernels::Solver::new(),
         ))),
         _ => panic!("no generated Rust for {name}"),
     }

@@ -4,6 +4,12 @@
 
 pub mod c;
 
+/// Shipped models generated with every dense block on loop kernels
+/// (`Kernels::Always`, tests/build.rs), under their name with `_kernels`.
+pub mod kernel_models {
+    include!(concat!(env!("OUT_DIR"), "/ardrone_planar_kernels.rs"));
+}
+
 use std::path::PathBuf;
 
 use fastmpc_codegen::instance::clarabel_qp::clarabel::solver::{

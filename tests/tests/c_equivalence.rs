@@ -12,6 +12,7 @@
 use std::process::Command;
 
 use fastmpc_codegen::describe::interp::param_values;
+use fastmpc_codegen::describe::{Kernels, Options};
 use fastmpc_codegen::instance::params_file::default_params;
 use fastmpc_tests::c::*;
 use fastmpc_tests::load_model;
@@ -24,9 +25,14 @@ const INSTANCES: usize = 500;
 /// Compile the harness for `name` with `flags`, run the seeded session, and
 /// compare every answer with the generated Rust bit for bit.
 fn c_equals_rust(name: &str, tag: &str, flags: &[&str]) {
+    c_equals_rust_with(name, tag, flags, Options::default());
+}
+
+/// [`c_equals_rust`] with the C described with `options`.
+fn c_equals_rust_with(name: &str, tag: &str, flags: &[&str], options: Options) {
     let problem = load_model(name);
     let dir = scratch(TMP, &format!("{tag}-{name}"));
-    let folder = emit_model(name, &dir);
+    let folder = emit_model_with(name, &dir, options);
     let binary = dir.join("harness");
     compile_harness("gcc", &folder, name, flags, &binary).unwrap_or_else(|e| panic!("{e}"));
 
@@ -36,9 +42,14 @@ fn c_equals_rust(name: &str, tag: &str, flags: &[&str]) {
         .iter()
         .map(Vec::len)
         .sum();
+    // The kernels' arrays are workspace the unrolled Rust does not have.
+    let bytes = match options.kernels {
+        Kernels::Auto => rust.workspace_bytes().to_string(),
+        _ => sizes[1].clone(),
+    };
     assert_eq!(
         sizes,
-        [n_params.to_string(), rust.workspace_bytes().to_string()],
+        [n_params.to_string(), bytes],
         "{name}: doubles in the params, bytes of the workspace"
     );
     assert_eq!(
@@ -90,6 +101,42 @@ fn crazyflie_c_equals_rust_bit_for_bit() {
 #[test]
 fn crazyflie_t20_c_equals_rust_bit_for_bit() {
     c_equals_rust("crazyflie_t20", "o2", &["-O2"]);
+}
+
+/// The C with every dense block on loop kernels (`--kernels always`: the
+/// Riccati recursion's products and solves, the residuals' and the start's
+/// matrix-vector products) against the generated Rust of the planar model
+/// (Riccati, unrolled): both equal the reference bit for bit, so they must
+/// equal each other, at -O2 and at -O3 (where gcc vectorises the loops).
+#[test]
+fn planar_c_on_kernels_equals_rust_bit_for_bit() {
+    let kernels = Options {
+        kernels: Kernels::Always,
+        ..Options::default()
+    };
+    c_equals_rust_with("ardrone_planar", "kernels-o2", &["-O2"], kernels);
+    c_equals_rust_with("ardrone_planar", "kernels-o3", &["-O3"], kernels);
+}
+
+/// The generated Rust on loop kernels (`kernel_models`, tests/build.rs)
+/// against the generated Rust of the same planar model unrolled, on the
+/// seeded session: equal bit for bit (each equals the reference).
+#[test]
+fn planar_rust_on_kernels_equals_rust_unrolled_bit_for_bit() {
+    let problem = load_model("ardrone_planar");
+    let steps = session(&problem, 0x6e75, INSTANCES, true);
+    let mut kernels = rust_model("ardrone_planar_kernels");
+    let got: Vec<Answer> = steps
+        .iter()
+        .filter_map(|s| kernels.answer(&problem, s))
+        .collect();
+    let expected = rust_answers(&problem, &steps);
+    assert!(got.len() >= INSTANCES, "{} answers", got.len());
+    assert_same_bits(
+        "ardrone_planar, Rust on kernels vs unrolled",
+        &got,
+        &expected,
+    );
 }
 
 /// What the benchmark links: -O3 must not change a bit either.

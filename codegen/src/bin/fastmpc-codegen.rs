@@ -75,7 +75,8 @@ enum Command {
         #[arg(long)]
         unroll_horizon: bool,
         /// Where dense blocks run as loop kernels: `auto` (dense blocks of
-        /// at least MIN_KERNEL_WORK multiplications), `always`, `never`.
+        /// at least MIN_KERNEL_WORK multiplications, the Riccati recursion
+        /// from MIN_RICCATI_KERNEL_WORK), `always`, `never`.
         #[arg(long, value_enum, default_value = "auto")]
         kernels: KernelsArg,
     },

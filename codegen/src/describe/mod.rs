@@ -12,5 +12,6 @@ pub mod trace;
 
 pub use ir::Program;
 pub use solver::{
-    DescribeError, Kernels, MAX_PASSES, MIN_KERNEL_WORK, Options, Singular, describe, describe_with,
+    DescribeError, Kernels, MAX_PASSES, MIN_KERNEL_WORK, MIN_RICCATI_KERNEL_WORK, Options,
+    Singular, describe, describe_with,
 };

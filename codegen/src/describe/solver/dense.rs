@@ -6,7 +6,8 @@
 //! has at least half its entries structurally non-zero, is a loop; every
 //! other block stays unrolled scalar code, where folding skips each
 //! structural zero. The Riccati recursion decides once, on `P A`
-//! (n^3 multiplications): dense, every product with P in it is a kernel,
+//! (n^3 multiplications, at least [`MIN_RICCATI_KERNEL_WORK`]): dense,
+//! every product with P in it is a kernel,
 //! and only the small `Re = L D L'` and its solves with one vector stay
 //! unrolled. The matrix-vector products with A and B elsewhere (residuals,
 //! the start, `C' nu`) decide each on their own size.
@@ -16,7 +17,9 @@ use crate::describe::kernel::{self, Ix, Mat};
 use crate::describe::trace::{Sym, Tracer};
 use crate::spec::problem::{Factorization, Problem};
 
-use super::{CONST_A, CONST_B, Desc, Kernels, MIN_DENSITY, MIN_KERNEL_WORK};
+use super::{
+    CONST_A, CONST_B, Desc, Kernels, MIN_DENSITY, MIN_KERNEL_WORK, MIN_RICCATI_KERNEL_WORK,
+};
 
 /// Fraction of entries of `m` that are not exactly zero.
 fn density(m: &nalgebra::DMatrix<f64>) -> f64 {
@@ -27,19 +30,24 @@ fn density(m: &nalgebra::DMatrix<f64>) -> f64 {
 }
 
 /// Whether a block of `work` dense multiplications with a constant operand
-/// of density `density` runs as a kernel.
-fn is_kernel(kernels: Kernels, work: usize, density: f64) -> bool {
+/// of density `density` runs as a kernel, from `min_work` under `Auto`.
+fn is_kernel(kernels: Kernels, work: usize, min_work: usize, density: f64) -> bool {
     match kernels {
         Kernels::Always => true,
         Kernels::Never => false,
-        Kernels::Auto => work >= MIN_KERNEL_WORK && density >= MIN_DENSITY,
+        Kernels::Auto => work >= min_work && density >= MIN_DENSITY,
     }
 }
 
 /// Whether the Riccati recursion of `problem` runs on dense kernels.
 pub(super) fn riccati_is_dense(problem: &Problem, kernels: Kernels) -> bool {
     let n = problem.nx();
-    is_kernel(kernels, n * n * n, density(&problem.model.a))
+    is_kernel(
+        kernels,
+        n * n * n,
+        MIN_RICCATI_KERNEL_WORK,
+        density(&problem.model.a),
+    )
 }
 
 /// One of the model's matrices.
@@ -181,7 +189,7 @@ impl MatVec {
             (m.nrows(), m.ncols())
         };
         debug_assert_eq!(x.len(), inner, "x matches the product");
-        if !is_kernel(self.kernels, rows * inner, density(m)) {
+        if !is_kernel(self.kernels, rows * inner, MIN_KERNEL_WORK, density(m)) {
             return None;
         }
         let here = StageIndex::Fixed(0);

@@ -57,7 +57,8 @@ pub struct Options {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Kernels {
     /// Per block: a loop where it is dense and has at least
-    /// [`MIN_KERNEL_WORK`] multiplications, unrolled code elsewhere.
+    /// [`MIN_KERNEL_WORK`] multiplications ([`MIN_RICCATI_KERNEL_WORK`] for
+    /// the Riccati recursion's `P A`), unrolled code elsewhere.
     #[default]
     Auto,
     /// Every block that has a kernel (for tests on small models).
@@ -66,10 +67,20 @@ pub enum Kernels {
     Never,
 }
 
-/// The dense multiplications (rows x inner x cols) from which a block runs
-/// as a loop kernel under [`Kernels::Auto`]; measured in the README's
-/// "Budgets" section.
-pub const MIN_KERNEL_WORK: usize = 1000;
+/// The dense multiplications (rows x inner x cols) from which a
+/// matrix-vector product with A or B runs as a loop kernel under
+/// [`Kernels::Auto`]. Measured (README, "Budgets"): at n = 48 the `B u`
+/// and `B' nu` products (576 multiplications each) must be loops for gcc
+/// to compile the masses within 30 s; at n = 12 (144) unrolled code is
+/// kept, as every shipped model is.
+pub const MIN_KERNEL_WORK: usize = 512;
+
+/// The multiplications of `P A` (n^3) from which the Riccati recursion runs
+/// on loop kernels under [`Kernels::Auto`]. Measured (README, "Budgets"):
+/// the masses at n = 8 solve 1.7 times slower on kernels than unrolled, at
+/// n = 12 (1728) 6 % slower, at n = 16 (4096) see the README; from n = 24 the
+/// unrolled solver no longer compiles within the budgets.
+pub const MIN_RICCATI_KERNEL_WORK: usize = 4096;
 
 /// Fraction of structurally non-zero entries from which a constant operand
 /// (A, B) counts as dense.

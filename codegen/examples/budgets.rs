@@ -1,0 +1,452 @@
+//! The generator's budgets (issue 9, item 2), measured in one run:
+//!
+//! ```sh
+//! cargo run --release -p fastmpc-codegen --features clarabel --example budgets
+//! cargo run --release -p fastmpc-codegen --features clarabel --example budgets -- --masses 6,12 --no-rust
+//! ```
+//!
+//! For the masses family (N masses in a chain, n = 2N states, m = N/2
+//! inputs, T = 30, the boxes of `generated/models/masses.toml`) at
+//! N = 6, 12, 24, and for the shipped axis model (T = 20), it prints one
+//! row per solver: generate time (spec -> description -> C folder written),
+//! `gcc -O2` compile time and peak memory of the solver's `.c`
+//! (`/usr/bin/time -v`), its Cortex-M4F `-Os` `.text`, the release build
+//! time of the generated Rust crate, flops and time per solve of the C
+//! (`-O2 -ffp-contract=off`; the fastest of 5 batches, each a cold start:
+//! `reset` then `solve`), and Clarabel's solve-only time on the same QP
+//! (one solver set up once, then solved again; Clarabel's defaults,
+//! presolve off, as in the bench) measured in the same run, as a ratio.
+//! `--kernels auto,never` adds the unrolled (`never`) solver of each model
+//! beside the default one, which is how the kernel threshold was measured.
+//! Work files go to `target/budgets/`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use fastmpc_codegen::describe::{Kernels, Options};
+use fastmpc_codegen::emit::c;
+use fastmpc_codegen::instance::clarabel_qp::ClarabelQp;
+use fastmpc_codegen::instance::clarabel_qp::clarabel::solver::{DefaultSettingsBuilder, IPSolver};
+use fastmpc_codegen::instance::export::export_qp;
+use fastmpc_codegen::instance::params_file::default_params;
+use fastmpc_codegen::pipeline::{self, write_files};
+
+/// The Cortex-M4F flags of the README's size table.
+const CORTEX_M4F: [&str; 6] = [
+    "-mcpu=cortex-m4",
+    "-mthumb",
+    "-mfpu=fpv4-sp-d16",
+    "-mfloat-abi=hard",
+    "-Os",
+    "-ffp-contract=off",
+];
+/// Batches of timed solves; the fastest batch is reported (the machine is shared).
+const BATCHES: usize = 5;
+/// Wall time one batch aims at.
+const BATCH_TIME: Duration = Duration::from_millis(300);
+
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}
+
+struct Args {
+    masses: Vec<usize>,
+    kernels: Vec<Kernels>,
+    axis: bool,
+    rust: bool,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut args = Args {
+        masses: vec![6, 12, 24],
+        kernels: vec![Kernels::Auto],
+        axis: true,
+        rust: true,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--masses" => {
+                let v = it.next().ok_or("--masses needs a list, e.g. 6,12")?;
+                args.masses = v
+                    .split(',')
+                    .map(|s| {
+                        s.parse()
+                            .map_err(|_| format!("--masses: {s} is not a count"))
+                    })
+                    .collect::<Result<_, _>>()?;
+            }
+            "--kernels" => {
+                let v = it.next().ok_or("--kernels needs a list, e.g. auto,never")?;
+                args.kernels = v
+                    .split(',')
+                    .map(|s| match s {
+                        "auto" => Ok(Kernels::Auto),
+                        "always" => Ok(Kernels::Always),
+                        "never" => Ok(Kernels::Never),
+                        _ => Err(format!("--kernels: {s} is not auto, always or never")),
+                    })
+                    .collect::<Result<_, _>>()?;
+            }
+            "--no-axis" => args.axis = false,
+            "--no-rust" => args.rust = false,
+            _ => {
+                return Err(format!(
+                    "unknown argument {a} (see the doc at the top of examples/budgets.rs)"
+                ));
+            }
+        }
+    }
+    Ok(args)
+}
+
+fn run() -> Result<(), String> {
+    let args = parse_args()?;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let work = root.join("target/budgets");
+    std::fs::create_dir_all(&work).map_err(|e| format!("{}: {e}", work.display()))?;
+    let mut specs: Vec<(String, String)> = args
+        .masses
+        .iter()
+        .map(|&n| (format!("masses{n}"), masses_spec(n)))
+        .collect();
+    if args.axis {
+        let path = root.join("generated/models/ardrone_axis.toml");
+        let text =
+            std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        specs.push(("ardrone_axis".into(), text));
+    }
+    println!(
+        "| model | n | m | kernels | factorisation | generate (s) | C (KB) | gcc -O2 (s) | gcc peak (MB) | M4F .text (KB) | Rust crate build (s) | flops/solve | time/solve (us) | Clarabel solve-only (us) | ratio |"
+    );
+    println!("|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for (name, text) in &specs {
+        for &kernels in &args.kernels {
+            let row = measure(name, text, kernels, args.rust, &work)?;
+            println!("{row}");
+        }
+    }
+    Ok(())
+}
+
+/// The masses family at `n_masses` (n = 2 N, m = N / 2, T = 30).
+fn masses_spec(n_masses: usize) -> String {
+    let (nm, n, m) = (n_masses, 2 * n_masses, n_masses / 2);
+    let mut a = vec![vec![0i32; n]; n];
+    for i in 0..nm {
+        a[i][nm + i] = 1;
+        a[nm + i][i] = -2;
+        if i > 0 {
+            a[nm + i][i - 1] = 1;
+        }
+        if i + 1 < nm {
+            a[nm + i][i + 1] = 1;
+        }
+    }
+    let mut b = vec![vec![0i32; m]; n];
+    for j in 0..m {
+        b[nm + 2 * j][j] = 1;
+        b[nm + 2 * j + 1][j] = -1;
+    }
+    let row = |r: &[i32]| {
+        let items: Vec<String> = r.iter().map(|x| x.to_string()).collect();
+        format!("[{}]", items.join(", "))
+    };
+    let rows = |m: &[Vec<i32>]| m.iter().map(|r| row(r)).collect::<Vec<_>>().join(", ");
+    let names = |p: &str, k: usize| {
+        let v: Vec<String> = (1..=k).map(|i| format!("\"{p}{i}\"")).collect();
+        v.join(", ")
+    };
+    let states = format!("{}, {}", names("p", nm), names("v", nm));
+    let mut c = vec![0i32; n];
+    c[0] = 1;
+    format!(
+        "name = \"masses{nm}\"\nhorizon = 30\n\n[model]\nkind = \"continuous\"\ndt = 0.5\n\
+         a = [{}]\nb = [{}]\nc = [{}]\nstates = [{states}]\ninputs = [{}]\n\n\
+         [cost]\nq = {}\nr = {}\ntracking = false\n\n\
+         [[boxes]]\non = [{states}]\nlower = -4.0\nupper = 4.0\n\n\
+         [[boxes]]\non = [{}]\nlower = -0.5\nupper = 0.5\n\n\
+         [solver]\niterations = 5\nkappa = 0.01\n",
+        rows(&a),
+        rows(&b),
+        row(&c),
+        names("u", m),
+        row(&vec![1; n]),
+        row(&vec![1; m]),
+        names("u", m),
+    )
+}
+
+fn kernels_name(k: Kernels) -> &'static str {
+    match k {
+        Kernels::Auto => "auto",
+        Kernels::Always => "always",
+        Kernels::Never => "never",
+    }
+}
+
+fn measure(
+    name: &str,
+    text: &str,
+    kernels: Kernels,
+    rust: bool,
+    work: &Path,
+) -> Result<String, String> {
+    let options = Options {
+        kernels,
+        ..Options::default()
+    };
+    let dir = work.join(format!("{name}-{}", kernels_name(kernels)));
+    let file = format!("{name}.toml");
+    // generate: spec -> description -> C folder on disk
+    let start = Instant::now();
+    let accepted = pipeline::parse(text, &file, options).map_err(|e| e.to_string())?;
+    accepted
+        .write_c_folder(&c::Config::new(&file), &dir)
+        .map_err(|e| e.to_string())?;
+    let generate = start.elapsed().as_secs_f64();
+    let source = dir.join(format!("{name}.c"));
+    let c_kb = std::fs::metadata(&source).map_err(|e| e.to_string())?.len() as f64 / 1e3;
+
+    let object = dir.join(format!("{name}.o"));
+    let (gcc_s, gcc_mb) = timed_compile(&source, &object)?;
+    let text_kb = m4f_text(&source, &dir.join(format!("{name}-m4f.o")))? as f64 / 1e3;
+    let rust_s = if rust {
+        format!(
+            "{:.1}",
+            rust_crate_build(
+                &accepted,
+                &file,
+                &work.join(format!("{name}-{}-rust", kernels_name(kernels)))
+            )?
+        )
+    } else {
+        "-".into()
+    };
+    let per_solve = c_time_per_solve(name, &dir, &object)?;
+    let clarabel = clarabel_solve_only(&accepted.problem)?;
+    let flops = accepted.program.flops(accepted.program.layout.solve);
+    let p = &accepted.problem;
+    Ok(format!(
+        "| {name} | {} | {} | {} | {:?} | {generate:.2} | {c_kb:.0} | {gcc_s:.1} | {gcc_mb:.0} | {text_kb:.0} | {rust_s} | {flops} | {:.1} | {:.1} | {:.1} |",
+        p.nx(),
+        p.nu(),
+        kernels_name(kernels),
+        p.settings.factorization,
+        per_solve * 1e6,
+        clarabel * 1e6,
+        clarabel / per_solve,
+    ))
+}
+
+/// `gcc -O2 -c` under `/usr/bin/time -v`: (wall seconds, peak resident MB).
+fn timed_compile(source: &Path, object: &Path) -> Result<(f64, f64), String> {
+    let out = Command::new("/usr/bin/time")
+        .args(["-v", "gcc", "-std=c99", "-O2", "-ffp-contract=off", "-c"])
+        .arg(source)
+        .arg("-o")
+        .arg(object)
+        .output()
+        .map_err(|e| format!("/usr/bin/time gcc: {e}"))?;
+    let err = String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() {
+        return Err(format!("gcc -O2 {}: {err}", source.display()));
+    }
+    let field = |key: &str| {
+        err.lines()
+            .find_map(|l| l.trim().strip_prefix(key).map(|v| v.trim().to_string()))
+            .ok_or_else(|| format!("/usr/bin/time -v printed no {key}"))
+    };
+    let wall = field("Elapsed (wall clock) time (h:mm:ss or m:ss):")?;
+    let seconds = wall
+        .split(':')
+        .try_fold(0.0, |acc, part| part.parse::<f64>().map(|v| acc * 60.0 + v))
+        .map_err(|e| format!("elapsed {wall}: {e}"))?;
+    let kb: f64 = field("Maximum resident set size (kbytes):")?
+        .parse()
+        .map_err(|e| format!("peak memory: {e}"))?;
+    Ok((seconds, kb / 1e3))
+}
+
+/// `.text` of the solver built for the Cortex-M4F at `-Os`.
+fn m4f_text(source: &Path, object: &Path) -> Result<usize, String> {
+    let status = Command::new("arm-none-eabi-gcc")
+        .args(["-std=c99"])
+        .args(CORTEX_M4F)
+        .arg("-c")
+        .arg(source)
+        .arg("-o")
+        .arg(object)
+        .status()
+        .map_err(|e| format!("arm-none-eabi-gcc: {e}"))?;
+    if !status.success() {
+        return Err(format!("arm-none-eabi-gcc {}: {status}", source.display()));
+    }
+    let out = Command::new("arm-none-eabi-size")
+        .arg("-A")
+        .arg(object)
+        .output()
+        .map_err(|e| format!("arm-none-eabi-size: {e}"))?;
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .find_map(|l| {
+            let mut f = l.split_whitespace();
+            (f.next() == Some(".text")).then(|| f.next()?.parse().ok())?
+        })
+        .ok_or_else(|| format!("no .text in {}", object.display()))
+}
+
+/// Release build time of the generated Rust crate (its own target folder,
+/// offline: it depends on libm only).
+fn rust_crate_build(accepted: &pipeline::Accepted, file: &str, dir: &Path) -> Result<f64, String> {
+    let files = accepted.rust_crate(file).map_err(|e| e.to_string())?;
+    write_files(&files, dir).map_err(|e| e.to_string())?;
+    // Only the crate itself is timed: libm is built first.
+    let cargo = |extra: &[&str]| {
+        Command::new("cargo")
+            .args(["build", "--release", "--offline", "--quiet"])
+            .args(extra)
+            .current_dir(dir)
+            .env("CARGO_TARGET_DIR", dir.join("target"))
+            .status()
+            .map_err(|e| format!("cargo build: {e}"))
+    };
+    let status = cargo(&["-p", "libm"])?;
+    if !status.success() {
+        return Err(format!(
+            "cargo build -p libm in {}: {status}",
+            dir.display()
+        ));
+    }
+    let start = Instant::now();
+    let status = cargo(&[])?;
+    if !status.success() {
+        return Err(format!("cargo build in {}: {status}", dir.display()));
+    }
+    Ok(start.elapsed().as_secs_f64())
+}
+
+/// Seconds per cold solve of the compiled C (the fastest of [`BATCHES`]).
+fn c_time_per_solve(name: &str, dir: &Path, object: &Path) -> Result<f64, String> {
+    let driver = dir.join("budgets_main.c");
+    std::fs::write(&driver, timing_driver(name)).map_err(|e| e.to_string())?;
+    let exe: PathBuf = dir.join("budgets_main");
+    let status = Command::new("gcc")
+        .args([
+            "-std=c99",
+            "-O2",
+            "-ffp-contract=off",
+            "-D_POSIX_C_SOURCE=199309L",
+        ])
+        .arg("-I")
+        .arg(dir)
+        .arg(&driver)
+        .arg(object)
+        .arg("-lm")
+        .arg("-o")
+        .arg(&exe)
+        .status()
+        .map_err(|e| format!("gcc driver: {e}"))?;
+    if !status.success() {
+        return Err(format!("gcc {}: {status}", driver.display()));
+    }
+    let out = Command::new(&exe)
+        .arg(BATCHES.to_string())
+        .arg(BATCH_TIME.as_secs_f64().to_string())
+        .output()
+        .map_err(|e| format!("{}: {e}", exe.display()))?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    if !out.status.success() {
+        return Err(format!("{}: {}", exe.display(), text));
+    }
+    text.trim()
+        .parse()
+        .map_err(|e| format!("{} printed {text}: {e}", exe.display()))
+}
+
+/// A C program: `reset` + `solve` on the default parameters in batches of
+/// about `argv[2]` seconds; prints the fastest batch's seconds per solve.
+fn timing_driver(name: &str) -> String {
+    format!(
+        r#"#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "{name}.h"
+
+static double now(void)
+{{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}}
+
+int main(int argc, char **argv)
+{{
+    static {name}_workspace ws;
+    {name}_params p;
+    int batches = argc > 1 ? atoi(argv[1]) : 5;
+    double target = argc > 2 ? atof(argv[2]) : 0.3;
+    double best = 1e30;
+    long reps = 1;
+    {name}_init(&ws);
+    {name}_default_params(&p);
+    /* calibrate: double reps until a batch takes a tenth of the target */
+    for (;;) {{
+        double t0 = now();
+        for (long i = 0; i < reps; ++i) {{
+            {name}_reset(&ws);
+            (void){name}_solve(&ws, &p);
+        }}
+        if (now() - t0 > 0.1 * target) break;
+        reps *= 2;
+    }}
+    reps *= 10;
+    for (int b = 0; b < batches; ++b) {{
+        double t0 = now();
+        for (long i = 0; i < reps; ++i) {{
+            {name}_reset(&ws);
+            (void){name}_solve(&ws, &p);
+        }}
+        double per = (now() - t0) / (double)reps;
+        if (per < best) best = per;
+    }}
+    printf("%.9e\n", best);
+    return 0;
+}}
+"#
+    )
+}
+
+/// Seconds per Clarabel solve of the same QP (set up once, solved again;
+/// the fastest of [`BATCHES`]).
+fn clarabel_solve_only(problem: &fastmpc_codegen::Problem) -> Result<f64, String> {
+    let qp = ClarabelQp::new(&export_qp(problem, &default_params(problem)));
+    let settings = || {
+        DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .build()
+            .expect("valid Clarabel settings")
+    };
+    let mut solver = qp.setup(settings())?;
+    let t0 = Instant::now();
+    solver.solve();
+    let once = t0.elapsed();
+    let reps = ((BATCH_TIME.as_secs_f64() / once.as_secs_f64().max(1e-6)) as usize).max(1);
+    let mut best = f64::INFINITY;
+    for _ in 0..BATCHES {
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            solver
+                .update_data(&qp.p.nzval, &qp.q, &qp.a.nzval, &qp.b)
+                .map_err(|e| format!("Clarabel update: {e}"))?;
+            solver.solve();
+        }
+        best = best.min(t0.elapsed().as_secs_f64() / reps as f64);
+    }
+    Ok(best)
+}
