@@ -662,11 +662,14 @@ fn value_in(env: &[(LoopId, usize)], var: LoopId) -> usize {
         .expect("an index of open element loops only")
 }
 
+/// Values of the open element loops, innermost last.
+type LoopValues = [(LoopId, usize)];
+
 /// Call `f` with every combination of values of the loops `rest`.
 fn each_value(
     rest: &[(LoopId, Bound, Bound)],
     env: &mut Vec<(LoopId, usize)>,
-    f: &mut dyn FnMut(&[(LoopId, usize)]),
+    f: &mut dyn FnMut(&LoopValues),
 ) {
     let Some(((var, start, end), inner)) = rest.split_first() else {
         f(env);
