@@ -18,7 +18,8 @@
 //! presolve off, as in the bench) measured in the same run, as a ratio.
 //! `--kernels auto,never` adds the unrolled (`never`) solver of each model
 //! beside the default one, which is how the kernel threshold was measured.
-//! Work files go to `target/budgets/`.
+//! Work files go to `target/budgets/`, the Rust crates to the system's
+//! temporary folder (`fastmpc-budgets/`, outside this workspace).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -221,7 +222,11 @@ fn measure(
             rust_crate_build(
                 &accepted,
                 &file,
-                &work.join(format!("{name}-{}-rust", kernels_name(kernels)))
+                // Outside this workspace, or cargo takes it for a member.
+                &std::env::temp_dir().join(format!(
+                    "fastmpc-budgets/{name}-{}-rust",
+                    kernels_name(kernels)
+                ))
             )?
         )
     } else {

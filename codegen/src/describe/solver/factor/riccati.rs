@@ -330,6 +330,21 @@ impl Desc<'_> {
         self.riccati_pi_update(st, &gain, &pi, &btpi);
     }
 
+    /// The terminal multipliers' step `lambda` and stage `st`'s `Z_k` (both
+    /// empty without terminal rows), for `du = K dx + kk + Z lambda`.
+    pub(super) fn terminal_feed(&mut self, st: Stage) -> (Vec<Sym>, SymMat) {
+        let (nu, nf) = (self.nu, self.nf);
+        let lambda = match self.a.dnuf {
+            Some(dnuf) if nf > 0 => self.load_vec(dnuf, StageIndex::Fixed(0), nf),
+            _ => Vec::new(),
+        };
+        let z = match self.a.ric_z {
+            Some(az) => self.load_dense(az, st.here(), nu, nf),
+            None => vec![Vec::new(); nu],
+        };
+        (lambda, z)
+    }
+
     /// `Pi_k = A' Pi_(k+1) + K' (B' Pi_(k+1))` (terminal rows only).
     pub(super) fn riccati_pi_update(
         &mut self,
@@ -398,14 +413,7 @@ impl Desc<'_> {
         };
         let gain = self.load_dense(self.a.ric_k, st.here(), nu, nx);
         let kk = self.load_vec(self.a.ric_kk, st.here(), nu);
-        let lambda = match self.a.dnuf {
-            Some(dnuf) if nf > 0 => self.load_vec(dnuf, StageIndex::Fixed(0), nf),
-            _ => Vec::new(),
-        };
-        let z = match self.a.ric_z {
-            Some(az) => self.load_dense(az, st.here(), nu, nf),
-            None => vec![Vec::new(); nu],
-        };
+        let (lambda, z) = self.terminal_feed(st);
         let du: Vec<Sym> = (0..nu)
             .map(|i| {
                 let fb = self.t.dot(&gain[i], &dx);

@@ -235,14 +235,7 @@ impl Desc<'_> {
         let (kdu, kax, kbu, kpn) = (self.k.du, self.k.ax, self.k.bu, self.k.pn);
         let dx_here = Mat::vector(self.a.dx, st.here(), 0);
         let kk = self.load_vec(self.a.ric_kk, st.here(), nu);
-        let lambda = match self.a.dnuf {
-            Some(dnuf) if nf > 0 => self.load_vec(dnuf, StageIndex::Fixed(0), nf),
-            _ => Vec::new(),
-        };
-        let z = match self.a.ric_z {
-            Some(az) => self.load_dense(az, st.here(), nu, nf),
-            None => vec![Vec::new(); nu],
-        };
+        let (lambda, z) = self.terminal_feed(st);
         // du = K dx + kk (+ Z lambda)
         if k >= 1 {
             kernel::gemm(
