@@ -555,9 +555,7 @@ pub fn rust_model(name: &str) -> Box<dyn RustModel> {
         "crazyflie_t20" => Box::new(crazyflie_t20::Model(Box::new(
             fastmpc_generated::crazyflie_t20::Solver::new(),
         ))),
-        "ardrone_planar_kernels" => Box::new(ardrone_planar_kernels::Model(Box::new(
-            crate::kernel_models::ardrone_planar_kernels::Solver::new(),
-        ))),
+        "ardrone_planar_kernels" => Box::new(ardrone_planar_kernels::Model(Box::default())),
         _ => panic!("no generated Rust for {name}"),
     }
 }

@@ -532,9 +532,18 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
     };
     let soft_rows = l.soft_rows.iter().map(|&n| usize_lit(n));
 
+    // Element loops index several arrays by one variable, as the formulas
+    // they print do; only modules that have them carry the allowance.
+    let loops_allowed = if has_element_loops(p) {
+        quote!(#[allow(clippy::needless_range_loop)])
+    } else {
+        quote!()
+    };
+
     quote! {
         #[doc = #module_doc]
         #[allow(unused_assignments)]
+        #loops_allowed
         pub mod #name {
             #(#sizes)*
             /// Soft rows of each stage 0..=T (the columns of `Solver::slacks` in use).
@@ -755,4 +764,21 @@ fn uses_params(p: &Program, body: &[Stmt]) -> bool {
         _ => {}
     });
     uses
+}
+
+/// Whether any function of `p` has an element loop ([`Stmt::Loop`]).
+fn has_element_loops(p: &Program) -> bool {
+    fn any(body: &[Stmt]) -> bool {
+        body.iter().any(|s| match s {
+            Stmt::Loop { .. } => true,
+            Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
+                any(body)
+            }
+            Stmt::If {
+                then, otherwise, ..
+            } => any(then) || any(otherwise),
+            _ => false,
+        })
+    }
+    p.functions.iter().any(|f| any(&f.body))
 }
