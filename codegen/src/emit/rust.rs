@@ -768,17 +768,9 @@ fn uses_params(p: &Program, body: &[Stmt]) -> bool {
 
 /// Whether any function of `p` has an element loop ([`Stmt::Loop`]).
 fn has_element_loops(p: &Program) -> bool {
-    fn any(body: &[Stmt]) -> bool {
-        body.iter().any(|s| match s {
-            Stmt::Loop { .. } => true,
-            Stmt::For { body, .. } | Stmt::Repeat { body, .. } | Stmt::Block { body, .. } => {
-                any(body)
-            }
-            Stmt::If {
-                then, otherwise, ..
-            } => any(then) || any(otherwise),
-            _ => false,
-        })
+    let mut found = false;
+    for f in &p.functions {
+        walk(&f.body, &mut |s| found |= matches!(s, Stmt::Loop { .. }));
     }
-    p.functions.iter().any(|f| any(&f.body))
+    found
 }
