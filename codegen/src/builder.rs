@@ -13,7 +13,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use crate::describe::Options;
+use crate::describe::{Kernels, Options};
 use crate::error::{Error, SpecError};
 use crate::spec::problem::Precision;
 use crate::{pipeline, spec};
@@ -52,6 +52,12 @@ impl Builder {
     /// Generate in `precision` whatever the specs' `solver.precision` says.
     pub fn precision(mut self, precision: Precision) -> Builder {
         self.options.precision = Some(precision);
+        self
+    }
+
+    /// Where dense blocks run as loop kernels ([`Kernels`]; `Auto` unless set).
+    pub fn kernels(mut self, kernels: Kernels) -> Builder {
+        self.options.kernels = kernels;
         self
     }
 

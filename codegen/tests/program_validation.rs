@@ -56,7 +56,7 @@ fn store_x0(model: &Accepted, col: usize, value: Atom) -> Stmt {
         Place {
             array: model.program.layout.x,
             stage: StageIndex::Fixed(0),
-            col,
+            col: col.into(),
         },
         value,
     )
@@ -135,7 +135,7 @@ fn an_array_out_of_range_is_refused() {
             Place {
                 array: ArrayId(arrays),
                 stage: StageIndex::Fixed(0),
-                col: 0,
+                col: 0.into(),
             },
             Atom::Num(1.0),
         ))
@@ -165,7 +165,7 @@ fn a_loop_variable_out_of_scope_is_refused() {
                     var: LoopId(0),
                     offset: 0,
                 },
-                col: 0,
+                col: 0.into(),
             }),
         ))
     });

@@ -74,6 +74,20 @@ pub fn emit_model_as(name: &str, dir: &Path, precision: Precision, prefix: &str)
     folder
 }
 
+/// [`emit_model`] with description `options` (e.g. every dense block on
+/// loop kernels).
+pub fn emit_model_with(
+    name: &str,
+    dir: &Path,
+    options: fastmpc_codegen::describe::Options,
+) -> PathBuf {
+    let folder = dir.join(name);
+    pipeline::load(model_path(name), options)
+        .and_then(|model| model.write_c_folder(&c::Config::new(format!("{name}.toml")), &folder))
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    folder
+}
+
 /// The harness's `-DREAL=` for a solver in `precision`.
 pub fn harness_real(precision: Precision) -> &'static str {
     match precision {
@@ -605,10 +619,30 @@ rust_models! {
         }
     }
 }
+// The planar model with every dense block on loop kernels (tests/build.rs).
+rust_model!(
+    ardrone_planar_kernels,
+    crate::kernel_models::ardrone_planar_kernels,
+    f64,
+    |g, problem, p| {
+        let group = &problem.polytopes[0];
+        for (k, stage) in p.polytopes[0].iter().enumerate() {
+            for r in 0..group.rows {
+                for c in 0..group.states.len() {
+                    g.polytope0_a[k][r][c] = R::from_f64(stage.a[(r, c)]);
+                }
+                g.polytope0_b[k][r] = R::from_f64(stage.b[r]);
+            }
+        }
+    }
+);
 
 /// The generated Rust of a shipped model in f64 (a fresh, boxed workspace).
 pub fn rust_model(name: &str) -> Box<dyn RustModel> {
-    rust_model_in(name, Precision::F64)
+    match name {
+        "ardrone_planar_kernels" => Box::new(ardrone_planar_kernels::Model(Box::default())),
+        _ => rust_model_in(name, Precision::F64),
+    }
 }
 
 /// The generated Rust's answers to `steps`.

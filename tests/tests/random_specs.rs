@@ -675,7 +675,7 @@ fn interpreted_against_reference(
     let mut rng = seeded(seed);
     let mut params = random_params(problem, &mut rng);
     let mut reference = ReferenceSolver::new(problem);
-    let mut machine = interp::Machine::new(program);
+    let mut machine = interp::Machine::new(program).expect("a valid description");
     let mut finite = true;
     for solve in 0..2 {
         let qp = StructuredQp::new(problem, &params);

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 
-use fastmpc_codegen::describe::{Options, describe_with};
+use fastmpc_codegen::describe::{Kernels, Options, describe_with};
 use fastmpc_codegen::emit::c;
 use fastmpc_codegen::instance::export::export_qp;
 use fastmpc_codegen::instance::params_file::{bound_name, default_params, load_params};
@@ -80,7 +80,30 @@ enum Command {
         /// Unroll the horizon too: straight-line code for every stage.
         #[arg(long)]
         unroll_horizon: bool,
+        /// Where dense blocks run as loop kernels: `auto` (dense blocks of
+        /// at least MIN_KERNEL_WORK multiplications, the Riccati recursion
+        /// from MIN_RICCATI_KERNEL_WORK), `always`, `never`.
+        #[arg(long, value_enum, default_value = "auto")]
+        kernels: KernelsArg,
     },
+}
+
+/// `--kernels` of `generate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum KernelsArg {
+    Auto,
+    Always,
+    Never,
+}
+
+impl From<KernelsArg> for Kernels {
+    fn from(k: KernelsArg) -> Kernels {
+        match k {
+            KernelsArg::Auto => Kernels::Auto,
+            KernelsArg::Always => Kernels::Always,
+            KernelsArg::Never => Kernels::Never,
+        }
+    }
 }
 
 /// Languages of `generate`.
@@ -201,6 +224,7 @@ fn run(command: &Command) -> Result<Value, String> {
             prefix,
             precision,
             unroll_horizon,
+            kernels,
         } => generate(
             spec,
             *lang,
@@ -209,6 +233,7 @@ fn run(command: &Command) -> Result<Value, String> {
             Options {
                 unroll_horizon: *unroll_horizon,
                 precision: precision.map(PrecisionArg::precision),
+                kernels: (*kernels).into(),
             },
         ),
     }

@@ -5,6 +5,7 @@
 
 pub mod interp;
 pub mod ir;
+pub mod kernel;
 pub mod linalg;
 pub mod prune;
 pub mod solver;
@@ -12,5 +13,8 @@ pub mod trace;
 pub mod validate;
 
 pub use ir::Program;
-pub use solver::{DescribeError, MAX_PASSES, Options, Singular, describe, describe_with};
+pub use solver::{
+    DescribeError, Kernels, MAX_PASSES, MIN_KERNEL_WORK, MIN_RICCATI_KERNEL_WORK, Options,
+    Singular, describe, describe_with,
+};
 pub use validate::Invalid;

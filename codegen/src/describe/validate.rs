@@ -256,6 +256,12 @@ enum Open {
         first: usize,
         last: usize,
     },
+    /// An element loop ([`Stmt::Loop`]): its variable and the largest value
+    /// it takes (its bounds may depend on outer element loops).
+    Elements {
+        var: LoopId,
+        max: usize,
+    },
     Repeat,
 }
 
@@ -292,6 +298,7 @@ impl BodyCheck<'_> {
                     Op::Load(pl) => self.place(pl)?,
                     Op::LoadParam(pp) => self.param(pp)?,
                     Op::LoadScalar(sc) => self.scalar(*sc)?,
+                    Op::LoadConst { matrix, row, col } => self.constant(*matrix, *row, *col)?,
                     _ => {}
                 }
                 self.defined.insert(*t);
@@ -330,6 +337,29 @@ impl BodyCheck<'_> {
                     body,
                 )?;
             }
+            Stmt::Loop { var, end, body, .. } => {
+                let open = self.loops.iter().any(
+                        |o| matches!(o, Open::Elements { var: v, .. } | Open::Stages { var: v, .. } if v == var),
+                    );
+                if open {
+                    return self.fail(format!("element loop i{} inside itself", var.0));
+                }
+                // The largest end over the outer loops' values; an empty
+                // loop (end 0) runs nothing, so any body is harmless.
+                let end = match *end {
+                    Bound::Fixed(n) => n,
+                    Bound::Var { var: v, offset } => self.max_of(v)? + offset,
+                };
+                if end > 0 {
+                    self.nested(
+                        Open::Elements {
+                            var: *var,
+                            max: end - 1,
+                        },
+                        body,
+                    )?;
+                }
+            }
             Stmt::Repeat { count, body } => {
                 if let Count::Iterations { max } = count {
                     if !self.solve {
@@ -359,9 +389,9 @@ impl BodyCheck<'_> {
             }
             Stmt::Break => match self.loops.last() {
                 Some(Open::Repeat) => {}
-                Some(Open::Stages { .. }) => {
+                Some(Open::Stages { .. } | Open::Elements { .. }) => {
                     return self.fail(
-                        "a Break inside a stage loop (it would leave the loop in Rust and C, \
+                        "a Break inside a stage or element loop (it would leave the loop in Rust and C, \
                          the Repeat in the interpreter)"
                             .into(),
                     );
@@ -407,8 +437,47 @@ impl BodyCheck<'_> {
     fn innermost_stage_loop(&self) -> Option<(LoopId, usize, usize)> {
         self.loops.iter().rev().find_map(|o| match *o {
             Open::Stages { var, first, last } => Some((var, first, last)),
-            Open::Repeat => None,
+            Open::Repeat | Open::Elements { .. } => None,
         })
+    }
+
+    /// The largest value of the open element loop variable `var`.
+    fn max_of(&self, var: LoopId) -> Result<usize, Invalid> {
+        let max = self.loops.iter().rev().find_map(|o| match *o {
+            Open::Elements { var: v, max } if v == var => Some(max),
+            _ => None,
+        });
+        match max {
+            Some(m) => Ok(m),
+            None => self.fail(format!(
+                "index variable i{} is not an open element loop",
+                var.0
+            )),
+        }
+    }
+
+    /// The largest value `c` takes inside the open element loops.
+    fn max_col(&self, c: Col) -> Result<usize, Invalid> {
+        c.vars().try_fold(
+            c.base,
+            |acc, (v, stride)| Ok(acc + stride * self.max_of(v)?),
+        )
+    }
+
+    fn constant(&self, matrix: ConstId, row: Col, col: Col) -> Result<(), Invalid> {
+        let Some(m) = self.p.consts.get(matrix.0) else {
+            return self.fail(format!("constant matrix {} does not exist", matrix.0));
+        };
+        let (r, c) = (self.max_col(row)?, self.max_col(col)?);
+        let width = m.rows.first().map_or(0, Vec::len);
+        if r >= m.rows.len() || c >= width {
+            return self.fail(format!(
+                "`{}[{r}][{c}]` is outside its {} x {width}",
+                m.name,
+                m.rows.len()
+            ));
+        }
+        Ok(())
     }
 
     fn place(&self, pl: &Place) -> Result<(), Invalid> {
@@ -416,10 +485,11 @@ impl BodyCheck<'_> {
             return self.fail(format!("array {} does not exist", pl.array.0));
         };
         let (first, last) = self.stages(pl.stage)?;
-        if first < 0 || last >= a.stages as isize || pl.col >= a.width {
+        let col = self.max_col(pl.col)?;
+        if first < 0 || last >= a.stages as isize || col >= a.width {
             return self.fail(format!(
-                "`{}[{first}..={last}][{}]` is outside its {} x {}",
-                a.name, pl.col, a.stages, a.width
+                "`{}[{first}..={last}][{col}]` is outside its {} x {}",
+                a.name, a.stages, a.width
             ));
         }
         Ok(())

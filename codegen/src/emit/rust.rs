@@ -86,6 +86,49 @@ fn usize_lit(n: usize) -> Literal {
     Literal::usize_unsuffixed(n)
 }
 
+/// The variable of an element loop (stage loops are `k`).
+fn loop_var(var: LoopId) -> Ident {
+    format_ident!("i{}", var.0)
+}
+
+/// `base + stride * i<n> + ...`, the stride left out where it is 1.
+fn index(c: Col) -> TokenStream {
+    let mut parts: Vec<TokenStream> = c
+        .vars()
+        .map(|(v, s)| {
+            let i = loop_var(v);
+            if s == 1 {
+                quote!(#i)
+            } else {
+                let s = usize_lit(s);
+                quote!(#s * #i)
+            }
+        })
+        .collect();
+    if c.base > 0 || parts.is_empty() {
+        let b = usize_lit(c.base);
+        parts.push(quote!(#b));
+    }
+    quote!(#(#parts)+*)
+}
+
+fn bound(b: Bound) -> TokenStream {
+    match b {
+        Bound::Fixed(n) => {
+            let n = usize_lit(n);
+            quote!(#n)
+        }
+        Bound::Var { var, offset: 0 } => {
+            let i = loop_var(var);
+            quote!(#i)
+        }
+        Bound::Var { var, offset } => {
+            let (i, o) = (loop_var(var), usize_lit(offset));
+            quote!((#i + #o))
+        }
+    }
+}
+
 struct Ctx<'a> {
     p: &'a Program,
     comments: &'a RefCell<Vec<String>>,
@@ -159,7 +202,7 @@ impl Ctx<'_> {
     fn place(&self, pl: &Place) -> TokenStream {
         let arr = format_ident!("{}", self.p.arrays[pl.array.0].name);
         let st = self.stage(pl.stage);
-        let col = usize_lit(pl.col);
+        let col = index(pl.col);
         quote!(self.#arr[#st][#col])
     }
 
@@ -234,6 +277,11 @@ impl Ctx<'_> {
                 let s = self.scalar(*s);
                 quote!(self.#s)
             }
+            Op::LoadConst { matrix, row, col } => {
+                let m = format_ident!("{}", self.p.consts[matrix.0].name);
+                let (r, c) = (index(*row), index(*col));
+                quote!(#m[#r][#c])
+            }
         }
     }
 
@@ -301,6 +349,22 @@ impl Ctx<'_> {
                     quote!(for k in (#s..#e).rev() { #b })
                 } else {
                     quote!(for k in #s..#e { #b })
+                }
+            }
+            Stmt::Loop {
+                var,
+                start,
+                end,
+                reverse,
+                body,
+            } => {
+                let i = loop_var(*var);
+                let (s, e) = (bound(*start), bound(*end));
+                let b = self.body(body);
+                if *reverse {
+                    quote!(for #i in (#s..#e).rev() { #b })
+                } else {
+                    quote!(for #i in #s..#e { #b })
                 }
             }
             Stmt::Repeat { count, body } => {
@@ -509,9 +573,18 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
     };
     let soft_rows = l.soft_rows.iter().map(|&n| usize_lit(n));
 
+    // Element loops index several arrays by one variable, as the formulas
+    // they print do; only modules that have them carry the allowance.
+    let loops_allowed = if has_element_loops(p) {
+        quote!(#[allow(clippy::needless_range_loop)])
+    } else {
+        quote!()
+    };
+
     quote! {
         #[doc = #module_doc]
         #[allow(unused_assignments)]
+        #loops_allowed
         pub mod #name {
             #(#sizes)*
             /// Soft rows of each stage 0..=T (the columns of `Solver::slacks` in use).
@@ -733,4 +806,13 @@ fn uses_params(p: &Program, body: &[Stmt]) -> bool {
         _ => {}
     });
     uses
+}
+
+/// Whether any function of `p` has an element loop ([`Stmt::Loop`]).
+fn has_element_loops(p: &Program) -> bool {
+    let mut found = false;
+    for f in &p.functions {
+        walk(&f.body, &mut |s| found |= matches!(s, Stmt::Loop { .. }));
+    }
+    found
 }
