@@ -116,7 +116,7 @@ fn a_break_inside_a_stage_loop_is_refused() {
             .expect("iterate has a stage loop")
             .push(Stmt::Break)
     });
-    refused_by_all(&model, &bad, "a Break inside a stage loop");
+    refused_by_all(&model, &bad, "a Break inside a stage or element loop");
 }
 
 #[test]
