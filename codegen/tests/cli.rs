@@ -542,3 +542,31 @@ fn inspect_reports_both_factorizations_and_autos_choice() {
         "{refused}"
     );
 }
+
+/// Two run-time bounds on the same side of one variable (a hard and a soft
+/// box on `p`, both upper sides at run time) are two parameters with their
+/// own names, `upper_p` and `upper_p_2`, in `inspect` and in the emitted
+/// solvers alike.
+#[test]
+fn two_run_time_bounds_on_one_side_have_their_own_names() {
+    let axis = std::fs::read_to_string(model("ardrone_axis")).unwrap();
+    let text = format!("{axis}\n[[boxes]]\non = \"p\"\nlower = -10.0\nupper = \"runtime\"\n");
+    let spec = temp_file("two-runtime.toml", &text);
+    let spec = spec.to_str().unwrap();
+    let info = json(&["inspect", spec]);
+    assert_eq!(
+        info["bounds"],
+        serde_json::json!(["lower_p", "upper_p", "upper_p_2"])
+    );
+    let out = std::env::temp_dir().join(format!("fastmpc-cli-{}-two-runtime", std::process::id()));
+    json(&[
+        "generate",
+        spec,
+        "--lang",
+        "rust",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let source = std::fs::read_to_string(out.join("src/lib.rs")).unwrap();
+    assert!(source.contains("pub upper_p: f64") && source.contains("pub upper_p_2: f64"));
+}

@@ -477,3 +477,41 @@ fn turning_rectangle(
     }
     PolytopeStage { a, b }
 }
+
+/// A spec whose Phi pivot is zero at run time (Schur): `x2` has no weight and
+/// only a soft polytope row whose coefficients arrive at run time; with
+/// coefficient 0 on `x2` ([`zero_pivot_params`]) its pivot is exactly 0.
+pub const ZERO_PIVOT_SPEC: &str = r#"
+name = "pivot"
+horizon = 4
+[model]
+kind = "discrete"
+a = [[1.0, 0.1], [0.0, 1.0]]
+b = [[0.0], [0.1]]
+[cost]
+q = [1.0, 0.0]
+r = [1.0]
+[[polytopes]]
+on = ["x1", "x2"]
+rows = 1
+soft = { rho1 = 10.0, rho2 = 10.0 }
+[[boxes]]
+on = "x1"
+lower = -5.0
+upper = 5.0
+[solver]
+factorization = "schur"
+"#;
+
+/// The instance of [`ZERO_PIVOT_SPEC`] that zeroes its pivot: x1(0) = 0.5 and
+/// the row `x1 <= 1` at every stage (no coefficient on `x2`).
+pub fn zero_pivot_params(problem: &Problem) -> Params {
+    let mut params = Params::zeros(problem);
+    params.x0[0] = 0.5;
+    for stage in &mut params.polytopes[0] {
+        stage.a[(0, 0)] = 1.0;
+        stage.a[(0, 1)] = 0.0;
+        stage.b[0] = 1.0;
+    }
+    params
+}

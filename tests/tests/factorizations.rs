@@ -12,7 +12,10 @@ use fastmpc_codegen::reference::ReferenceSolver;
 use fastmpc_codegen::spec::problem::{Factorization, Settings};
 use fastmpc_codegen::{Problem, StructuredQp};
 use fastmpc_tests::random_spec::{Family, random_spec};
-use fastmpc_tests::{dense_kkt, dense_newton_step, load_model, random_params, seeded};
+use fastmpc_tests::{
+    ZERO_PIVOT_SPEC, dense_kkt, dense_newton_step, load_model, random_params, seeded,
+    zero_pivot_params,
+};
 use nalgebra::{DMatrix, DVector};
 
 const MODELS: [&str; 3] = ["ardrone_axis", "ardrone_planar", "masses"];
@@ -163,36 +166,9 @@ fn riccati_step_equals_the_schur_step_and_the_dense_kkt_solve() {
 /// step (capped), and the description reports the failed factorisation.
 #[test]
 fn a_zero_pivot_gives_no_direction_in_both() {
-    let text = r#"
-name = "pivot"
-horizon = 4
-[model]
-kind = "discrete"
-a = [[1.0, 0.1], [0.0, 1.0]]
-b = [[0.0], [0.1]]
-[cost]
-q = [1.0, 0.0]
-r = [1.0]
-[[polytopes]]
-on = ["x1", "x2"]
-rows = 1
-soft = { rho1 = 10.0, rho2 = 10.0 }
-[[boxes]]
-on = "x1"
-lower = -5.0
-upper = 5.0
-[solver]
-factorization = "schur"
-"#;
-    let problem = fastmpc_codegen::parse(text, "pivot.toml").expect("the spec is valid");
+    let problem = fastmpc_codegen::parse(ZERO_PIVOT_SPEC, "pivot.toml").expect("the spec is valid");
     let program = describe::describe(&problem, Options::default()).expect("describes");
-    let mut params = fastmpc_codegen::Params::zeros(&problem);
-    params.x0[0] = 0.5;
-    for stage in &mut params.polytopes[0] {
-        stage.a[(0, 0)] = 1.0;
-        stage.a[(0, 1)] = 0.0;
-        stage.b[0] = 1.0;
-    }
+    let params = zero_pivot_params(&problem);
     let qp = StructuredQp::new(&problem, &params);
     let pv = interp::param_values(&problem, &params);
     let mut reference = ReferenceSolver::new(&problem);

@@ -492,7 +492,23 @@ fn compare_with_clarabel(
         rounds.push((kappa, KAPPA_FINAL));
     }
     for (from, to) in rounds {
-        if !continue_to(&mut solver, &qp, from, to) {
+        let mut settled = continue_to(&mut solver, &qp, from, to);
+        if !settled
+            && solver.settings().factorization == Factorization::Schur
+            && !solver.status(&qp).factored
+        {
+            // Schur's pivots lost their sign on the way down (barrier
+            // curvatures far above the weights): go on with the Riccati
+            // recursion from the same point, as below.
+            let settings = Settings {
+                factorization: Factorization::Riccati,
+                ..*solver.settings()
+            };
+            solver.set_settings(settings);
+            stats.riccati_at_small_kappa += 1;
+            settled = continue_to(&mut solver, &qp, from, to);
+        }
+        if !settled {
             found.push((
                 format!(
                     "no convergence from kappa {from:e} to {to:e}: {:?}",

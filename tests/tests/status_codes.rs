@@ -20,7 +20,7 @@ use fastmpc_codegen::reference::ReferenceSolver;
 use fastmpc_codegen::spec::problem::StatusCode;
 use fastmpc_codegen::{Params, Problem, pipeline};
 use fastmpc_tests::c::*;
-use fastmpc_tests::load_model;
+use fastmpc_tests::{ZERO_PIVOT_SPEC, load_model, zero_pivot_params};
 
 const TMP: &str = env!("CARGO_TARGET_TMPDIR");
 
@@ -177,36 +177,10 @@ fn bad_parameters_and_failed_solves_have_their_codes_and_never_poison_the_next_s
 /// Rust equals bit for bit) and the reference, and it is not good.
 #[test]
 fn a_solve_that_never_moves_is_stalled_in_c_and_the_reference() {
-    let text = r#"
-name = "pivot"
-horizon = 4
-[model]
-kind = "discrete"
-a = [[1.0, 0.1], [0.0, 1.0]]
-b = [[0.0], [0.1]]
-[cost]
-q = [1.0, 0.0]
-r = [1.0]
-[[polytopes]]
-on = ["x1", "x2"]
-rows = 1
-soft = { rho1 = 10.0, rho2 = 10.0 }
-[[boxes]]
-on = "x1"
-lower = -5.0
-upper = 5.0
-[solver]
-factorization = "schur"
-"#;
-    let accepted = pipeline::parse(text, "pivot.toml", Options::default()).expect("valid");
+    let accepted =
+        pipeline::parse(ZERO_PIVOT_SPEC, "pivot.toml", Options::default()).expect("valid");
     let problem = accepted.problem.clone();
-    let mut params = Params::zeros(&problem);
-    params.x0[0] = 0.5;
-    for stage in &mut params.polytopes[0] {
-        stage.a[(0, 0)] = 1.0;
-        stage.a[(0, 1)] = 0.0;
-        stage.b[0] = 1.0;
-    }
+    let params = zero_pivot_params(&problem);
     let k = problem.settings.iterations as u32;
     let steps = vec![solve(&params, k)];
     assert_eq!(reference_codes(&problem, &steps), [StatusCode::Stalled]);
@@ -219,7 +193,7 @@ factorization = "schur"
     let code = machine.scalars[program.layout.status_code.0];
     assert_eq!(code, StatusCode::Stalled as i32 as f64, "interpreter");
 
-    let c = c_answers(&problem, Some(text), "status-pivot", &steps);
+    let c = c_answers(&problem, Some(ZERO_PIVOT_SPEC), "status-pivot", &steps);
     if !c.is_empty() {
         let c = outcomes(&c);
         assert_eq!(c[0].code, StatusCode::Stalled as i32, "C");

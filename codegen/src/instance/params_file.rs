@@ -58,7 +58,7 @@ use serde::Deserialize;
 
 use crate::error::{Error, ParamsError};
 use crate::instance::params::{Params, PolytopeStage};
-use crate::spec::problem::{Problem, Var};
+use crate::spec::problem::Problem;
 
 /// How far the default start is from the setpoint (or, regulating, from the origin).
 pub const DEFAULT_OFFSET: f64 = 1.0;
@@ -95,14 +95,11 @@ pub struct StageRows {
     pub b: Vec<f64>,
 }
 
-/// The name of a run-time bound slot: `lower_<variable>` or `upper_<variable>`.
+/// The name of a run-time bound slot: `lower_<variable>` or
+/// `upper_<variable>` ([`Problem::bound_param_name`], the generated
+/// `Params` field of the slot).
 pub fn bound_name(problem: &Problem, slot: usize) -> String {
-    let s = &problem.bound_slots[slot];
-    let var = match s.var {
-        Var::State(i) => &problem.state_names[i],
-        Var::Input(j) => &problem.input_names[j],
-    };
-    format!("{}_{var}", if s.upper { "upper" } else { "lower" })
+    problem.bound_param_name(slot)
 }
 
 /// The documented defaults (module docs).

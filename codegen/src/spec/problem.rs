@@ -373,6 +373,28 @@ pub struct Problem {
 }
 
 impl Problem {
+    /// The run-time parameter of bound slot `slot`: `lower_<variable>` or
+    /// `upper_<variable>`, and `..._2`, `..._3` for a second or third
+    /// run-time bound on the same side of the same variable (a hard and a
+    /// soft box, say), so every slot has its own name. The generated
+    /// `Params` fields and the params file's `bounds` keys are these names.
+    pub fn bound_param_name(&self, slot: usize) -> String {
+        let s = &self.bound_slots[slot];
+        let var = match s.var {
+            Var::State(i) => &self.state_names[i],
+            Var::Input(j) => &self.input_names[j],
+        };
+        let side = if s.upper { "upper" } else { "lower" };
+        let before = self.bound_slots[..slot]
+            .iter()
+            .filter(|b| b.var == s.var && b.upper == s.upper)
+            .count();
+        match before {
+            0 => format!("{side}_{var}"),
+            n => format!("{side}_{var}_{}", n + 1),
+        }
+    }
+
     pub fn nx(&self) -> usize {
         self.model.nx()
     }

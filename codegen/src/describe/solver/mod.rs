@@ -314,13 +314,6 @@ fn trace_once(
     (program, written, d.singular)
 }
 
-fn var_name(problem: &Problem, v: Var) -> String {
-    match v {
-        Var::State(i) => problem.state_names[i].clone(),
-        Var::Input(j) => problem.input_names[j].clone(),
-    }
-}
-
 fn mat(m: &DMatrix<f64>) -> SymMat {
     (0..m.nrows())
         .map(|i| (0..m.ncols()).map(|j| Sym::C(m[(i, j)])).collect())

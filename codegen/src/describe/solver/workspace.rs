@@ -2,7 +2,7 @@
 //! description reads or writes, allocated once per trace in a fixed order
 //! (the order names them in the emitted code).
 
-use super::{Row, var_name};
+use super::Row;
 use crate::describe::ir::*;
 use crate::describe::trace::Tracer;
 use crate::spec::problem::Problem;
@@ -498,11 +498,7 @@ pub(super) fn allocate(
     );
     let mut bounds = Vec::new();
     for (index, slot) in problem.bound_slots.iter().enumerate() {
-        let name = format!(
-            "{}_{}",
-            if slot.upper { "upper" } else { "lower" },
-            var_name(problem, slot.var)
-        );
+        let name = problem.bound_param_name(index);
         bounds.push(t.param(
             ParamKind::Bound {
                 slot: index,
