@@ -1,7 +1,7 @@
 //! Seeded random specs: problems nobody here picked (issue 12 item 4),
 //! written as spec TOML so that the whole pipeline runs on them (parse,
 //! validation, description, reference, export), with random run-time
-//! parameters for each ([`instance`]).
+//! parameters for each ([`comparable_instance`]).
 //!
 //! What a spec covers: 1-3 axes, 1-8 plant states and 1-4 inputs per axis,
 //! continuous and discrete models, input-rate form on and off, default and

@@ -1,7 +1,7 @@
 //! Dense loop kernels: where a block is dense and large, unrolling every
 //! product costs more code than it saves time (and at 24 states the C no
 //! longer compiles), so the description runs it as a loop nest over
-//! fixed-size arrays instead ([`Stmt::Loop`]).
+//! fixed-size arrays instead ([`crate::describe::ir::Stmt::Loop`]).
 //!
 //! Every kernel keeps the reference's order of operations: each output
 //! element is one sum `0 + a_0 b_0 + a_1 b_1 + ...` in index order from 0
