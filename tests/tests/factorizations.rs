@@ -118,6 +118,42 @@ fn interpreted_kernels_equal_the_reference() {
     }
 }
 
+/// The register-blocked kernels' edge tiles (`describe/kernel.rs`: tiles
+/// of 4, and one smaller tile for the indices left over): seeded random
+/// specs whose stage width is more than one tile and not a multiple of it,
+/// with every dense block on kernels, equal the reference bit for bit
+/// under both factorisations (Schur where its pivots are structurally
+/// non-zero).
+#[test]
+fn kernel_edge_tiles_equal_the_reference() {
+    let options = Options {
+        kernels: Kernels::Always,
+        ..Options::default()
+    };
+    let (mut covered, mut widths) = (0, Vec::new());
+    for seed in 0..400 {
+        let spec = random_spec(seed, Family::Comparable);
+        let Ok(problem) = spec.parse() else { continue };
+        let nx = problem.nx();
+        if nx <= 4 || nx.is_multiple_of(4) {
+            continue;
+        }
+        for f in [Factorization::Riccati, Factorization::Schur] {
+            let problem = with(&problem, f);
+            if f == Factorization::Schur && describe::describe(&problem, options).is_err() {
+                continue;
+            }
+            assert_interpreted_equals_reference(&problem, options, 3);
+        }
+        widths.push((nx, problem.nu()));
+        covered += 1;
+        if covered == 6 {
+            break;
+        }
+    }
+    assert_eq!(covered, 6, "six specs with edge tiles (found {widths:?})");
+}
+
 fn join(a: &DVector<f64>, b: &DVector<f64>) -> Vec<f64> {
     a.iter().chain(b.iter()).copied().collect()
 }

@@ -136,6 +136,7 @@ impl<F: Float> Machine<F> {
             iterations,
             observer,
             blocks: vec![p.function(f).name.as_str()],
+            accs: Vec::new(),
         };
         let mut temps = vec![F::ZERO; 1 + max_temp(&p.function(f).body) as usize];
         self.exec(&mut run, &p.function(f).body, &mut temps, &mut Vec::new());
@@ -170,6 +171,26 @@ impl<F: Float> Machine<F> {
                     self.arrays[pl.array.0][k][col(pl.col, loops)] = v;
                 }
                 Stmt::SetScalar(sc, a) => self.scalars[sc.0] = atom(*a, temps),
+                Stmt::Acc(acc, a) => {
+                    if run.accs.len() <= acc.0 {
+                        run.accs.resize(acc.0 + 1, F::ZERO);
+                    }
+                    run.accs[acc.0] = atom(*a, temps);
+                }
+                Stmt::Accumulate { acc, sub, value } => {
+                    let (x, y) = (run.accs[acc.0], atom(*value, temps));
+                    // The observer sees it as the `Add`/`Sub` it is, on (acc, value).
+                    let (mut v, op) = if *sub {
+                        (x - y, Op::Sub(Atom::Num(0.0), *value))
+                    } else {
+                        (x + y, Op::Add(Atom::Num(0.0), *value))
+                    };
+                    self.executed.count(&op);
+                    if let Some(observer) = run.observer.as_deref_mut() {
+                        v = observer.op(&run.blocks, &op, &[x, y], v);
+                    }
+                    run.accs[acc.0] = v;
+                }
                 Stmt::For {
                     var,
                     start,
@@ -290,6 +311,7 @@ impl<F: Float> Machine<F> {
                 F::from_f64(run.params[pp.param.0][k * inner + pp.col])
             }
             Op::LoadScalar(s) => self.scalars[s.0],
+            Op::LoadAcc(acc) => run.accs[acc.0],
         }
     }
 }
@@ -311,6 +333,8 @@ struct Run<'p, 'o, F> {
     iterations: usize,
     observer: Option<&'o mut dyn Observer<F>>,
     blocks: Vec<&'p str>,
+    /// The accumulators, by id (numbered for the whole program).
+    accs: Vec<F>,
 }
 
 /// The values `op` read from its operands (none for a load).
@@ -321,7 +345,7 @@ fn operands<F: Float>(op: &Op, temps: &[F]) -> Vec<F> {
 impl Executed {
     fn count(&mut self, op: &Op) {
         match op {
-            Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) => {}
+            Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) | Op::LoadAcc(_) => {}
             Op::Div(..) => self.divisions += 1,
             Op::Sqrt(_) => self.square_roots += 1,
             _ => self.simple += 1,

@@ -21,6 +21,12 @@ pub struct LoopId(pub usize);
 /// A function of the program.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct FunctionId(pub usize);
+/// A kernel accumulator: a mutable local scalar of one function (declared
+/// by [`Stmt::Acc`], a register in the emitted code), so a dense kernel
+/// sums a tile of outputs without a load and a store of the workspace per
+/// multiply-add. Numbered once for the whole program.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct AccId(pub usize);
 
 /// An operand.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -153,6 +159,8 @@ pub enum Op {
     Load(Place),
     LoadParam(ParamPlace),
     LoadScalar(ScalarId),
+    /// The value of an accumulator ([`Stmt::Acc`]) at this point.
+    LoadAcc(AccId),
     /// `consts[matrix][row][col]`, indices affine in element-loop variables.
     LoadConst {
         matrix: ConstId,
@@ -165,7 +173,11 @@ impl Op {
     /// Floating-point operations this op costs (loads and moves are free).
     pub fn flops(&self) -> usize {
         match self {
-            Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) | Op::LoadConst { .. } => 0,
+            Op::Load(_)
+            | Op::LoadParam(_)
+            | Op::LoadScalar(_)
+            | Op::LoadAcc(_)
+            | Op::LoadConst { .. } => 0,
             _ => 1,
         }
     }
@@ -197,6 +209,15 @@ pub enum Stmt {
     Let(TempId, Op),
     Store(Place, Atom),
     SetScalar(ScalarId, Atom),
+    /// `let mut acc = init;`: declares an accumulator, readable and
+    /// updatable in the rest of the enclosing body (nested bodies included).
+    Acc(AccId, Atom),
+    /// `acc += value` (`acc -= value` when `sub`): one rounded operation.
+    Accumulate {
+        acc: AccId,
+        sub: bool,
+        value: Atom,
+    },
     /// `for var in start..end` (or reversed), over stages.
     For {
         var: LoopId,
@@ -416,6 +437,7 @@ impl Program {
         body.iter()
             .map(|s| match s {
                 Stmt::Let(_, op) => op.flops(),
+                Stmt::Accumulate { .. } => 1,
                 Stmt::For {
                     start, end, body, ..
                 } => (end - start) * self.flops_in(body, iterations, env),

@@ -70,7 +70,10 @@ fn atom_use(a: &Atom, used: &mut HashSet<TempId>) {
 pub fn uses(s: &Stmt, used: &mut HashSet<TempId>) {
     match s {
         Stmt::Let(_, op) => op_atoms(op).iter().for_each(|a| atom_use(a, used)),
-        Stmt::Store(_, a) | Stmt::SetScalar(_, a) => atom_use(a, used),
+        Stmt::Store(_, a)
+        | Stmt::SetScalar(_, a)
+        | Stmt::Acc(_, a)
+        | Stmt::Accumulate { value: a, .. } => atom_use(a, used),
         Stmt::If { cond, .. } => {
             let (Cond::Lt(a, b) | Cond::Le(a, b) | Cond::Gt(a, b)) = cond;
             atom_use(a, used);
@@ -90,7 +93,11 @@ pub fn op_atoms(op: &Op) -> Vec<Atom> {
         | Op::Min(a, b)
         | Op::Max(a, b) => vec![*a, *b],
         Op::Neg(a) | Op::Sqrt(a) => vec![*a],
-        Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) | Op::LoadConst { .. } => vec![],
+        Op::Load(_)
+        | Op::LoadParam(_)
+        | Op::LoadScalar(_)
+        | Op::LoadAcc(_)
+        | Op::LoadConst { .. } => vec![],
     }
 }
 

@@ -107,6 +107,7 @@ pub struct Tracer {
     pub params: Vec<Param>,
     next_temp: TempId,
     next_loop: usize,
+    next_acc: usize,
     loops: HashMap<LoopId, (usize, usize)>,
     /// The element loops open around what is being traced, outermost first.
     elements: Vec<(LoopId, Bound, Bound)>,
@@ -131,6 +132,7 @@ impl Tracer {
             params: Vec::new(),
             next_temp: 0,
             next_loop: 0,
+            next_acc: 0,
             loops: HashMap::new(),
             elements: Vec::new(),
             frames: vec![Frame::default()],
@@ -484,6 +486,34 @@ impl Tracer {
         }
         // Whatever this scope loaded of the array may have changed.
         self.frame().loads.retain(|q, _| q.array != array);
+    }
+
+    // ---- accumulators (the register-blocked kernels) -----------------------------
+
+    /// Declare an accumulator holding `init` (`let mut acc = init;`), in
+    /// scope for the rest of the current body.
+    pub fn accumulator(&mut self, init: Sym) -> AccId {
+        let acc = AccId(self.next_acc);
+        self.next_acc += 1;
+        self.push(Stmt::Acc(acc, init.atom()));
+        acc
+    }
+
+    /// `acc += v` (`acc -= v` when `sub`): never folded, so the sum is the
+    /// one written (an accumulator only holds run-time values).
+    pub fn accumulate(&mut self, acc: AccId, sub: bool, v: Sym) {
+        self.push(Stmt::Accumulate {
+            acc,
+            sub,
+            value: v.atom(),
+        });
+    }
+
+    /// The accumulator's value now (a fresh temporary: it changes).
+    pub fn read_acc(&mut self, acc: AccId) -> Sym {
+        let t = self.fresh();
+        self.push(Stmt::Let(t, Op::LoadAcc(acc)));
+        Sym::T(t)
     }
 
     /// `consts[matrix][row][col]` through indices of loop variables.

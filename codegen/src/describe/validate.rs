@@ -16,6 +16,9 @@
 //! - the caller's iteration count (`Count::Iterations`, capped at the
 //!   program's `max_iterations`) is used only by the solve function itself;
 //! - every temporary is defined before it is read, in the same function;
+//! - every accumulator is declared once in its function, and read or
+//!   updated only after its declaration in the body that declares it (its
+//!   nested bodies included), which is where a Rust or C local is in scope;
 //! - calls go to other functions than solve, and never in a cycle;
 //! - names are identifiers, distinct where they share a namespace;
 //! - every number is finite, every array, parameter and constant matrix
@@ -56,6 +59,8 @@ impl Program {
                 solve: FunctionId(i) == self.layout.solve,
                 loops: Vec::new(),
                 defined: HashSet::new(),
+                declared: HashSet::new(),
+                accs: Vec::new(),
             };
             body.stmts(&f.body)?;
         }
@@ -271,6 +276,10 @@ struct BodyCheck<'a> {
     solve: bool,
     loops: Vec<Open>,
     defined: HashSet<TempId>,
+    /// The accumulators declared in this function so far.
+    declared: HashSet<AccId>,
+    /// The accumulators in scope, per open body (innermost last).
+    accs: Vec<Vec<AccId>>,
 }
 
 impl BodyCheck<'_> {
@@ -279,7 +288,21 @@ impl BodyCheck<'_> {
     }
 
     fn stmts(&mut self, body: &[Stmt]) -> Result<(), Invalid> {
-        body.iter().try_for_each(|s| self.stmt(s))
+        self.accs.push(Vec::new());
+        let result = body.iter().try_for_each(|s| self.stmt(s));
+        self.accs.pop();
+        result
+    }
+
+    /// `acc` is declared in an open body, before this point.
+    fn acc_in_scope(&self, acc: AccId) -> Result<(), Invalid> {
+        if self.accs.iter().any(|scope| scope.contains(&acc)) {
+            return Ok(());
+        }
+        self.fail(format!(
+            "accumulator acc{} is used outside the body that declares it, or before",
+            acc.0
+        ))
     }
 
     fn stmt(&mut self, s: &Stmt) -> Result<(), Invalid> {
@@ -299,9 +322,21 @@ impl BodyCheck<'_> {
                     Op::LoadParam(pp) => self.param(pp)?,
                     Op::LoadScalar(sc) => self.scalar(*sc)?,
                     Op::LoadConst { matrix, row, col } => self.constant(*matrix, *row, *col)?,
+                    Op::LoadAcc(acc) => self.acc_in_scope(*acc)?,
                     _ => {}
                 }
                 self.defined.insert(*t);
+            }
+            Stmt::Acc(acc, a) => {
+                self.atom(*a)?;
+                if !self.declared.insert(*acc) {
+                    return self.fail(format!("accumulator acc{} is declared twice", acc.0));
+                }
+                self.accs.last_mut().expect("an open body").push(*acc);
+            }
+            Stmt::Accumulate { acc, value, .. } => {
+                self.atom(*value)?;
+                self.acc_in_scope(*acc)?;
             }
             Stmt::Store(pl, a) => {
                 self.place(pl)?;

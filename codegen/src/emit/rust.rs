@@ -91,6 +91,11 @@ fn loop_var(var: LoopId) -> Ident {
     format_ident!("i{}", var.0)
 }
 
+/// A kernel accumulator ([`Stmt::Acc`]), a mutable local.
+fn acc_var(acc: AccId) -> Ident {
+    format_ident!("acc{}", acc.0)
+}
+
 /// `base + stride * i<n> + ...`, the stride left out where it is 1.
 fn index(c: Col) -> TokenStream {
     let mut parts: Vec<TokenStream> = c
@@ -277,6 +282,10 @@ impl Ctx<'_> {
                 let s = self.scalar(*s);
                 quote!(self.#s)
             }
+            Op::LoadAcc(acc) => {
+                let a = acc_var(*acc);
+                quote!(#a)
+            }
             Op::LoadConst { matrix, row, col } => {
                 let m = format_ident!("{}", self.p.consts[matrix.0].name);
                 let (r, c) = (index(*row), index(*col));
@@ -335,6 +344,19 @@ impl Ctx<'_> {
                 let sc = self.scalar(*sc);
                 let a = self.atom(*a);
                 quote!(self.#sc = #a;)
+            }
+            Stmt::Acc(acc, a) => {
+                let (v, a) = (acc_var(*acc), self.atom(*a));
+                let real = real_type(self.p.precision);
+                quote!(let mut #v: #real = #a;)
+            }
+            Stmt::Accumulate { acc, sub, value } => {
+                let (v, x) = (acc_var(*acc), self.atom(*value));
+                if *sub {
+                    quote!(#v -= #x;)
+                } else {
+                    quote!(#v += #x;)
+                }
             }
             Stmt::For {
                 start,

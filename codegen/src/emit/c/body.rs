@@ -137,6 +137,7 @@ impl Body<'_> {
             Op::Load(pl) => self.place(pl),
             Op::LoadParam(pp) => self.param(pp)?,
             Op::LoadScalar(s) => format!("ws->{}", c_name(&self.p.scalars[s.0].name)),
+            Op::LoadAcc(acc) => acc_var(*acc),
             Op::LoadConst { matrix, row, col } => format!(
                 "{}_{}[{}][{}]",
                 self.prefix,
@@ -177,6 +178,16 @@ impl Body<'_> {
                     c_name(&self.p.scalars[sc.0].name),
                     self.atom(*a)?
                 );
+                self.line(level, &text);
+            }
+            Stmt::Acc(acc, a) => {
+                let ty = CReal::of(self.p.precision).ty;
+                let text = format!("{ty} {} = {};", acc_var(*acc), self.atom(*a)?);
+                self.line(level, &text);
+            }
+            Stmt::Accumulate { acc, sub, value } => {
+                let o = if *sub { "-=" } else { "+=" };
+                let text = format!("{} {o} {};", acc_var(*acc), self.atom(*value)?);
                 self.line(level, &text);
             }
             Stmt::For {
@@ -264,6 +275,11 @@ impl Body<'_> {
 /// The C name of an element loop's variable (stage loops are `k<n>`).
 fn loop_var(var: LoopId) -> String {
     format!("i{}", var.0)
+}
+
+/// A kernel accumulator ([`Stmt::Acc`]), a local of the function.
+fn acc_var(acc: AccId) -> String {
+    format!("acc{}", acc.0)
 }
 
 /// `base + stride * i<n> + ...`, the stride left out where it is 1.
