@@ -45,7 +45,7 @@ impl Desc<'_> {
         self.per_stage(
             "Riccati, backward: the stage system, Re_k = Rt_k + B' P_(k+1) B = L D L', the gains, P_k and p_k",
             0..th,
-            Self::pair_sig,
+            Self::riccati_sig,
             true,
             &mut |d, st| {
                 if d.dense_riccati() {
@@ -65,7 +65,7 @@ impl Desc<'_> {
         self.per_stage(
             "Riccati, forward: du(k) = K dx(k) + kk (+ Z lambda), dx(k+1) = A dx(k) + B du(k) - r_p,k, dnu_k = -(P_(k+1) dx(k+1) + p_(k+1)); then stage k's ds, dt and the step bound",
             0..th,
-            Self::pair_sig,
+            Self::riccati_sig,
             false,
             &mut |d, st| {
                 if d.dense_riccati() {
@@ -82,6 +82,18 @@ impl Desc<'_> {
             false,
             &mut |d, st| d.riccati_tail_last(st),
         );
+    }
+
+    /// Which stages of a Riccati sweep share one loop: those whose stage and
+    /// next stage are of one class; on dense kernels those of one class (the
+    /// next stage's P and p are read as run-time values either way, so
+    /// stage T - 1 joins the loop and gcc compiles one stage class fewer).
+    fn riccati_sig(&self, k: usize) -> Vec<usize> {
+        if self.dense_riccati() {
+            self.stage_sig(k)
+        } else {
+            self.pair_sig(k)
+        }
     }
 
     fn singular_at(&mut self, variable: String, stage: usize) {
