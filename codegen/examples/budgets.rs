@@ -13,9 +13,11 @@
 //! (`/usr/bin/time -v`), its Cortex-M4F `-Os` `.text`, the release build
 //! time of the generated Rust crate, flops and time per solve of the C
 //! (`-O2 -ffp-contract=off`; the fastest of 5 batches, each a cold start:
-//! `reset` then `solve`), and Clarabel's solve-only time on the same QP
-//! (one solver set up once, then solved again; Clarabel's defaults,
-//! presolve off, as in the bench) measured in the same run, as a ratio.
+//! `reset` then `solve`) and of the Rust crate (release, the same batches,
+//! from an example written into the crate; not with `--no-rust`), and
+//! Clarabel's solve-only time on the same QP (one solver set up once, then
+//! solved again; Clarabel's defaults, presolve off, as in the bench)
+//! measured in the same run, as a ratio to each.
 //! `--kernels auto,never` adds the unrolled (`never`) solver of each model
 //! beside the default one, which is how the kernel threshold was measured.
 //! Work files go to `target/budgets/`, the Rust crates to the system's
@@ -122,9 +124,9 @@ fn run() -> Result<(), String> {
         specs.push(("ardrone_axis".into(), text));
     }
     println!(
-        "| model | n | m | kernels | factorisation | generate (s) | C (KB) | gcc -O2 (s) | gcc peak (MB) | M4F .text (KB) | Rust crate build (s) | flops/solve | time/solve (us) | Clarabel solve-only (us) | ratio |"
+        "| model | n | m | kernels | factorisation | generate (s) | C (KB) | gcc -O2 (s) | gcc peak (MB) | M4F .text (KB) | Rust crate build (s) | flops/solve | C time/solve (us) | Clarabel solve-only (us) | C ratio | Rust time/solve (us) | Rust ratio |"
     );
-    println!("|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for (name, text) in &specs {
         for &kernels in &args.kernels {
             let row = measure(name, text, kernels, args.rust, &work)?;
@@ -216,28 +218,28 @@ fn measure(
     let object = dir.join(format!("{name}.o"));
     let (gcc_s, gcc_mb) = timed_compile(&source, &object)?;
     let text_kb = m4f_text(&source, &dir.join(format!("{name}-m4f.o")))? as f64 / 1e3;
-    let rust_s = if rust {
-        format!(
-            "{:.1}",
-            rust_crate_build(
-                &accepted,
-                &file,
-                // Outside this workspace, or cargo takes it for a member.
-                &std::env::temp_dir().join(format!(
-                    "fastmpc-budgets/{name}-{}-rust",
-                    kernels_name(kernels)
-                ))
-            )?
-        )
+    // Outside this workspace, or cargo takes it for a member.
+    let crate_dir = std::env::temp_dir().join(format!(
+        "fastmpc-budgets/{name}-{}-rust",
+        kernels_name(kernels)
+    ));
+    let (rust_s, rust_per_solve) = if rust {
+        let build = rust_crate_build(&accepted, &file, &crate_dir)?;
+        let per = rust_time_per_solve(&accepted.problem, &crate_dir)?;
+        (format!("{build:.1}"), Some(per))
     } else {
-        "-".into()
+        ("-".into(), None)
     };
     let per_solve = c_time_per_solve(name, &dir, &object)?;
     let clarabel = clarabel_solve_only(&accepted.problem)?;
+    let rust_cols = match rust_per_solve {
+        Some(per) => format!("{:.1} | {:.1}", per * 1e6, clarabel / per),
+        None => "- | -".into(),
+    };
     let flops = accepted.program.flops(accepted.program.layout.solve);
     let p = &accepted.problem;
     Ok(format!(
-        "| {name} | {} | {} | {} | {:?} | {generate:.2} | {c_kb:.0} | {gcc_s:.1} | {gcc_mb:.0} | {text_kb:.0} | {rust_s} | {flops} | {:.1} | {:.1} | {:.1} |",
+        "| {name} | {} | {} | {} | {:?} | {generate:.2} | {c_kb:.0} | {gcc_s:.1} | {gcc_mb:.0} | {text_kb:.0} | {rust_s} | {flops} | {:.1} | {:.1} | {:.1} | {rust_cols} |",
         p.nx(),
         p.nu(),
         kernels_name(kernels),
@@ -333,6 +335,95 @@ fn rust_crate_build(accepted: &pipeline::Accepted, file: &str, dir: &Path) -> Re
         return Err(format!("cargo build in {}: {status}", dir.display()));
     }
     Ok(start.elapsed().as_secs_f64())
+}
+
+/// Seconds per cold solve of the generated Rust crate in `dir` (built by
+/// [`rust_crate_build`]), timed as the C is: an example of the crate runs
+/// `reset` + `solve` on the default parameters in batches and prints the
+/// fastest batch's seconds per solve.
+fn rust_time_per_solve(problem: &fastmpc_codegen::Problem, dir: &Path) -> Result<f64, String> {
+    if !problem.polytopes.is_empty() {
+        return Err("the Rust timing sets x0, w, target and bounds only: no polytopes".into());
+    }
+    let params = default_params(problem);
+    let list = |v: &[f64]| {
+        let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+        format!("[{}]", items.join(", "))
+    };
+    let package = &problem.name;
+    let example = format!(
+        r#"use std::time::Instant;
+use {package}::{{Params, Solver}};
+
+fn main() {{
+    let mut s = Box::new(Solver::new());
+    let mut p = Params::zeroed();
+    p.x0 = {x0};
+    p.w = {w};
+    p.target = {target};
+    for (slot, v) in p.bounds_mut().into_iter().zip({bounds}) {{
+        *slot = v;
+    }}
+    let (batches, target) = ({BATCHES}usize, {batch}f64);
+    let mut reps = 1u64;
+    // calibrate: double reps until a batch takes a tenth of the target
+    loop {{
+        let t0 = Instant::now();
+        for _ in 0..reps {{
+            s.reset();
+            std::hint::black_box(s.solve(std::hint::black_box(&p)));
+        }}
+        if t0.elapsed().as_secs_f64() > 0.1 * target {{
+            break;
+        }}
+        reps *= 2;
+    }}
+    reps *= 10;
+    let mut best = f64::INFINITY;
+    for _ in 0..batches {{
+        let t0 = Instant::now();
+        for _ in 0..reps {{
+            s.reset();
+            std::hint::black_box(s.solve(std::hint::black_box(&p)));
+        }}
+        best = best.min(t0.elapsed().as_secs_f64() / reps as f64);
+    }}
+    println!("{{best:.9e}}");
+}}
+"#,
+        x0 = list(params.x0.as_slice()),
+        w = list(params.w.as_slice()),
+        target = list(params.target.as_slice()),
+        bounds = list(&params.bounds),
+        batch = BATCH_TIME.as_secs_f64(),
+    );
+    let examples = dir.join("examples");
+    std::fs::create_dir_all(&examples).map_err(|e| format!("{}: {e}", examples.display()))?;
+    std::fs::write(examples.join("budgets_time.rs"), example).map_err(|e| e.to_string())?;
+    let out = Command::new("cargo")
+        .args([
+            "run",
+            "--release",
+            "--offline",
+            "--quiet",
+            "--example",
+            "budgets_time",
+        ])
+        .current_dir(dir)
+        .env("CARGO_TARGET_DIR", dir.join("target"))
+        .output()
+        .map_err(|e| format!("cargo run: {e}"))?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    if !out.status.success() {
+        return Err(format!(
+            "the Rust timing in {}: {}",
+            dir.display(),
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    text.trim()
+        .parse()
+        .map_err(|e| format!("the Rust timing printed {text}: {e}"))
 }
 
 /// Seconds per cold solve of the compiled C (the fastest of [`BATCHES`]).
