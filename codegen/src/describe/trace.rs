@@ -122,6 +122,10 @@ pub struct Tracer {
     scratch: HashSet<ArrayId>,
     /// `t -> s` for temporaries `t = -s`, to fold negations away exactly.
     negated: HashMap<TempId, Sym>,
+    /// Functions traced out of line ([`Tracer::out_of_line`]), numbered
+    /// from `first_extra`.
+    pub extra_functions: Vec<Function>,
+    pub first_extra: usize,
 }
 
 impl Tracer {
@@ -140,6 +144,8 @@ impl Tracer {
             written: HashMap::new(),
             scratch: HashSet::new(),
             negated: HashMap::new(),
+            extra_functions: Vec::new(),
+            first_extra: 0,
         }
     }
 
@@ -674,6 +680,25 @@ impl Tracer {
         let fr = self.frame();
         fr.loads.clear();
         fr.scalars.clear();
+    }
+
+    /// Trace `f` as the body of a private function of its own and call it
+    /// here: what it computes goes through the workspace, as after any call.
+    /// For a compiler, whose time grows faster than a function's length.
+    pub fn out_of_line(&mut self, doc: String, f: impl FnOnce(&mut Tracer)) {
+        assert!(self.elements.is_empty(), "not inside an element loop");
+        let saved = std::mem::replace(&mut self.frames, vec![Frame::default()]);
+        f(self);
+        let body = self.take_body();
+        self.frames = saved;
+        let n = self.extra_functions.len();
+        self.extra_functions.push(Function {
+            name: format!("stage_block_{n}"),
+            doc,
+            body,
+            public: false,
+        });
+        self.call(FunctionId(self.first_extra + n));
     }
 
     /// Take the statements traced at the top level so far (a function body).

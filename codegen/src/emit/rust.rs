@@ -536,7 +536,7 @@ fn module_tokens(p: &Program, source: &str, comments: &RefCell<Vec<String>>) -> 
         let id = format_ident!("{}", fun.name);
         let doc = format!(" {}", fun.doc);
         let body = cx.function_body(&fun.body);
-        let p_name = if uses_params(p, &fun.body) {
+        let p_name = if uses_params(&fun.body) {
             format_ident!("p")
         } else {
             format_ident!("_p")
@@ -819,12 +819,12 @@ fn param_zero(shape: &ParamShape) -> TokenStream {
     }
 }
 
-/// Whether a body reads the parameters (directly or through a call).
-fn uses_params(p: &Program, body: &[Stmt]) -> bool {
+/// Whether a body reads the parameters (directly, or by passing them on
+/// in a call).
+fn uses_params(body: &[Stmt]) -> bool {
     let mut uses = false;
     walk(body, &mut |s| match s {
-        Stmt::Let(_, Op::LoadParam(_)) => uses = true,
-        Stmt::Call(f) => uses |= uses_params(p, &p.function(*f).body),
+        Stmt::Let(_, Op::LoadParam(_)) | Stmt::Call(_) => uses = true,
         _ => {}
     });
     uses

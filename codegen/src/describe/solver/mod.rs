@@ -252,6 +252,8 @@ fn trace_once(
     known: Knowledge,
 ) -> (Program, Knowledge, Vec<Singular>) {
     let mut t = Tracer::new(known);
+    // start, iterate, finish, check, solve; then those traced out of line
+    t.first_extra = 5;
     let (nx, nu, nf, th) = (
         problem.nx(),
         problem.nu(),
@@ -371,12 +373,22 @@ impl Desc<'_> {
             };
             // The tracer's closure gets the tracer; `f` needs all of `self`:
             // lend the tracer back into `self` around each call.
+            // On dense kernels each stage group is a function of its own:
+            // gcc's time grows faster than a function's length.
+            let apart = self.dense_riccati();
             let mut t = std::mem::replace(&mut self.t, Tracer::new(Knowledge::new()));
-            t.for_stages(comment, a, b, reverse, |tt, st| {
-                std::mem::swap(tt, &mut self.t);
-                f(self, st);
-                std::mem::swap(tt, &mut self.t);
-            });
+            let mut trace = |t: &mut Tracer| {
+                t.for_stages(comment.clone(), a, b, reverse, |tt, st| {
+                    std::mem::swap(tt, &mut self.t);
+                    f(self, st);
+                    std::mem::swap(tt, &mut self.t);
+                })
+            };
+            if apart {
+                t.out_of_line(comment.clone(), &mut trace);
+            } else {
+                trace(&mut t);
+            }
             self.t = t;
         }
     }
@@ -605,12 +617,14 @@ impl Desc<'_> {
                 t.set_scalar(code, Sym::C(StatusCode::InvalidParams as u8 as f64));
             },
         );
+        debug_assert_eq!(self.t.first_extra, functions.len() + 1, "after solve");
         functions.push(Function {
             name: "solve".into(),
             doc: "One MPC step: check the parameters, then start (warm or cold), the Newton iterations, the status.".into(),
             body: self.t.take_body(),
             public: true,
         });
+        functions.append(&mut self.t.extra_functions);
         let p = self.p;
         let target = rows_of(&crate::instance::target::target_matrix(p));
         Program {
