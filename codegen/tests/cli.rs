@@ -468,6 +468,19 @@ fn every_command_refuses_a_bad_spec_with_the_same_message() {
             "field `terminal[1].on`: p(T) cannot be reached within the horizon (1)",
         ),
         (
+            // A second run-time bound on p is `upper_p_2`, and so is the
+            // run-time bound on a state named `p_2`.
+            "bound-names",
+            format!(
+                "{}\n[[boxes]]\non = \"p\"\nlower = -10.0\nupper = \"runtime\"\n\n[[boxes]]\non = \"p_2\"\nlower = -10.0\nupper = \"runtime\"\n",
+                axis.replace(
+                    "states = [\"p\", \"v\", \"a\"]",
+                    "states = [\"p\", \"v\", \"p_2\"]"
+                )
+            ),
+            "field `boxes`: the run-time upper bound on p_2 and the run-time upper bound on p would both be the parameter `upper_p_2`",
+        ),
+        (
             "horizon",
             axis.replace("horizon = 20", "horizon = 0"),
             ":4:11: field `horizon`: expected a horizon of 1 to 1000 stages, found 0",

@@ -6,6 +6,10 @@
 //!   `<name>_schur` and `<name>_riccati` (`[solver] factorization`), so the
 //!   bench times both side by side (auto's pick is one of them);
 //!
+//! - every shipped spec's C in single precision (`solver.precision = "f32"`,
+//!   the prefix `<name>_f32_o2`, gcc -O2 only); its Rust is
+//!   `fastmpc_generated::f32::<name>`;
+//!
 //!   all derived here, so they cannot drift apart from the shipped specs,
 //!   as specs in `OUT_DIR/bench-models/` and Rust modules in OUT_DIR (what
 //!   `fastmpc_codegen::Builder` writes: `pipeline::load` and `rust_module`);
@@ -19,6 +23,7 @@ use std::path::{Path, PathBuf};
 use fastmpc_codegen::describe::Options;
 use fastmpc_codegen::emit::c;
 use fastmpc_codegen::pipeline::{self, Accepted};
+use fastmpc_codegen::spec::problem::Precision;
 
 /// Horizons of the axis model the bench adds to the shipped T = 20.
 const AXIS_HORIZONS: [usize; 3] = [10, 30, 60];
@@ -59,6 +64,15 @@ fn run() -> Result<(), String> {
         for opt in C_OPT_LEVELS {
             compile_c(&model, &spec, opt, &out)?;
         }
+        let single = pipeline::load(
+            &spec,
+            Options {
+                precision: Some(Precision::F32),
+                ..Options::default()
+            },
+        )
+        .map_err(|e| e.to_string())?;
+        compile_c_as(&single, &spec, &format!("{name}_f32_o2"), 2, &out)?;
         for factorization in FACTORIZATIONS {
             let variant = format!("{name}_{factorization}");
             let path = spec_dir.join(format!("{variant}.toml"));
@@ -141,14 +155,30 @@ fn write_derived(
 }
 /// Emit the C of `model` with the prefix `<name>_o<opt>` and compile it at `-O<opt>`.
 fn compile_c(model: &Accepted, spec: &Path, opt: u32, out: &Path) -> Result<(), String> {
-    let prefix = format!("{}_o{opt}", model.problem.name);
-    let folder = out.join("c").join(&prefix);
-    let config = c::Config::new(spec.display().to_string()).with_prefix(&prefix);
+    compile_c_as(
+        model,
+        spec,
+        &format!("{}_o{opt}", model.problem.name),
+        opt,
+        out,
+    )
+}
+
+/// Emit the C of `model` with `prefix` and compile it at `-O<opt>`.
+fn compile_c_as(
+    model: &Accepted,
+    spec: &Path,
+    prefix: &str,
+    opt: u32,
+    out: &Path,
+) -> Result<(), String> {
+    let folder = out.join("c").join(prefix);
+    let config = c::Config::new(spec.display().to_string()).with_prefix(prefix);
     model
         .write_c_folder(&config, &folder)
         .map_err(|e| e.to_string())?;
     // The bench mirrors `<prefix>_status` and reads the params and workspace
-    // as doubles; these sizes let it check that layout before the first call
+    // as reals; these sizes let it check that layout before the first call
     // (a mirror that drifted from the header would corrupt the stack).
     let layout = folder.join(format!("{prefix}_layout.c"));
     let layout_c = format!(
@@ -166,6 +196,6 @@ fn compile_c(model: &Accepted, spec: &Path, opt: u32, out: &Path) -> Result<(), 
         .debug(false)
         .flag("-std=c99")
         .flag("-ffp-contract=off")
-        .try_compile(&prefix)
+        .try_compile(prefix)
         .map_err(|e| format!("compiling the emitted C of {prefix}: {e}"))
 }

@@ -466,3 +466,98 @@ fn f32_against_f64_across_kappa_iterations_and_horizon() {
         println!("  in f64: {promoted:?}: first input error up to {worst:.1e} of its range");
     }
 }
+
+/// The f64 machine with every value it keeps between solves (the warm
+/// start) rounded to f32 after each solve: f64 arithmetic whose only f32 is
+/// what the f32 solver stores.
+fn round_kept_state(machine: &mut Machine<f64>) {
+    for v in machine.arrays.iter_mut().flatten().flatten() {
+        *v = f64::from(*v as f32);
+    }
+    for v in &mut machine.scalars {
+        *v = f64::from(*v as f32);
+    }
+}
+
+/// Where f32 and f64 part at small kappa, and why: beside f32 against f64
+/// at K iterations, (a) f64 whose warm start is rounded to f32 after each
+/// solve (a perturbation of 6e-8 of each kept value, no f32 arithmetic at
+/// all) against f64, and (b) each of f32 and f64 at K against the optimum
+/// (f64 at 60 iterations, residual below 1e-6 on every solve checked).
+/// Measured (README, "Single precision"): where f32 parts from f64 by more
+/// than its rounding, f64 itself has not converged, and f32 at K is as far
+/// from the optimum as f64 at K; the rounded warm start alone moves f64
+/// much less, so the parting comes from the rounding of the unconverged
+/// iterations themselves (the line search's steps), not from one operation
+/// that loses digits. Once K converges, f32 agrees with f64 and the optimum
+/// to its rounding again.
+#[test]
+#[ignore = "minutes: f32 against f64 and the optimum at small kappa"]
+fn f32_at_small_kappa_is_as_close_to_the_optimum_as_f64() {
+    const OPTIMUM_ITERATIONS: usize = 60;
+    println!(
+        "| model | kappa | K | f32 vs f64: max | f64 with f32 warm start vs f64: max | f64 vs optimum: max | f32 vs optimum: max | f64 residual > 1 |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    for name in ["ardrone_axis", "ardrone_planar"] {
+        let base = load_model(name);
+        let loop_params = shipped_loop(&base);
+        let ranges: Vec<f64> = (0..base.nu()).map(|j| input_range(&base, j)).collect();
+        for kappa in [1e-2, 1e-4, 1e-5] {
+            let mut problem = base.clone();
+            problem.settings.kappa = kappa;
+            let program = describe::describe(&problem, Default::default()).expect("describes");
+            let mut converged = Interpreted::<f64>::new(&program, &problem);
+            let optimum: Vec<Solve> = loop_params
+                .iter()
+                .map(|p| converged.solve(p, OPTIMUM_ITERATIONS))
+                .collect();
+            let worst_residual = optimum
+                .iter()
+                .map(|s| s.primal.hypot(s.dual))
+                .fold(0.0, f64::max);
+            assert!(
+                worst_residual < 1e-6,
+                "{name} at kappa {kappa:e}: the optimum's residual {worst_residual:e}"
+            );
+            for k in [6, 12, 25] {
+                let mut single = Interpreted::<f32>::new(&program, &problem);
+                let mut double = Interpreted::<f64>::new(&program, &problem);
+                let mut perturbed = Interpreted::<f64>::new(&program, &problem);
+                let mut worst = [0.0f64; 4];
+                let mut unconverged = 0;
+                for (p, best) in loop_params.iter().zip(&optimum) {
+                    let (s, d) = (single.solve(p, k), double.solve(p, k));
+                    let e = perturbed.solve(p, k);
+                    round_kept_state(&mut perturbed.machine);
+                    let errs = [
+                        errors(&s, &d, &ranges).0,
+                        errors(&e, &d, &ranges).0,
+                        errors(&d, best, &ranges).0,
+                        errors(&s, best, &ranges).0,
+                    ];
+                    for (w, e) in worst.iter_mut().zip(errs) {
+                        *w = w.max(e);
+                    }
+                    unconverged += usize::from(d.primal.hypot(d.dual) > 1.0);
+                }
+                println!(
+                    "| `{name}` | {kappa:.0e} | {k} | {:.1e} | {:.1e} | {:.1e} | {:.1e} | {unconverged} of {} |",
+                    worst[0],
+                    worst[1],
+                    worst[2],
+                    worst[3],
+                    loop_params.len()
+                );
+                // f32 is never much farther from the optimum than f64 is
+                // (what its rounding of the first input allows beside it).
+                assert!(
+                    worst[3] <= 2.0 * worst[2] + 1e-4,
+                    "{name} at kappa {kappa:e}, K = {k}: f32 {:.1e} from the optimum, f64 {:.1e}",
+                    worst[3],
+                    worst[2]
+                );
+            }
+        }
+    }
+}

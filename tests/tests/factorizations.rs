@@ -365,7 +365,10 @@ factorization = "{f}"
         .expect_err("Phi is singular: Schur must be refused")
         .to_string();
     assert!(
-        error.contains("rank1.toml") && error.contains("Schur complement does not apply"),
+        error.contains("rank1.toml")
+            && error.contains("Schur complement does not apply")
+            && error.contains("rank-deficient")
+            && !error.contains("no cost"),
         "{error}"
     );
     let auto =

@@ -273,7 +273,7 @@ impl Source<'_> {
         let axes = model.vars.axes;
         let mut rows = boxes.rows;
         rows.extend(polytope_rows);
-        Ok(Problem {
+        let problem = Problem {
             name,
             model: model.stacked,
             horizon,
@@ -290,7 +290,31 @@ impl Source<'_> {
             input_names: model.vars.inputs,
             axes,
             input_rate: s.model.input_rate,
-        })
+        };
+        self.distinct_bound_names(&problem)?;
+        Ok(problem)
+    }
+
+    /// Each run-time bound is a parameter named `<side>_<variable>`, the
+    /// second on one side of one variable `<side>_<variable>_2`, ...; a
+    /// variable whose own name ends so (`p_2` beside two bounds on `p`)
+    /// would give two parameters one name.
+    fn distinct_bound_names(&self, problem: &Problem) -> Result<(), SpecError> {
+        let mut seen: Vec<(String, &str)> = Vec::new();
+        for (slot, bound) in problem.bound_slots.iter().enumerate() {
+            let name = problem.bound_param_name(slot);
+            if let Some((_, first)) = seen.iter().find(|(n, _)| *n == name) {
+                return Err(self.error(
+                    "boxes",
+                    format!(
+                        "the run-time {} and the run-time {first} would both be the parameter `{name}`; expected another name for one of the variables (a second run-time bound on one side of a variable is named with `_2`)",
+                        bound.label
+                    ),
+                ));
+            }
+            seen.push((name, &bound.label));
+        }
+        Ok(())
     }
 
     fn spec_name(&self, name: &Spanned<String>) -> Result<String, SpecError> {

@@ -224,7 +224,8 @@ fn timing_table(
 
 /// The closed-loop tables on every shipped model: each solver of the
 /// timing table but `clarabel+setup` (the same loop as `clarabel`) and the
-/// factorisation variants (the same Newton step as `generated-rust`) closes
+/// factorisation variants (the same Newton step as `generated-rust`; the
+/// f32 solvers stay, since their roundings are their own) closes
 /// its own loop, and the generated Rust at K = 2..10 (with
 /// `check_reference`, the reference at the same K beside it).
 fn closed_loop_tables(
@@ -269,8 +270,9 @@ fn closed_loop_tables(
 /// instances (they print one solver description; bit for bit expected with
 /// -ffp-contract=off): catches a params layout the FFI gets wrong. On the
 /// shipped specs also each factorisation variant's C at -O2 and its Rust,
-/// and the spec as it is and the variant of `auto`'s pick; Schur and
-/// Riccati (one Newton step, other roundings) only report their difference.
+/// the spec as it is and the variant of `auto`'s pick, and the f32 C and the
+/// f32 Rust; Schur and Riccati (one Newton step, other roundings), and f32
+/// and f64, only report their difference.
 fn check_c_against_rust(
     problem: ProblemId,
     spec: &fastmpc_codegen::Problem,
@@ -287,6 +289,7 @@ fn check_c_against_rust(
         for f in factorizations::BOTH {
             pairs.push((SolverId::FactoredRust(f), SolverId::FactoredC(f)));
         }
+        pairs.push((SolverId::F32Rust, SolverId::F32C));
     }
     let mut worst: f64 = 0.0;
     for (a, b) in pairs {
@@ -307,7 +310,8 @@ fn check_c_against_rust(
          difference {worst:.1e}",
         problem.key(),
         if problem.is_shipped() {
-            ", each factorisation's C -O2 = its Rust, the spec = its variant of auto's pick,"
+            ", each factorisation's C -O2 = its Rust, the spec = its variant of auto's pick, \
+             the f32 C = the f32 Rust,"
         } else {
             ""
         }
@@ -318,6 +322,13 @@ fn check_c_against_rust(
         notes.push(format!(
             "check {}: Schur and Riccati (the same Newton step, other roundings) differ by at \
              most {diff:.1e} (relative) on {steps} steps",
+            problem.key()
+        ));
+        let (single, double) = (SolverId::F32Rust, SolverId::GeneratedRust);
+        let (diff, _) = largest_difference(problem, spec, instances, steps, double, single)?;
+        notes.push(format!(
+            "check {}: the f32 solver differs from the f64 one by at most {diff:.1e} (relative) \
+             on {steps} steps (each warm-started by itself)",
             problem.key()
         ));
     }

@@ -349,7 +349,10 @@ pub fn text(rows: &[Row], notes: &[String]) -> String {
         "  {:<16} {:>8} {:>8} {:>8} {:>8}   (T=60)/(T=10)",
         "solver", "T=10", "T=20", "T=30", "T=60"
     );
-    for solver in SolverId::ALL.into_iter().filter(|s| !s.is_variant()) {
+    for solver in SolverId::ALL
+        .into_iter()
+        .filter(|s| !s.is_variant() && !s.is_f32())
+    {
         let per_t: Vec<Option<f64>> = axis
             .iter()
             .map(|&id| find(rows, id, solver).map(|r| r.median_us / id.horizon() as f64))

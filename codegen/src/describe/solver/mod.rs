@@ -197,6 +197,22 @@ pub struct Singular {
     pub stage: usize,
     /// The factorisation that met it.
     pub factorization: Factorization,
+    /// Why the pivot is zero.
+    pub cause: SingularCause,
+}
+
+/// Why a pivot of the Newton system is zero when the solver is described.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SingularCause {
+    /// The variable has no cost and no constraint row: its Phi pivot is an
+    /// exact zero (Schur).
+    NoCostNoRow,
+    /// The constant weights of the variables without constraint rows are
+    /// singular in floating point (a rank-deficient full `cost.q`): Phi is
+    /// singular although each of them has a weight (Schur).
+    SingularWeights,
+    /// A pivot of the Riccati recursion is structurally zero.
+    RiccatiPivot,
 }
 
 impl std::fmt::Display for Singular {
@@ -206,6 +222,11 @@ impl std::fmt::Display for Singular {
                 f,
                 "the Newton system is singular at `{}` (stage {}) for the Riccati recursion; expected a positive definite `cost.r` and terminal rows that the inputs can reach",
                 self.variable, self.stage
+            ),
+            _ if self.cause == SingularCause::SingularWeights => write!(
+                f,
+                "the weights of the variables without constraint rows are singular at `{}` (stage {}): `cost.q`/`cost.qf` is rank-deficient there, so Phi is singular and the Schur complement does not apply; expected `solver.factorization = \"riccati\"` (or \"auto\"), a positive definite weight on those variables, or a box on `{}`",
+                self.variable, self.stage, self.variable
             ),
             _ => write!(
                 f,

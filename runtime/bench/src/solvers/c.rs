@@ -1,12 +1,14 @@
 //! The generated C as bench rows, through FFI: `runtime/bench/build.rs` emits the
 //! C of every bench problem with the prefixes `<name>_o2` and `<name>_o3`
 //! and compiles it at gcc -O2 and -O3 (with -ffp-contract=off); the shipped
-//! specs' factorisation variants at -O2 only (`<name>_schur_o2`, ...).
+//! specs' factorisation variants and their single-precision C at -O2 only
+//! (`<name>_schur_o2`, ..., `<name>_f32_o2`).
 //!
-//! The C structs hold doubles only (the emitted header says so and
-//! `<name>.c` checks the workspace size at compile time), so a workspace is
-//! `WORKSPACE_BYTES / 8` doubles and a `<prefix>_params` is its fields'
-//! doubles in declaration order: `x0`, `w`, `target`, the run-time bounds,
+//! The C structs hold one floating-point type only, `double` or `float`
+//! (the emitted header says so and `<name>.c` checks the workspace size at
+//! compile time), so a workspace is `WORKSPACE_BYTES / size_of::<Real>()`
+//! reals and a `<prefix>_params` is its fields' reals in declaration order:
+//! `x0`, `w`, `target`, the run-time bounds,
 //! then per polytope group its coefficients `[T][rows][states]` and offsets
 //! `[T][rows]`. The bench checks the C against the generated Rust on the
 //! bench instances before timing it (see `check_against_rust`), which would
@@ -17,20 +19,21 @@ use std::ffi::{c_int, c_uint, c_ulong};
 use fastmpc_codegen::Problem;
 use fastmpc_codegen::spec::problem::Factorization;
 
-use super::StepSolver;
+use super::{Real, StepSolver};
 use crate::instances::Instance;
 use crate::problems::ProblemId;
 
-/// `<prefix>_status`, as the emitted header declares it.
+/// `<prefix>_status`, as the emitted header declares it (`R` is the
+/// solver's `double` or `float`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
-pub struct Status {
+pub struct Status<R> {
     pub iterations: c_uint,
-    pub primal_residual: f64,
-    pub dual_residual: f64,
-    pub start_residual: f64,
+    pub primal_residual: R,
+    pub dual_residual: R,
+    pub start_residual: R,
     pub line_search_capped: c_int,
-    pub gap_bound: f64,
+    pub gap_bound: R,
     pub finite: c_int,
     pub factored: c_int,
     pub code: c_int,
@@ -86,21 +89,35 @@ pub fn factored(problem: ProblemId, f: Factorization) -> Result<Box<dyn StepSolv
     })
 }
 
+/// The single-precision C at -O2 of the shipped `problem`.
+pub fn single(problem: ProblemId) -> Result<Box<dyn StepSolver>, String> {
+    Ok(match problem {
+        ProblemId::AxisT20 => Box::new(CBench::<axis_t20_f32_o2::Api>::default()),
+        ProblemId::Planar => Box::new(CBench::<planar_f32_o2::Api>::default()),
+        ProblemId::Masses => Box::new(CBench::<masses_f32_o2::Api>::default()),
+        ProblemId::CrazyflieT10 => Box::new(CBench::<crazyflie_t10_f32_o2::Api>::default()),
+        ProblemId::CrazyflieT20 => Box::new(CBench::<crazyflie_t20_f32_o2::Api>::default()),
+        _ => return Err(super::rust::no_f32(problem)),
+    })
+}
+
 /// One emitted C solver: its sizes and its functions.
 pub trait CApi {
+    /// The C solver's `double` (f64) or `float` (f32).
+    type Real: Real;
     const HORIZON: usize;
     const NX: usize;
     const NU: usize;
-    /// Doubles in the workspace struct.
-    const WORKSPACE_DOUBLES: usize;
-    /// Doubles in the params struct.
-    const PARAMS_DOUBLES: usize;
+    /// Reals in the workspace struct.
+    const WORKSPACE_REALS: usize;
+    /// Reals in the params struct.
+    const PARAMS_REALS: usize;
     /// `<prefix>_init`.
-    fn init(workspace: &mut [f64]);
+    fn init(workspace: &mut [Self::Real]);
     /// `<prefix>_solve`.
-    fn solve(workspace: &mut [f64], params: &[f64]) -> Status;
+    fn solve(workspace: &mut [Self::Real], params: &[Self::Real]) -> Status<Self::Real>;
     /// `<prefix>_inputs` and `<prefix>_states` into z order.
-    fn z(workspace: &[f64]) -> Vec<f64>;
+    fn z(workspace: &[Self::Real]) -> Vec<f64>;
     /// `sizeof` of the C status, params and workspace structs (from the
     /// layout file `runtime/bench/build.rs` compiles beside the solver).
     fn c_sizes() -> [usize; 3];
@@ -109,10 +126,11 @@ pub trait CApi {
     /// before the first call, since a `Status` that drifted from the header
     /// would have the C write past it.
     fn check_layout() -> Result<(), String> {
+        let real = size_of::<Self::Real>();
         let rust = [
-            size_of::<Status>(),
-            Self::PARAMS_DOUBLES * 8,
-            Self::WORKSPACE_DOUBLES * 8,
+            size_of::<Status<Self::Real>>(),
+            Self::PARAMS_REALS * real,
+            Self::WORKSPACE_REALS * real,
         ];
         let c = Self::c_sizes();
         if rust == c {
@@ -130,20 +148,25 @@ pub trait CApi {
 /// the same spec (one solver description, so the same sizes).
 macro_rules! c_api {
     ($name:ident, $prefix:literal, $rust:path) => {
+        c_api!($name, $prefix, $rust, f64);
+    };
+    ($name:ident, $prefix:literal, $rust:path, $real:ty) => {
         pub mod $name {
             use $rust as generated;
 
-            use super::{CApi, Status, c_ulong};
+            use super::{CApi, Real, Status, c_ulong};
+
+            type R = $real;
 
             unsafe extern "C" {
                 #[link_name = concat!($prefix, "_init")]
-                fn init(ws: *mut f64);
+                fn init(ws: *mut R);
                 #[link_name = concat!($prefix, "_solve")]
-                fn solve(ws: *mut f64, params: *const f64) -> Status;
+                fn solve(ws: *mut R, params: *const R) -> Status<R>;
                 #[link_name = concat!($prefix, "_inputs")]
-                fn inputs(ws: *const f64, du: *mut f64);
+                fn inputs(ws: *const R, du: *mut R);
                 #[link_name = concat!($prefix, "_states")]
-                fn states(ws: *const f64, x: *mut f64);
+                fn states(ws: *const R, x: *mut R);
                 #[link_name = concat!($prefix, "_status_bytes")]
                 fn status_bytes() -> c_ulong;
                 #[link_name = concat!($prefix, "_params_bytes")]
@@ -155,22 +178,23 @@ macro_rules! c_api {
             pub struct Api;
 
             impl CApi for Api {
+                type Real = R;
                 const HORIZON: usize = generated::HORIZON;
                 const NX: usize = generated::NX;
                 const NU: usize = generated::NU;
-                const WORKSPACE_DOUBLES: usize = generated::WORKSPACE_BYTES / 8;
-                const PARAMS_DOUBLES: usize = size_of::<generated::Params>() / 8;
+                const WORKSPACE_REALS: usize = generated::WORKSPACE_BYTES / size_of::<R>();
+                const PARAMS_REALS: usize = size_of::<generated::Params>() / size_of::<R>();
 
-                fn init(workspace: &mut [f64]) {
-                    assert_eq!(workspace.len(), Self::WORKSPACE_DOUBLES);
+                fn init(workspace: &mut [R]) {
+                    assert_eq!(workspace.len(), Self::WORKSPACE_REALS);
                     // SAFETY: the workspace has the size of the C struct
-                    // (doubles only, checked by the emitted C).
+                    // (reals only, checked by the emitted C).
                     unsafe { init(workspace.as_mut_ptr()) }
                 }
 
-                fn solve(workspace: &mut [f64], params: &[f64]) -> Status {
-                    assert_eq!(workspace.len(), Self::WORKSPACE_DOUBLES);
-                    assert_eq!(params.len(), Self::PARAMS_DOUBLES);
+                fn solve(workspace: &mut [R], params: &[R]) -> Status<R> {
+                    assert_eq!(workspace.len(), Self::WORKSPACE_REALS);
+                    assert_eq!(params.len(), Self::PARAMS_REALS);
                     // SAFETY: both buffers have the sizes of their C structs.
                     unsafe { solve(workspace.as_mut_ptr(), params.as_ptr()) }
                 }
@@ -181,12 +205,12 @@ macro_rules! c_api {
                     sizes.map(|bytes| bytes as usize)
                 }
 
-                fn z(workspace: &[f64]) -> Vec<f64> {
-                    assert_eq!(workspace.len(), Self::WORKSPACE_DOUBLES);
+                fn z(workspace: &[R]) -> Vec<f64> {
+                    assert_eq!(workspace.len(), Self::WORKSPACE_REALS);
                     let (t, nx, nu) = (Self::HORIZON, Self::NX, Self::NU);
-                    let mut du = vec![0.0; t * nu];
-                    let mut x = vec![0.0; t * nx];
-                    // SAFETY: du holds [T][NU] and x [T][NX] doubles, as the
+                    let mut du: Vec<R> = vec![Default::default(); t * nu];
+                    let mut x: Vec<R> = vec![Default::default(); t * nx];
+                    // SAFETY: du holds [T][NU] and x [T][NX] reals, as the
                     // accessors write.
                     unsafe {
                         inputs(workspace.as_ptr(), du.as_mut_ptr());
@@ -194,8 +218,8 @@ macro_rules! c_api {
                     }
                     let mut z = Vec::with_capacity(t * (nx + nu));
                     for k in 0..t {
-                        z.extend_from_slice(&du[k * nu..][..nu]);
-                        z.extend_from_slice(&x[k * nx..][..nx]);
+                        let stage = du[k * nu..][..nu].iter().chain(&x[k * nx..][..nx]);
+                        z.extend(stage.map(|v| Real::to_f64(*v)));
                     }
                     z
                 }
@@ -328,6 +352,37 @@ c_api!(
     crate::generated::crazyflie_t20_riccati
 );
 
+c_api!(
+    axis_t20_f32_o2,
+    "ardrone_axis_f32_o2",
+    fastmpc_generated::f32::ardrone_axis,
+    f32
+);
+c_api!(
+    planar_f32_o2,
+    "ardrone_planar_f32_o2",
+    fastmpc_generated::f32::ardrone_planar,
+    f32
+);
+c_api!(
+    masses_f32_o2,
+    "masses_f32_o2",
+    fastmpc_generated::f32::masses,
+    f32
+);
+c_api!(
+    crazyflie_t10_f32_o2,
+    "crazyflie_f32_o2",
+    fastmpc_generated::f32::crazyflie,
+    f32
+);
+c_api!(
+    crazyflie_t20_f32_o2,
+    "crazyflie_t20_f32_o2",
+    fastmpc_generated::f32::crazyflie_t20,
+    f32
+);
+
 /// The doubles of a `<prefix>_params` for one instance (see the module doc).
 pub fn flat_params(problem: &Problem, params: &fastmpc_codegen::Params) -> Vec<f64> {
     let mut flat: Vec<f64> = params
@@ -353,14 +408,14 @@ pub fn flat_params(problem: &Problem, params: &fastmpc_codegen::Params) -> Vec<f
 
 /// A C solver with its workspace and the prepared params.
 pub struct CBench<A: CApi> {
-    workspace: Vec<f64>,
-    params: Vec<Vec<f64>>,
+    workspace: Vec<A::Real>,
+    params: Vec<Vec<A::Real>>,
     _api: std::marker::PhantomData<A>,
 }
 
 impl<A: CApi> Default for CBench<A> {
     fn default() -> Self {
-        let mut workspace = vec![0.0; A::WORKSPACE_DOUBLES];
+        let mut workspace = vec![A::Real::default(); A::WORKSPACE_REALS];
         A::init(&mut workspace);
         CBench {
             workspace,
@@ -379,15 +434,16 @@ impl<A: CApi> StepSolver for CBench<A> {
     fn push(&mut self, problem: &Problem, instance: &Instance) -> Result<usize, String> {
         A::check_layout()?;
         let params = flat_params(problem, &instance.params);
-        if params.len() != A::PARAMS_DOUBLES {
+        if params.len() != A::PARAMS_REALS {
             return Err(format!(
-                "the C params of {} hold {} doubles, the instance gives {}",
+                "the C params of {} hold {} reals, the instance gives {}",
                 problem.name,
-                A::PARAMS_DOUBLES,
+                A::PARAMS_REALS,
                 params.len()
             ));
         }
-        self.params.push(params);
+        self.params
+            .push(params.into_iter().map(A::Real::from_f64).collect());
         Ok(self.params.len() - 1)
     }
 
@@ -429,11 +485,17 @@ mod tests {
             check::<planar_riccati_o2::Api>(),
             check::<masses_riccati_o2::Api>(),
             check::<crazyflie_t20_riccati_o2::Api>(),
+            check::<axis_t20_f32_o2::Api>(),
+            check::<planar_f32_o2::Api>(),
+            check::<masses_f32_o2::Api>(),
+            check::<crazyflie_t10_f32_o2::Api>(),
+            check::<crazyflie_t20_f32_o2::Api>(),
         ];
         for check in checks {
             assert_eq!(check, Ok(()));
         }
-        // The status holds unsigned iterations, four doubles and four ints.
-        assert_eq!(size_of::<Status>(), axis_t10_o2::Api::c_sizes()[0]);
+        // The status holds unsigned iterations, four reals and four ints.
+        assert_eq!(size_of::<Status<f64>>(), axis_t10_o2::Api::c_sizes()[0]);
+        assert_eq!(size_of::<Status<f32>>(), masses_f32_o2::Api::c_sizes()[0]);
     }
 }

@@ -65,6 +65,11 @@ pub enum SolverId {
     FactoredRust(Factorization),
     /// Its generated C at `gcc -O2`.
     FactoredC(Factorization),
+    /// The generated Rust of the shipped spec in single precision
+    /// (`fastmpc_generated::f32::<name>`, `solver.precision = "f32"`).
+    F32Rust,
+    /// Its generated C (`float`) at `gcc -O2`.
+    F32C,
     /// `fastmpc_codegen::reference::ReferenceSolver` (run-time sizes).
     Reference,
     /// Clarabel: a new solver (setup) and its solve, every step.
@@ -81,7 +86,7 @@ pub enum SolverId {
 
 impl SolverId {
     /// Every row, in table order.
-    pub const ALL: [SolverId; 13] = [
+    pub const ALL: [SolverId; 15] = [
         SolverId::GeneratedRust,
         SolverId::GeneratedC(2),
         SolverId::GeneratedC(3),
@@ -89,6 +94,8 @@ impl SolverId {
         SolverId::FactoredRust(Factorization::Riccati),
         SolverId::FactoredC(Factorization::Schur),
         SolverId::FactoredC(Factorization::Riccati),
+        SolverId::F32Rust,
+        SolverId::F32C,
         SolverId::Reference,
         SolverId::ClarabelSetup,
         SolverId::Clarabel,
@@ -104,6 +111,8 @@ impl SolverId {
             SolverId::GeneratedC(level) => format!("generated-c-O{level}"),
             SolverId::FactoredRust(f) => format!("generated-rust-{}", f.name()),
             SolverId::FactoredC(f) => format!("generated-c-O2-{}", f.name()),
+            SolverId::F32Rust => "generated-rust-f32".into(),
+            SolverId::F32C => "generated-c-O2-f32".into(),
             SolverId::Reference => "reference".into(),
             SolverId::ClarabelSetup => "clarabel+setup".into(),
             SolverId::Clarabel => "clarabel".into(),
@@ -135,6 +144,8 @@ impl SolverId {
                 | SolverId::GeneratedC(_)
                 | SolverId::FactoredRust(_)
                 | SolverId::FactoredC(_)
+                | SolverId::F32Rust
+                | SolverId::F32C
         )
     }
 
@@ -143,11 +154,18 @@ impl SolverId {
         matches!(self, SolverId::FactoredRust(_) | SolverId::FactoredC(_))
     }
 
+    /// Whether this row runs a single-precision solver.
+    pub fn is_f32(self) -> bool {
+        matches!(self, SolverId::F32Rust | SolverId::F32C)
+    }
+
     /// The counted flops of the generated code of this row on `problem`
     /// (`None` for the rows that do not run it).
     pub fn flops(self, problem: ProblemId) -> Option<rust::Flops> {
         match self {
             SolverId::GeneratedRust | SolverId::GeneratedC(_) => Some(rust::flops(problem)),
+            // The same description as the spec's f64 solver, printed in f32.
+            SolverId::F32Rust | SolverId::F32C => rust::f32_flops(problem),
             SolverId::FactoredRust(f) | SolverId::FactoredC(f) => rust::factored_flops(problem, f),
             _ => None,
         }
@@ -156,13 +174,15 @@ impl SolverId {
 
 /// The solver of row `id` for problem `problem`, or why it has none
 /// (tinympc on a model other than the axis and the quadrotor, OSQP without
-/// its feature, a factorisation variant of a bench-only horizon).
+/// its feature, a variant of a bench-only horizon).
 pub fn make(id: SolverId, problem: ProblemId) -> Result<Box<dyn StepSolver>, String> {
     Ok(match id {
         SolverId::GeneratedRust => rust::solver(problem, None),
         SolverId::GeneratedC(level) => c::solver(problem, level)?,
         SolverId::FactoredRust(f) => rust::factored(problem, f)?,
         SolverId::FactoredC(f) => c::factored(problem, f)?,
+        SolverId::F32Rust => rust::single(problem)?,
+        SolverId::F32C => c::single(problem)?,
         SolverId::Reference => Box::new(reference::Reference::new(None)),
         SolverId::ClarabelSetup => Box::new(clarabel::ClarabelBench::with_setup()),
         SolverId::Clarabel => Box::new(clarabel::ClarabelBench::solve_only()),
@@ -170,6 +190,33 @@ pub fn make(id: SolverId, problem: ProblemId) -> Result<Box<dyn StepSolver>, Str
         SolverId::TinympcDefault => tinympc::solver(problem, tinympc::Iterations::Default)?,
         SolverId::Tinympc500 => tinympc::solver(problem, tinympc::Iterations::Fixed(500))?,
     })
+}
+
+/// The floating-point type of a generated solver (f64, or f32 for the
+/// single-precision rows): what the bench converts its f64 instances to and
+/// the solutions back from.
+pub trait Real: Copy + Default + 'static {
+    fn from_f64(x: f64) -> Self;
+    fn to_f64(self) -> f64;
+}
+
+impl Real for f64 {
+    fn from_f64(x: f64) -> f64 {
+        x
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Real for f32 {
+    /// Rounded once, as a caller of an f32 solver passes its parameters.
+    fn from_f64(x: f64) -> f32 {
+        x as f32
+    }
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
 }
 
 #[cfg(feature = "osqp")]

@@ -2,12 +2,13 @@
 //! Newton iterations, warm-started from the previous step's solution), or
 //! `Solver::solve_with_iterations` for another K given at run time. The
 //! shipped specs' factorisation variants (`<name>_schur`, `<name>_riccati`)
-//! are rows of their own.
+//! are rows of their own, and so are the shipped specs in single precision
+//! (`fastmpc_generated::f32::<name>`).
 
 use fastmpc_codegen::Problem;
 use fastmpc_codegen::spec::problem::Factorization;
 
-use super::StepSolver;
+use super::{Real, StepSolver};
 use crate::instances::Instance;
 use crate::problems::ProblemId;
 
@@ -22,6 +23,26 @@ pub fn solver(problem: ProblemId, iterations: Option<usize>) -> Box<dyn StepSolv
 pub fn factored(problem: ProblemId, f: Factorization) -> Result<Box<dyn StepSolver>, String> {
     let module = variant_module(problem, f).ok_or_else(|| no_variant(problem, f))?;
     Ok((module.boxed)(None))
+}
+
+/// The single-precision solver of the shipped `problem`, or why the bench
+/// has none.
+pub fn single(problem: ProblemId) -> Result<Box<dyn StepSolver>, String> {
+    let module = f32_module(problem).ok_or_else(|| no_f32(problem))?;
+    Ok((module.boxed)(None))
+}
+
+/// Why there is no f32 row of `problem`.
+pub fn no_f32(problem: ProblemId) -> String {
+    format!(
+        "no f32 solver of {} (the generated crate has the shipped specs in f32)",
+        problem.key()
+    )
+}
+
+/// The counted flops of the f32 solver of `problem`, if the bench has it.
+pub fn f32_flops(problem: ProblemId) -> Option<Flops> {
+    f32_module(problem).map(|m| m.flops)
 }
 
 /// Why there is no row of the factorisation variant `f` of `problem`.
@@ -93,9 +114,28 @@ fn variant_module(problem: ProblemId, f: Factorization) -> Option<Module> {
     })
 }
 
+/// The single-precision module of the shipped `problem`.
+fn f32_module(problem: ProblemId) -> Option<Module> {
+    Some(match problem {
+        ProblemId::AxisT20 => axis_t20_f32::MODULE,
+        ProblemId::Planar => planar_f32::MODULE,
+        ProblemId::Masses => masses_f32::MODULE,
+        ProblemId::CrazyflieT10 => crazyflie_t10_f32::MODULE,
+        ProblemId::CrazyflieT20 => crazyflie_t20_f32::MODULE,
+        _ => return None,
+    })
+}
+
 /// A generated module's `Params` for one instance.
 pub trait FromParams: Sized {
     fn from_params(problem: &Problem, params: &fastmpc_codegen::Params) -> Self;
+}
+
+/// `to[i] = from[i]` in the solver's precision (rounded once).
+fn convert<R: Real>(to: &mut [R], from: &[f64]) {
+    for (to, from) in to.iter_mut().zip(from) {
+        *to = R::from_f64(*from);
+    }
 }
 
 /// The bench row of one generated module; with `polytopes`, its `Params`
@@ -105,16 +145,16 @@ macro_rules! generated_rust {
         pub mod $name {
             use $module as generated;
 
-            use super::{FromParams, Instance, Problem, StepSolver};
+            use super::{FromParams, Instance, Problem, Real, StepSolver, convert};
 
             impl FromParams for generated::Params {
                 fn from_params(_problem: &Problem, p: &fastmpc_codegen::Params) -> Self {
                     let mut g = generated::Params::zeroed();
-                    g.x0.copy_from_slice(p.x0.as_slice());
-                    g.w.copy_from_slice(p.w.as_slice());
-                    g.target.copy_from_slice(p.target.as_slice());
+                    convert(&mut g.x0, p.x0.as_slice());
+                    convert(&mut g.w, p.w.as_slice());
+                    convert(&mut g.target, p.target.as_slice());
                     for (field, value) in g.bounds_mut().into_iter().zip(&p.bounds) {
-                        *field = *value;
+                        *field = Real::from_f64(*value);
                     }
                     $(generated_rust!(@$polytopes g, _problem, p);)?
                     g
@@ -173,8 +213,7 @@ macro_rules! generated_rust {
                     let (x, du) = (self.solver.states(), self.solver.inputs());
                     let mut z = Vec::with_capacity(generated::HORIZON * (generated::NX + generated::NU));
                     for k in 0..generated::HORIZON {
-                        z.extend_from_slice(&du[k]);
-                        z.extend_from_slice(&x[k]);
+                        z.extend(du[k].iter().chain(&x[k]).map(|v| Real::to_f64(*v)));
                     }
                     z
                 }
@@ -186,9 +225,9 @@ macro_rules! generated_rust {
         for (k, stage) in $p.polytopes[0].iter().enumerate() {
             for r in 0..group.rows {
                 for c in 0..group.states.len() {
-                    $g.polytope0_a[k][r][c] = stage.a[(r, c)];
+                    $g.polytope0_a[k][r][c] = Real::from_f64(stage.a[(r, c)]);
                 }
-                $g.polytope0_b[k][r] = stage.b[r];
+                $g.polytope0_b[k][r] = Real::from_f64(stage.b[r]);
             }
         }
     };
@@ -224,3 +263,13 @@ generated_rust!(
     crazyflie_t20_riccati,
     crate::generated::crazyflie_t20_riccati
 );
+
+generated_rust!(axis_t20_f32, fastmpc_generated::f32::ardrone_axis);
+generated_rust!(
+    planar_f32,
+    fastmpc_generated::f32::ardrone_planar,
+    polytopes
+);
+generated_rust!(masses_f32, fastmpc_generated::f32::masses);
+generated_rust!(crazyflie_t10_f32, fastmpc_generated::f32::crazyflie);
+generated_rust!(crazyflie_t20_f32, fastmpc_generated::f32::crazyflie_t20);

@@ -20,7 +20,7 @@ use crate::describe::ir::*;
 use crate::describe::linalg::{self, SymMat, packed};
 use crate::describe::trace::{Stage, Sym};
 
-use super::super::{Desc, Singular, mat, pos};
+use super::super::{Desc, Singular, SingularCause, mat, pos};
 use crate::spec::problem::Factorization;
 
 /// A pivot's reciprocal known when generating to be not positive and finite.
@@ -89,6 +89,7 @@ impl Desc<'_> {
             variable,
             stage,
             factorization: Factorization::Riccati,
+            cause: SingularCause::RiccatiPivot,
         });
     }
 

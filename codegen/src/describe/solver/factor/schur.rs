@@ -11,7 +11,7 @@ use crate::describe::ir::*;
 use crate::describe::linalg::{self, SymMat, packed, packed_strict};
 use crate::describe::trace::{Stage, Sym};
 
-use super::super::{Desc, Singular, mat, store_packed};
+use super::super::{Desc, Singular, SingularCause, mat, store_packed};
 
 /// How far below its diagonal entry a pivot of Phi's constant block may
 /// fall before it counts as zero: far above the 1e-16 relative rounding
@@ -65,7 +65,8 @@ impl Desc<'_> {
         let (l, invd) = linalg::ldl(&mut self.t, &phi, self.s.factored);
         let singular_free = singular_free_block(&phi);
         for (ii, d) in invd.iter().enumerate() {
-            if singular_free == Some(ii) || matches!(d, Sym::C(c) if !(c.is_finite() && *c > 0.0)) {
+            let zero_pivot = matches!(d, Sym::C(c) if !(c.is_finite() && *c > 0.0));
+            if singular_free == Some(ii) || zero_pivot {
                 let c = live[ii];
                 let variable = if c < nx {
                     self.p.state_names[c].clone()
@@ -76,6 +77,14 @@ impl Desc<'_> {
                     variable,
                     stage: k,
                     factorization: crate::spec::problem::Factorization::Schur,
+                    // A pivot can also cancel to an exact zero in a
+                    // rank-deficient weight; only a zero diagonal means
+                    // the variable has no cost and no row at all.
+                    cause: if matches!(phi[ii][ii], Sym::C(c) if c == 0.0) {
+                        SingularCause::NoCostNoRow
+                    } else {
+                        SingularCause::SingularWeights
+                    },
                 });
             }
         }
