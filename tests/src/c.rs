@@ -438,29 +438,8 @@ pub trait RustModel {
 }
 
 /// The generated solvers' reals and the protocol's f64: rounded once on
-/// the way in, widened exactly on the way out.
-pub trait Real: Copy {
-    fn from_f64(x: f64) -> Self;
-    fn to_f64(self) -> f64;
-}
-
-impl Real for f64 {
-    fn from_f64(x: f64) -> f64 {
-        x
-    }
-    fn to_f64(self) -> f64 {
-        self
-    }
-}
-
-impl Real for f32 {
-    fn from_f64(x: f64) -> f32 {
-        x as f32
-    }
-    fn to_f64(self) -> f64 {
-        f64::from(self)
-    }
-}
+/// the way in, widened exactly on the way out (the interpreter's trait).
+pub use fastmpc_codegen::describe::interp::Float as Real;
 
 /// Copy f64 `values` into a solver's reals.
 fn fill<R: Real>(slots: &mut [R], values: &[f64]) {

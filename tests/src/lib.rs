@@ -515,3 +515,86 @@ pub fn zero_pivot_params(problem: &Problem) -> Params {
     }
     params
 }
+
+/// The primal-dual point an interpreted solver description holds, in the
+/// reference solver's order and widened to f64: `z = (du(0), x(1), ...,
+/// du(T-1), x(T))`, the soft slacks stage by stage, then the multipliers of
+/// the dynamics and of the terminal rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MachinePoint {
+    pub z: Vec<f64>,
+    pub s: Vec<f64>,
+    pub nu: Vec<f64>,
+}
+
+impl MachinePoint {
+    /// The point of `machine`, which runs `program` (a description of `problem`).
+    pub fn read<F: fastmpc_codegen::describe::interp::Float>(
+        machine: &fastmpc_codegen::describe::interp::Machine<F>,
+        program: &fastmpc_codegen::describe::Program,
+        problem: &Problem,
+    ) -> MachinePoint {
+        let l = &program.layout;
+        let wide = |v: &[F]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
+        let (x, du) = (&machine.arrays[l.x.0], &machine.arrays[l.du.0]);
+        let z = (0..problem.horizon)
+            .flat_map(|k| wide(&du[k]).into_iter().chain(wide(&x[k + 1])))
+            .collect();
+        let s = match l.slack {
+            Some(slack) => (0..=problem.horizon)
+                .flat_map(|k| wide(&machine.arrays[slack.0][k][..l.soft_rows[k]]))
+                .collect(),
+            None => Vec::new(),
+        };
+        let mut nu: Vec<f64> = machine.arrays[l.nu.0][..problem.horizon]
+            .iter()
+            .flat_map(|stage| wide(stage))
+            .collect();
+        if let Some(terminal) = l.nu_terminal {
+            nu.extend(wide(&machine.arrays[terminal.0][0]));
+        }
+        MachinePoint { z, s, nu }
+    }
+
+    /// `(z, s, nu)` in one vector.
+    pub fn flat(&self) -> Vec<f64> {
+        self.z
+            .iter()
+            .chain(&self.s)
+            .chain(&self.nu)
+            .copied()
+            .collect()
+    }
+}
+
+/// The reference solver's primal point `(z, s)`, the flat QP's variable
+/// order (what Clarabel's `x` is compared with).
+pub fn reference_point(solver: &ReferenceSolver) -> Vec<f64> {
+    solver
+        .z()
+        .iter()
+        .chain(solver.slacks().iter())
+        .copied()
+        .collect()
+}
+
+/// `max |x - y|` over the larger of 1 and the reference's magnitude.
+pub fn scaled_distance(x: &[f64], reference: &[f64]) -> f64 {
+    let range = reference.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    x.iter()
+        .zip(reference)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+        / range
+}
+
+/// Largest `|x_i(T) - value|` over the terminal rows (`EF x(T) = eF`).
+pub fn terminal_error(problem: &Problem, solver: &ReferenceSolver) -> f64 {
+    let states = solver.states();
+    let Some(xt) = states.last() else { return 0.0 };
+    problem
+        .terminal
+        .iter()
+        .map(|t| (xt[t.state] - t.value).abs())
+        .fold(0.0, f64::max)
+}

@@ -21,7 +21,7 @@ use fastmpc_codegen::describe::{self, Program};
 use fastmpc_codegen::reference::ReferenceSolver;
 use fastmpc_codegen::spec::problem::{Value, Var};
 use fastmpc_codegen::{Params, Problem, StructuredQp};
-use fastmpc_tests::{MODELS, closed_loop, load_model, model_path};
+use fastmpc_tests::{MODELS, MachinePoint, closed_loop, load_model, model_path};
 use nalgebra::DVector;
 
 /// One solve's outputs, in f64.
@@ -75,27 +75,8 @@ impl<'a, F: Float> Interpreted<'a, F> {
                 .map(|v| v.to_f64())
                 .collect()
         };
+        let MachinePoint { z, s, nu } = MachinePoint::read(m, p, self.problem);
         let t = self.problem.horizon;
-        let (x, du) = (&m.arrays[l.x.0], &m.arrays[l.du.0]);
-        let mut z = Vec::new();
-        for k in 0..t {
-            z.extend(du[k].iter().map(|v| v.to_f64()));
-            z.extend(x[k + 1].iter().map(|v| v.to_f64()));
-        }
-        let s = match l.slack {
-            Some(id) => (0..=t)
-                .flat_map(|k| {
-                    m.arrays[id.0][k][..l.soft_rows[k]]
-                        .iter()
-                        .map(|v| v.to_f64())
-                })
-                .collect(),
-            None => Vec::new(),
-        };
-        let mut nu = array(l.nu, 0..t);
-        if let Some(id) = l.nu_terminal {
-            nu.extend(array(id, 0..1));
-        }
         let scalar = |id: ScalarId| m.scalars[id.0].to_f64();
         let (primal, dual) = (scalar(l.status_primal), scalar(l.status_dual));
         Solve {

@@ -13,7 +13,7 @@ use fastmpc_codegen::spec::problem::{Factorization, Settings};
 use fastmpc_codegen::{Problem, StructuredQp};
 use fastmpc_tests::random_spec::{Family, random_spec};
 use fastmpc_tests::{
-    ZERO_PIVOT_SPEC, dense_kkt, dense_newton_step, load_model, random_params, seeded,
+    MachinePoint, ZERO_PIVOT_SPEC, dense_kkt, dense_newton_step, load_model, random_params, seeded,
     zero_pivot_params,
 };
 use nalgebra::{DMatrix, DVector};
@@ -31,26 +31,9 @@ fn with(problem: &Problem, f: Factorization) -> Problem {
 }
 
 /// (z, s, nu) of an interpreted solver in the reference's order.
+/// The interpreter's point (z, s, nu) in one vector.
 fn flat(m: &interp::Machine, program: &describe::Program, problem: &Problem) -> Vec<f64> {
-    let l = &program.layout;
-    let (x, du) = (&m.arrays[l.x.0], &m.arrays[l.du.0]);
-    let mut out = Vec::new();
-    for k in 0..problem.horizon {
-        out.extend_from_slice(&du[k]);
-        out.extend_from_slice(&x[k + 1]);
-    }
-    if let Some(s) = l.slack {
-        for k in 0..=problem.horizon {
-            out.extend_from_slice(&m.arrays[s.0][k][..l.soft_rows[k]]);
-        }
-    }
-    for k in 0..problem.horizon {
-        out.extend_from_slice(&m.arrays[l.nu.0][k]);
-    }
-    if let Some(nf) = l.nu_terminal {
-        out.extend_from_slice(&m.arrays[nf.0][0]);
-    }
-    out
+    MachinePoint::read(m, program, problem).flat()
 }
 
 fn reference_flat(r: &ReferenceSolver) -> Vec<f64> {

@@ -8,10 +8,10 @@ use fastmpc_codegen::instance::target::target_state;
 use fastmpc_codegen::reference::{
     CONVERGE_KAPPA_START, ReferenceSolver, converge, convergence_settings,
 };
-use fastmpc_codegen::{Params, Problem, StructuredQp};
+use fastmpc_codegen::{Params, StructuredQp};
 use fastmpc_tests::{
     clarabel_solve, dense_newton_step, hard_version, load_model, outside_start, random_params,
-    seeded,
+    reference_point, scaled_distance, seeded, terminal_error,
 };
 use nalgebra::DVector;
 use std::time::Instant;
@@ -25,36 +25,6 @@ const KAPPA_FINAL: f64 = 1e-8;
 fn seed_of(name: &str, i: u64) -> u64 {
     name.bytes()
         .fold(i, |h, b| h.wrapping_mul(31).wrapping_add(b as u64))
-}
-
-fn point(solver: &ReferenceSolver) -> Vec<f64> {
-    solver
-        .z()
-        .iter()
-        .chain(solver.slacks().iter())
-        .copied()
-        .collect()
-}
-
-/// `max |x - y|` over the larger of 1 and the reference's magnitude.
-fn scaled_distance(x: &[f64], reference: &[f64]) -> f64 {
-    let range = reference.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    x.iter()
-        .zip(reference)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max)
-        / range
-}
-
-/// Largest `|EF x(T) - eF|`.
-fn terminal_error(problem: &Problem, solver: &ReferenceSolver) -> f64 {
-    let states = solver.states();
-    let Some(xt) = states.last() else { return 0.0 };
-    problem
-        .terminal
-        .iter()
-        .map(|t| (xt[t.state] - t.value).abs())
-        .fold(0.0, f64::max)
 }
 
 /// Items 1 and 4 for one model: the barrier solution at the spec's kappa is
@@ -123,7 +93,7 @@ fn golden(name: &str) {
         );
         reference_time += clock.elapsed().as_secs_f64();
         newton += solver.status(&qp).iterations;
-        let x = point(&solver);
+        let x = reference_point(&solver);
         let distance = scaled_distance(&x, &clarabel.x);
         assert!(
             distance <= 1e-4,
@@ -195,7 +165,7 @@ fn newton_step_matches_dense_kkt() {
                 let (dz, ds, dnu) = solver.newton_step(&qp);
                 let (dx_dense, dnu_dense) = dense_newton_step(
                     &flat,
-                    &point(&solver),
+                    &reference_point(&solver),
                     solver.nu().as_slice(),
                     solver.kappa(),
                 )
@@ -269,7 +239,7 @@ fn soft_rows_absorb_an_infeasible_start() {
                 "{name} seed {seed}: {:?}",
                 converged.status
             );
-            let x = point(&converged.solver);
+            let x = reference_point(&converged.solver);
             let distance = scaled_distance(&x, &soft.x);
             assert!(
                 distance <= 1e-4,
@@ -349,6 +319,6 @@ fn continuation_from_a_cold_start_reaches_clarabels_optimum() {
         "settled at J = {j}, Clarabel's optimum J* = {}: {status:?}",
         clarabel.objective
     );
-    let distance = scaled_distance(&point(&solver), &clarabel.x);
+    let distance = scaled_distance(&reference_point(&solver), &clarabel.x);
     assert!(distance <= 1e-4, "max |x - x*| = {distance:e}");
 }

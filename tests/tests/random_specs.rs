@@ -44,7 +44,10 @@ use fastmpc_codegen::{Params, Problem, StructuredQp};
 use fastmpc_tests::random_spec::{
     Family, RandomSpec, SpecOptions, comparable_instance, random_spec_with,
 };
-use fastmpc_tests::{clarabel_solve, random_params, seeded};
+use fastmpc_tests::{
+    MachinePoint, clarabel_solve, random_params, reference_point, scaled_distance, seeded,
+    terminal_error,
+};
 
 /// Extra passes of 200 iterations at the last kappa of a round that ran out.
 const EXTRA_PASSES: usize = 4;
@@ -379,36 +382,6 @@ fn accepted_random_specs_are_emitted_in_rust_and_c() {
 
 // ---- 1. the reference against Clarabel --------------------------------------
 
-/// Largest `|x_i(T) - value|` over the terminal rows.
-fn terminal_error(problem: &Problem, solver: &ReferenceSolver) -> f64 {
-    let states = solver.states();
-    let Some(xt) = states.last() else { return 0.0 };
-    problem
-        .terminal
-        .iter()
-        .map(|t| (xt[t.state] - t.value).abs())
-        .fold(0.0, f64::max)
-}
-
-/// `max |x - y|` over the larger of 1 and the reference's magnitude.
-fn scaled_distance(x: &[f64], reference: &[f64]) -> f64 {
-    let range = reference.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    x.iter()
-        .zip(reference)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max)
-        / range
-}
-
-fn point(solver: &ReferenceSolver) -> Vec<f64> {
-    solver
-        .z()
-        .iter()
-        .chain(solver.slacks().iter())
-        .copied()
-        .collect()
-}
-
 /// Why a continuation round did not end where it says it settled: the
 /// reference found no direction ([`Known::RuntimePivot`]), or the round
 /// stalled with the residual norm far above its goal.
@@ -560,7 +533,7 @@ fn compare_with_clarabel(
             ));
         }
     }
-    let distance = scaled_distance(&point(&solver), &clarabel.x);
+    let distance = scaled_distance(&reference_point(&solver), &clarabel.x);
     if distance > 1e-4 {
         found.push((
             format!("at kappa {KAPPA_FINAL:e}: max |x - x*| = {distance:e} (scaled)"),
@@ -606,34 +579,6 @@ fn reference_matches_clarabel_on_random_specs() {
 }
 
 // ---- 2. the interpreter against the reference, bit for bit ------------------
-
-/// z, slacks, nu and the status of an interpreted solver, in the reference's order.
-struct Interpreted {
-    z: Vec<f64>,
-    s: Vec<f64>,
-    nu: Vec<f64>,
-}
-
-fn read_machine(m: &interp::Machine, program: &Program, problem: &Problem) -> Interpreted {
-    let l = &program.layout;
-    let (x, du, nu) = (&m.arrays[l.x.0], &m.arrays[l.du.0], &m.arrays[l.nu.0]);
-    let mut z = Vec::new();
-    for k in 0..problem.horizon {
-        z.extend_from_slice(&du[k]);
-        z.extend_from_slice(&x[k + 1]);
-    }
-    let s = match l.slack {
-        Some(slack) => (0..=problem.horizon)
-            .flat_map(|k| m.arrays[slack.0][k][..l.soft_rows[k]].to_vec())
-            .collect(),
-        None => Vec::new(),
-    };
-    let mut nus: Vec<f64> = nu.iter().flatten().copied().collect();
-    if let Some(f) = l.nu_terminal {
-        nus.extend_from_slice(&m.arrays[f.0][0]);
-    }
-    Interpreted { z, s, nu: nus }
-}
 
 /// Bit for bit (NaN equals NaN: both computed the same non-number).
 fn same_bits(a: &[f64], b: &[f64]) -> Option<String> {
@@ -708,7 +653,7 @@ fn interpreted_against_reference(
                 }
                 machine.run(program, program.layout.iterate, &pv, 0);
             }
-            let got = read_machine(&machine, program, problem);
+            let got = MachinePoint::read(&machine, program, problem);
             for (what, a, b) in [
                 ("z", &got.z, reference.z()),
                 ("slacks", &got.s, reference.slacks()),

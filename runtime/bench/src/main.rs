@@ -141,6 +141,7 @@ fn run(args: &BenchArgs) -> Result<(), String> {
         );
         print!("{}", report::text(&rows, &notes));
         print!("\n{}", factorizations::text(&factored));
+        print!("\n{}", report::precision_text(&rows));
     }
     if !loops.is_empty() {
         println!(

@@ -120,6 +120,52 @@ pub fn json(rows: &[Row], factorizations: &[FactorizationRow], closed_loop: &[Lo
     serde_json::to_string_pretty(&json).expect("rows serialise")
 }
 
+/// Single precision against double on the shipped specs: the median step
+/// of the f64 and f32 solvers (generated Rust and C at -O2) from the timing
+/// table's rows of the same run, and f32's time over f64's.
+pub fn precision_text(rows: &[Row]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "single precision against double (the shipped specs, median us per step from the rows above):"
+    );
+    let _ = writeln!(
+        out,
+        "{:<15} {:>3}  {:>9} {:>9} {:>9}   {:>9} {:>9} {:>9}",
+        "problem", "T", "rust f64", "rust f32", "f32/f64", "c-O2 f64", "c-O2 f32", "f32/f64"
+    );
+    for problem in ProblemId::SHIPPED {
+        let pairs = [
+            (SolverId::GeneratedRust, SolverId::F32Rust),
+            (SolverId::GeneratedC(2), SolverId::F32C),
+        ];
+        let cells: Vec<String> = pairs
+            .iter()
+            .map(|&(double, single)| {
+                let (d, s) = (find(rows, problem, double), find(rows, problem, single));
+                let us = |r: Option<&Row>| r.map_or("-".into(), |r| micros(r.median_us));
+                let ratio = match (d, s) {
+                    (Some(d), Some(s)) => number(s.median_us / d.median_us, 2),
+                    _ => "-".into(),
+                };
+                format!("{:>9} {:>9} {:>9}", us(d), us(s), ratio)
+            })
+            .collect();
+        if find(rows, problem, SolverId::F32Rust).is_none() {
+            continue;
+        }
+        let _ = writeln!(
+            out,
+            "{:<15} {:>3}  {}   {}",
+            problem.model(),
+            problem.horizon(),
+            cells[0],
+            cells[1]
+        );
+    }
+    out
+}
+
 /// A violation cell: `-` for a kind of bound the model does not have.
 fn optional_violation(x: Option<f64>) -> String {
     x.map_or("-".into(), violation)
@@ -130,7 +176,7 @@ pub fn closed_loop_text(rows: &[LoopRow], notes: &[String]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{:<15} {:>3}  {:<16} {:>11} {:>7} {:>11} {:>11} {:>10}",
+        "{:<15} {:>3}  {:<18} {:>11} {:>7} {:>11} {:>11} {:>10}",
         "problem", "T", "solver", "cost/exact", "soft %", "hard u viol", "hard x viol", "median us"
     );
     let mut last = None;
@@ -141,7 +187,7 @@ pub fn closed_loop_text(rows: &[LoopRow], notes: &[String]) -> String {
         last = Some(r.id);
         let _ = writeln!(
             out,
-            "{:<15} {:>3}  {:<16} {:>11} {:>7} {:>11} {:>11} {:>10}",
+            "{:<15} {:>3}  {:<18} {:>11} {:>7} {:>11} {:>11} {:>10}",
             r.problem,
             r.horizon,
             r.solver,

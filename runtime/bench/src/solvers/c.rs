@@ -208,8 +208,8 @@ macro_rules! c_api {
                 fn z(workspace: &[R]) -> Vec<f64> {
                     assert_eq!(workspace.len(), Self::WORKSPACE_REALS);
                     let (t, nx, nu) = (Self::HORIZON, Self::NX, Self::NU);
-                    let mut du: Vec<R> = vec![Default::default(); t * nu];
-                    let mut x: Vec<R> = vec![Default::default(); t * nx];
+                    let mut du: Vec<R> = vec![Real::ZERO; t * nu];
+                    let mut x: Vec<R> = vec![Real::ZERO; t * nx];
                     // SAFETY: du holds [T][NU] and x [T][NX] reals, as the
                     // accessors write.
                     unsafe {
@@ -415,7 +415,7 @@ pub struct CBench<A: CApi> {
 
 impl<A: CApi> Default for CBench<A> {
     fn default() -> Self {
-        let mut workspace = vec![A::Real::default(); A::WORKSPACE_REALS];
+        let mut workspace = vec![A::Real::ZERO; A::WORKSPACE_REALS];
         A::init(&mut workspace);
         CBench {
             workspace,

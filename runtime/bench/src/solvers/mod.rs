@@ -193,31 +193,10 @@ pub fn make(id: SolverId, problem: ProblemId) -> Result<Box<dyn StepSolver>, Str
 }
 
 /// The floating-point type of a generated solver (f64, or f32 for the
-/// single-precision rows): what the bench converts its f64 instances to and
-/// the solutions back from.
-pub trait Real: Copy + Default + 'static {
-    fn from_f64(x: f64) -> Self;
-    fn to_f64(self) -> f64;
-}
-
-impl Real for f64 {
-    fn from_f64(x: f64) -> f64 {
-        x
-    }
-    fn to_f64(self) -> f64 {
-        self
-    }
-}
-
-impl Real for f32 {
-    /// Rounded once, as a caller of an f32 solver passes its parameters.
-    fn from_f64(x: f64) -> f32 {
-        x as f32
-    }
-    fn to_f64(self) -> f64 {
-        f64::from(self)
-    }
-}
+/// single-precision rows): what the bench rounds its f64 instances to
+/// (once) and widens the solutions back from (exactly). The interpreter's
+/// trait, which has just that.
+pub use fastmpc_codegen::describe::interp::Float as Real;
 
 #[cfg(feature = "osqp")]
 fn osqp_solver() -> Result<Box<dyn StepSolver>, String> {

@@ -136,7 +136,9 @@ fn double(input: &mut Input) -> Result<f64> {
 }
 
 /// A generated solver's reals and the protocol's doubles (as tests/c/harness.c
-/// with -DREAL: an input rounded once, an output widened exactly).
+/// with -DREAL: an input rounded once, an output widened exactly). Its own
+/// trait: this no_std firmware does not link fastmpc-codegen, whose
+/// `interp::Float` the host's side of the protocol uses.
 trait Real: Copy + 'static {
     fn from_f64(x: f64) -> Self;
     fn to_f64(self) -> f64;
