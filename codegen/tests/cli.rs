@@ -527,9 +527,10 @@ fn every_command_refuses_a_bad_spec_with_the_same_message() {
 }
 
 /// `inspect` reports both factorisations of the Newton step, and the one
-/// `auto` chose is the one with fewer flops per iteration among those that
-/// apply; with a state that has no weight and no row, Schur does not apply
-/// (it says why) and `auto` takes Riccati.
+/// `auto` chose is Riccati where it runs on dense kernels (the masses), else
+/// the one with fewer flops per iteration among those that apply; with a
+/// state that has no weight and no row, Schur does not apply (it says why)
+/// and `auto` takes Riccati.
 #[test]
 fn inspect_reports_both_factorizations_and_autos_choice() {
     fn flops(info: &Value, f: &str) -> Option<u64> {
@@ -539,8 +540,18 @@ fn inspect_reports_both_factorizations_and_autos_choice() {
         let info = json(&["inspect", &model(name)]);
         let (schur, riccati) = (flops(&info, "schur"), flops(&info, "riccati"));
         let (schur, riccati) = (schur.expect(name), riccati.expect(name));
-        let cheaper = if riccati < schur { "riccati" } else { "schur" };
-        assert_eq!(info["settings"]["factorization"], cheaper, "{name}");
+        let kernels = info["factorizations"]["riccati"]["dense_kernels"] == true;
+        assert_eq!(
+            kernels,
+            name == "masses",
+            "{name}: only the masses' A is dense"
+        );
+        let chosen = if kernels || riccati < schur {
+            "riccati"
+        } else {
+            "schur"
+        };
+        assert_eq!(info["settings"]["factorization"], chosen, "{name}");
     }
     let axis = std::fs::read_to_string(model("ardrone_axis")).unwrap();
     let semi_definite = axis.replace("q = [1.0, 0.2, 0.01, 0.05]", "q = [1.0, 0.2, 0.0, 0.05]");

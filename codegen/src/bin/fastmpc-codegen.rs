@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 
-use fastmpc_codegen::describe::{Kernels, Options, describe_with};
+use fastmpc_codegen::describe::{Kernels, Options, describe_with, riccati_on_kernels};
 use fastmpc_codegen::emit::c;
 use fastmpc_codegen::instance::export::export_qp;
 use fastmpc_codegen::instance::params_file::{bound_name, default_params, load_params};
@@ -291,13 +291,17 @@ fn read_params(problem: &Problem, file: Option<&Path>) -> Result<Params, String>
 }
 
 /// Both factorisations of the Newton step for `problem`: flops of one
-/// iteration, or why the factorisation does not apply; `settings.factorization`
-/// is the one the generated solver uses (auto resolved).
+/// iteration, or why the factorisation does not apply, and whether it runs
+/// on dense loop kernels; `settings.factorization` is the one the generated
+/// solver uses (auto resolved: Riccati where it runs on kernels, else the
+/// one with fewer flops).
 fn factorizations(problem: &Problem) -> Value {
     let one = |f: Factorization| match describe_with(problem, Options::default(), f) {
         Ok(program) => json!({
             "flops_per_iteration": program.flops(program.layout.iterate),
             "workspace_bytes": program.workspace_bytes(),
+            "dense_kernels": f == Factorization::Riccati
+                && riccati_on_kernels(problem, Kernels::Auto),
         }),
         Err(e) => json!({ "refused": e.to_string() }),
     };

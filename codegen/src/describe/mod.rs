@@ -15,6 +15,6 @@ pub mod validate;
 pub use ir::Program;
 pub use solver::{
     DescribeError, Kernels, MAX_PASSES, MIN_KERNEL_WORK, MIN_RICCATI_KERNEL_WORK, Options,
-    Singular, describe, describe_with,
+    Singular, describe, describe_with, riccati_on_kernels,
 };
 pub use validate::Invalid;

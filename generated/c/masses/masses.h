@@ -22,7 +22,7 @@
  * it (shifted by one stage). Equation numbers are Greatwood and Richards'
  * (AIAA GNC 2013), as in fastmpc's README ("The problem spec").
  *
- * The Newton system is solved through the Schur complement Y = C Phi^-1 C' (Wang and Boyd), Phi_k and Y factored as L D L'.
+ * The Newton system is solved by a Riccati recursion over the stages, R + B' P B factored as L D L'.
  */
 #ifndef MASSES_H
 #define MASSES_H
@@ -52,11 +52,11 @@ extern "C" {
 /* Largest ||r_p|| of a returned point whose status is OK (else PRIMAL_RESIDUAL). */
 #define MASSES_PRIMAL_TOLERANCE 1e-6
 /* Floating-point operations of one Newton iteration (one line-search trial). */
-#define MASSES_FLOPS_PER_ITERATION 261796UL
+#define MASSES_FLOPS_PER_ITERATION 304483UL
 /* Floating-point operations of one solve with ITERATIONS iterations. */
-#define MASSES_FLOPS_PER_SOLVE 1347954UL
+#define MASSES_FLOPS_PER_SOLVE 1561389UL
 /* Size of the workspace struct in bytes (doubles only, no padding). */
-#define MASSES_WORKSPACE_BYTES 182520UL
+#define MASSES_WORKSPACE_BYTES 113208UL
 /* Run-time box bounds in the params. */
 #define MASSES_N_BOUNDS 0
 /* Doubles in the params, in the order of the params_from_values function. */
@@ -120,26 +120,46 @@ typedef struct {
     double dual_linear[31][15];
     /* 2H dz + C'dnu (its change along the step). */
     double ddual_linear[31][15];
-    /* reduced dual residual rt_d (soft slacks eliminated). */
-    double dual_reduced[31][15];
-    /* 1 / D of Phi_k = L D L'. */
-    double phi_inv_d[31][15];
     /* r_p of the dynamics rows, one block per step. */
     double primal_residual[30][12];
-    /* E_k Phi_k^-1 E_k' (packed lower). */
-    double y_ee[31][78];
-    /* D_k Phi_k^-1 E_k' = Y(k-1, k). */
-    double y_de[31][144];
-    /* E_k Phi_k^-1 rt_d. */
-    double e_v[31][12];
-    /* unit lower factor of each diagonal block of Y, packed strict lower. */
-    double y_l[30][66];
-    /* 1 / D of each diagonal block of Y. */
-    double y_inv_d[30][12];
-    /* G_j' = L_(j-1)^-1 Y(j-1, j): the off-diagonal blocks of the factor. */
-    double y_g[30][144];
-    /* D^-1 L^-1 beta, block by block. */
-    double y_hat[30][12];
+    /* P_k of the Riccati recursion, k = 1..=T (nx x nx, both triangles, for the kernels). */
+    double ric_p[31][144];
+    /* p_k of the Riccati recursion, k = 1..=T. */
+    double ric_pv[31][12];
+    /* feedback gains K_k = -Re_k^-1 (St_k + B' P_(k+1) A), k = 1..T (nu x nx, row-major). */
+    double ric_k[31][36];
+    /* feed-forward kk_k = -Re_k^-1 (rt_k + B' (P_(k+1) c_k + p_(k+1))). */
+    double ric_kk[31][3];
+    /* c_k = -r_p,k. */
+    double kern_c[1][12];
+    /* g = P_(k+1) c_k + p_(k+1). */
+    double kern_g[1][12];
+    /* P_(k+1) B (nx x nu, row-major). */
+    double kern_pb[1][36];
+    /* P_(k+1) A (nx x nx, row-major). */
+    double kern_pa[1][144];
+    /* H = St + B' (P_(k+1) A), then Y = L^-1 H (nu x nx). */
+    double kern_y[1][36];
+    /* D^-1 Y (nu x nx). */
+    double kern_wy[1][36];
+    /* unit lower L of Re = L D L' (nu x nu). */
+    double kern_l[1][9];
+    /* 1 / D of Re = L D L'. */
+    double kern_inv_d[1][3];
+    /* D^-1 L^-1 h. */
+    double kern_dyh[1][3];
+    /* Y' D^-1 Y, lower (nx x nx). */
+    double kern_gram[1][144];
+    /* Y' D^-1 L^-1 h. */
+    double kern_ydy[1][12];
+    /* A' g. */
+    double kern_ag[1][12];
+    /* A dx(k). */
+    double kern_ax[1][12];
+    /* B du(k). */
+    double kern_bu[1][12];
+    /* P_(k+1) dx(k+1). */
+    double kern_pn[1][12];
     /* 1 when the workspace holds a solution to warm-start from. */
     double warm;
     /* shrinks the decrease phase may still make. */

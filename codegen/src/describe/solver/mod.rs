@@ -80,11 +80,16 @@ pub enum Kernels {
 pub const MIN_KERNEL_WORK: usize = 512;
 
 /// The multiplications of `P A` (n^3) from which the Riccati recursion runs
-/// on loop kernels under [`Kernels::Auto`]. Measured (README, "Budgets"):
-/// the masses at n = 8 solve 1.7 times slower on kernels than unrolled, at
-/// n = 12 (1728) 6 % slower, at n = 16 (4096) see the README; from n = 24 the
-/// unrolled solver no longer compiles within the budgets.
-pub const MIN_RICCATI_KERNEL_WORK: usize = 4096;
+/// on loop kernels under [`Kernels::Auto`]: n >= 12. Measured (README,
+/// "Budgets"): with the register-blocked kernels the masses at n = 12
+/// (N = 6) solve 1.8 to 2.9 times faster on kernels than as the unrolled
+/// Schur complement on the host (C and Rust), and 23 % fewer instructions
+/// on the Cortex-M4F in f32, in a quarter of the code, although the dense
+/// products skip no structural zero (16 % more flops); at n = 8 unrolled
+/// code is still faster (1.7 times, before the register blocking). The
+/// quadrotor (n = 12) stays unrolled: its A is sparse (18 % non-zero,
+/// below `MIN_DENSITY`, 50 %).
+pub const MIN_RICCATI_KERNEL_WORK: usize = 1728;
 
 /// Fraction of structurally non-zero entries from which a constant operand
 /// (A, B) counts as dense.
@@ -98,6 +103,14 @@ pub(crate) const CONST_B: ConstId = ConstId(1);
 /// pass can only grow the set of written elements, and the shipped models
 /// settle in 3 to 5, so this is a bug guard, not a limit a spec can reach.
 pub const MAX_PASSES: usize = 64;
+
+/// Whether the Riccati recursion of `problem` runs on dense loop kernels
+/// with `kernels` (dense A, `P A` of at least [`MIN_RICCATI_KERNEL_WORK`]
+/// multiplications under [`Kernels::Auto`]); where it does, `auto` takes
+/// Riccati without counting flops.
+pub fn riccati_on_kernels(problem: &Problem, kernels: Kernels) -> bool {
+    dense::riccati_is_dense(problem, kernels)
+}
 
 /// Describe the solver for `problem` with the factorisation its settings
 /// name; `auto` takes the one whose Newton iteration costs fewer flops
