@@ -82,7 +82,7 @@ pub const MIN_KERNEL_WORK: usize = 512;
 /// The multiplications of `P A` (n^3) from which the Riccati recursion runs
 /// on loop kernels under [`Kernels::Auto`]: n >= 12. Measured (README,
 /// "Budgets"): with the register-blocked kernels the masses at n = 12
-/// (N = 6) solve 1.8 to 2.9 times faster on kernels than as the unrolled
+/// (N = 6) solve 1.8 to 3.9 times faster on kernels than as the unrolled
 /// Schur complement on the host (C and Rust), and 23 % fewer instructions
 /// on the Cortex-M4F in f32, in a quarter of the code, although the dense
 /// products skip no structural zero (16 % more flops); at n = 8 unrolled
