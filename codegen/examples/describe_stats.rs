@@ -63,7 +63,7 @@ fn main() {
         .iter()
         .flat_map(|m| factorizations.iter().map(move |f| (m, *f)))
     {
-        let mut p = fastmpc_codegen::load(format!("generated/models/{model}.toml")).unwrap();
+        let mut p = fastmpc_codegen::spec::load(format!("generated/models/{model}.toml")).unwrap();
         p.settings.factorization = fact;
         let f = format!("{model} ({})", fact.name());
         let t0 = std::time::Instant::now();

@@ -109,7 +109,7 @@ fn main() {
     println!("|---|---|---|---:|---:|---:|");
     for model in ["ardrone_axis", "crazyflie"] {
         let spec = root.join(format!("generated/models/{model}.toml"));
-        let folded = fastmpc_codegen::load(&spec).unwrap_or_else(|e| panic!("{e}"));
+        let folded = fastmpc_codegen::spec::load(&spec).unwrap_or_else(|e| panic!("{e}"));
         for (what, problem) in [
             ("folded", folded.clone()),
             ("run time, per solve", with_runtime_model(&folded, false)),

@@ -2,6 +2,8 @@
 //!
 //! The modules, by what they are:
 //!
+//! - [`algorithm`]: the method's constants and rules (margins, the pivot
+//!   rule, the status codes) and the enums a generated solver exposes;
 //! - [`spec`]: the spec file and its validation into a [`Problem`];
 //! - [`describe`]: the one description of the solve (a [`describe::Program`])
 //!   that every emitter prints and its interpreter runs;
@@ -15,6 +17,7 @@
 //!   generated one must match;
 //! - [`error`]: the error kinds.
 
+pub mod algorithm;
 pub mod builder;
 pub mod describe;
 pub mod emit;
@@ -24,10 +27,13 @@ pub mod pipeline;
 pub mod reference;
 pub mod spec;
 
+pub use algorithm::{Factorization, Precision, StatusCode};
 pub use builder::Builder;
+pub use describe::{Kernels, Options};
 pub use error::{Error, ParamsError, SingularError, SpecError};
 pub use instance::{Params, PolytopeStage, StructuredQp};
-pub use spec::{Problem, Settings, load, parse};
+pub use pipeline::{Accepted, load, load_problem, parse, parse_problem};
+pub use spec::{Problem, Settings};
 
 /// What the unit tests share.
 #[cfg(test)]
@@ -36,7 +42,7 @@ pub(crate) mod test_models {
 
     /// A model shipped in `generated/models/`; panics when it does not load.
     pub fn model(name: &str) -> Problem {
-        crate::load(format!(
+        crate::spec::load(format!(
             "{}/../generated/models/{name}.toml",
             env!("CARGO_MANIFEST_DIR")
         ))

@@ -98,7 +98,7 @@ impl RandomSpec {
 
     /// Parse and validate the spec.
     pub fn parse(&self) -> Result<Problem, fastmpc_codegen::SpecError> {
-        fastmpc_codegen::parse(&self.text, &self.file_name())
+        fastmpc_codegen::spec::parse(&self.text, &self.file_name())
     }
 }
 

@@ -151,7 +151,7 @@ fn random_specs_interpreted_match_the_reference() {
     let mut checked = 0;
     for case in 0..120 {
         let text = random_spec(&mut rng, case);
-        let problem = fastmpc_codegen::parse(&text, "fuzz.toml")
+        let problem = fastmpc_codegen::spec::parse(&text, "fuzz.toml")
             .unwrap_or_else(|e| panic!("case {case}: {e}\n{text}"));
         let program = describe::describe(&problem, Options::default())
             .unwrap_or_else(|e| panic!("case {case}: {e}\n{text}"));

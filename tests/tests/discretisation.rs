@@ -4,7 +4,8 @@
 //! (a Taylor series with scaling and squaring written here) that is also
 //! symplectic, as the exact flow of an undamped spring system must be.
 
-use fastmpc_codegen::{Problem, load, parse};
+use fastmpc_codegen::Problem;
+use fastmpc_codegen::spec::{load, parse};
 use nalgebra::DMatrix;
 
 fn shipped(model: &str) -> Problem {

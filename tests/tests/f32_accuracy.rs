@@ -398,7 +398,7 @@ fn with_horizon(name: &str, horizon: usize) -> Problem {
     let (before, after) = text.split_once("\nhorizon = ").expect("a horizon line");
     let rest = after.split_once('\n').map_or("", |(_, r)| r);
     let text = format!("{before}\nhorizon = {horizon}\n{rest}");
-    fastmpc_codegen::parse(&text, &format!("{name}.toml")).unwrap_or_else(|e| panic!("{e}"))
+    fastmpc_codegen::spec::parse(&text, &format!("{name}.toml")).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// How the f32 error changes with the iteration count (at the spec's

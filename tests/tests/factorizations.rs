@@ -185,7 +185,8 @@ fn riccati_step_equals_the_schur_step_and_the_dense_kkt_solve() {
 /// step (capped), and the description reports the failed factorisation.
 #[test]
 fn a_zero_pivot_gives_no_direction_in_both() {
-    let problem = fastmpc_codegen::parse(ZERO_PIVOT_SPEC, "pivot.toml").expect("the spec is valid");
+    let problem =
+        fastmpc_codegen::spec::parse(ZERO_PIVOT_SPEC, "pivot.toml").expect("the spec is valid");
     let program = describe::describe(&problem, Options::default()).expect("describes");
     let params = zero_pivot_params(&problem);
     let qp = StructuredQp::new(&problem, &params);

@@ -5,7 +5,7 @@
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
-use fastmpc_codegen::parse;
+use fastmpc_codegen::spec::parse;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

@@ -23,7 +23,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{FRACTION_TO_BOUNDARY, ReferenceSolver};
+use super::ReferenceSolver;
+use crate::algorithm::FRACTION_TO_BOUNDARY;
 use crate::instance::params::StructuredQp;
 use crate::spec::problem::Factorization;
 

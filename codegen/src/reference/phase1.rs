@@ -20,13 +20,8 @@
 
 use crate::instance::params::StructuredQp;
 
-use super::{PULL_INSIDE, ReferenceSolver, max_as_emitted};
-
-/// Sweeps of projections onto the hard rows that are not boxes.
-pub const PHASE1_SWEEPS: usize = 4;
-/// Floor of `||a||^2` in a projection: a row whose coefficients are all
-/// zero at run time moves nothing (`c * 0`) instead of dividing by zero.
-pub const PHASE1_MIN_NORM2: f64 = 1e-30;
+use super::{ReferenceSolver, max_as_emitted};
+use crate::algorithm::{PHASE1_MIN_NORM2, PHASE1_SWEEPS, PULL_INSIDE};
 
 impl ReferenceSolver {
     /// The projections of one sweep and the boxes clipped again, for every

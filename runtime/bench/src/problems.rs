@@ -264,7 +264,7 @@ impl ProblemId {
     /// The validated problem (the one its generated modules were built from).
     pub fn load(self) -> Result<Problem, String> {
         let (text, file) = self.spec();
-        let problem = fastmpc_codegen::parse(text, file).map_err(|e| e.to_string())?;
+        let problem = fastmpc_codegen::spec::parse(text, file).map_err(|e| e.to_string())?;
         if problem.horizon != self.horizon() {
             return Err(format!(
                 "{file}: field `horizon`: expected {} for the bench problem {}, found {}",

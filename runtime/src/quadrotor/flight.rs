@@ -159,7 +159,7 @@ pub fn solver_pattern(problem: &Problem) -> Pattern {
 
 /// The shipped LTV spec's problem.
 pub fn ltv_problem() -> Problem {
-    fastmpc_codegen::parse(LTV_SPEC, LTV_SPEC_NAME).expect("the shipped LTV spec is valid")
+    fastmpc_codegen::spec::parse(LTV_SPEC, LTV_SPEC_NAME).expect("the shipped LTV spec is valid")
 }
 
 /// Fly `scenario` with the controller model `kind` and the spec's Newton

@@ -24,11 +24,12 @@ pub const PLANAR_SPEC_NAME: &str = "generated/models/ardrone_planar.toml";
 
 /// The problems of the shipped specs.
 pub fn axis_problem() -> Problem {
-    fastmpc_codegen::parse(AXIS_SPEC, AXIS_SPEC_NAME).expect("the shipped axis spec is valid")
+    fastmpc_codegen::spec::parse(AXIS_SPEC, AXIS_SPEC_NAME).expect("the shipped axis spec is valid")
 }
 
 pub fn planar_problem() -> Problem {
-    fastmpc_codegen::parse(PLANAR_SPEC, PLANAR_SPEC_NAME).expect("the shipped planar spec is valid")
+    fastmpc_codegen::spec::parse(PLANAR_SPEC, PLANAR_SPEC_NAME)
+        .expect("the shipped planar spec is valid")
 }
 
 /// The fixed upper bound on the velocity `v` (or `v_x`) in a problem, if any.

@@ -6,9 +6,9 @@
 // Index loops here read as the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
+use crate::algorithm::FRACTION_TO_BOUNDARY;
 use crate::describe::ir::*;
 use crate::describe::trace::{CondKind, Knowledge, Sym, Tracer};
-use crate::reference::FRACTION_TO_BOUNDARY;
 
 use super::Desc;
 use super::residual::ResidualAt;

@@ -3,8 +3,8 @@
 //! hard rows that are not boxes, each sweep followed by the boxes' clip
 //! (`pull_inside`). A row the point holds strictly is not touched.
 
+use crate::algorithm::{PHASE1_MIN_NORM2, PHASE1_SWEEPS, PULL_INSIDE};
 use crate::describe::trace::{CondKind, Stage, Sym, Tracer};
-use crate::reference::{PHASE1_MIN_NORM2, PHASE1_SWEEPS, PULL_INSIDE};
 use crate::spec::problem::Value;
 
 use super::{Desc, Row};

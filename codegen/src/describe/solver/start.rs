@@ -7,10 +7,10 @@
 // Index loops here read as the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
+use crate::algorithm::{PULL_INSIDE, SLACK_MARGIN};
 use crate::describe::ir::*;
 use crate::describe::linalg::{self};
 use crate::describe::trace::{CondKind, Knowledge, Stage, Sym, Tracer};
-use crate::reference::{PULL_INSIDE, SLACK_MARGIN};
 use crate::spec::problem::Value;
 
 use super::residual::ResidualAt;

@@ -9,7 +9,7 @@
 //! so that no input makes lowering (or a generator after it) loop or
 //! allocate without bound.
 //!
-//! One module a section, in the order [`Source::lower`] reads them.
+//! One module a section, in the order `Source::lower` reads them.
 
 mod boxes;
 mod cost;

@@ -12,12 +12,8 @@ use crate::describe::linalg::{self, SymMat, packed, packed_strict};
 use crate::describe::trace::{Stage, Sym};
 
 use super::super::{Desc, Singular, SingularCause, store_packed};
+use crate::algorithm::PIVOT_CANCELLATION;
 use crate::spec::problem::ModelMatrix;
-
-/// How far below its diagonal entry a pivot of Phi's constant block may
-/// fall before it counts as zero: far above the 1e-16 relative rounding
-/// that leaves an exactly singular block, far below a weight drawn by hand.
-const PIVOT_CANCELLATION: f64 = 1e-10;
 
 /// The block of Phi on the variables with no row (their diagonal entry is
 /// a constant: weights only) is constant, and Phi is singular when it is
