@@ -27,6 +27,8 @@ pub struct Builder {
 }
 
 impl Builder {
+    /// A builder with no specs, writing into `$OUT_DIR`, with the default
+    /// description options (the spec's precision, kernels where they pay).
     pub fn new() -> Builder {
         Builder::default()
     }
