@@ -6,7 +6,8 @@
 //! every shipped model and must answer what the host's build answers, bit for
 //! bit; and it counts the instructions per solve of a closed loop with
 //! `-icount shift=0` and the SysTick (calibrated on a loop of known length),
-//! printed as a table (docs/measurements.md names the command). The same for the solvers in
+//! printed as a table and written as JSON to `target/measurements/m4f-<c|rust>-<f64|f32>.json`
+//! (`fastmpc-measure m4f` renders them into docs/measurements.md). The same for the solvers in
 //! f32 (the C with the harness's -DREAL=float, the Rust firmware's
 //! `<name>_f32` models), whose estimate at 168 MHz adds the 13 extra cycles
 //! of each VDIV.F32 and VSQRT.F32 (14 each; the interpreter counts them on
@@ -325,6 +326,7 @@ fn c_on_cortex_m4f(precision: Precision) {
         &format!("m4f-c-{}", precision.name()),
     );
     print_table_head(precision);
+    let mut rows = Vec::new();
     for name in CROSS_MODELS {
         let problem = load_model(name);
         let folder = emit_model_as(name, &dir, precision, name);
@@ -343,8 +345,15 @@ fn c_on_cortex_m4f(precision: Precision) {
         let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
         let text = stdin_text(&problem, &steps);
         let expected = parse_answers(&run(&host, None, &text).unwrap_or_else(|e| panic!("{e}")));
-        check_and_count(Firmware::C(&elf, precision), &dir, name, &text, &expected);
+        rows.push(check_and_count(
+            Firmware::C(&elf, precision),
+            &dir,
+            name,
+            &text,
+            &expected,
+        ));
     }
+    write_counts("c", precision, "arm-none-eabi-gcc -O2", rows);
 }
 
 #[test]
@@ -368,7 +377,13 @@ fn print_table_head(precision: Precision) {
 /// `firmware` answers the commands `text` as `expected` (the host's build)
 /// does, bit for bit; then its instructions per solve are counted and
 /// printed as a row of the table.
-fn check_and_count(firmware: Firmware, dir: &Path, name: &str, text: &str, expected: &[Answer]) {
+fn check_and_count(
+    firmware: Firmware,
+    dir: &Path,
+    name: &str,
+    text: &str,
+    expected: &[Answer],
+) -> serde_json::Value {
     let file = input_file(dir, &format!("{name}-session.txt"), text);
     let got = parse_answers(
         &firmware
@@ -385,13 +400,37 @@ fn check_and_count(firmware: Firmware, dir: &Path, name: &str, text: &str, expec
         Precision::F64 => 0.0,
         Precision::F32 => FPU_DIVIDE_EXTRA_CYCLES * count.divisions_and_roots,
     };
+    let estimate_ms = (count.mean + extra) / 168e3;
     println!(
-        "| `{name}` | {:.0}, {} | {:.0} | {:.2} ms |",
-        count.mean,
-        count.max,
-        count.divisions_and_roots,
-        (count.mean + extra) / 168e3
+        "| `{name}` | {:.0}, {} | {:.0} | {estimate_ms:.2} ms |",
+        count.mean, count.max, count.divisions_and_roots,
     );
+    serde_json::json!({
+        "solver": name,
+        "mean_instructions": count.mean,
+        "max_instructions": count.max,
+        "divisions_and_roots": count.divisions_and_roots,
+        "estimate_ms_at_168_mhz": estimate_ms,
+    })
+}
+
+/// Writes one test's rows as `target/measurements/m4f-<language>-<precision>.json`
+/// (each test its own file, so tests running side by side do not share one).
+fn write_counts(language: &str, precision: Precision, options: &str, rows: Vec<serde_json::Value>) {
+    let dir = target_dir(env!("CARGO_TARGET_TMPDIR")).join("measurements");
+    std::fs::create_dir_all(&dir).expect("create target/measurements");
+    let file = dir.join(format!("m4f-{language}-{}.json", precision.name()));
+    let json = serde_json::json!({
+        "language": language,
+        "precision": precision.name(),
+        "options": options,
+        "machine": "qemu-system-arm -M mps2-an386 -icount shift=0",
+        "counted_steps": COUNTED_STEPS,
+        "fpu_divide_extra_cycles": FPU_DIVIDE_EXTRA_CYCLES,
+        "rows": rows,
+    });
+    let text = serde_json::to_string_pretty(&json).expect("JSON");
+    std::fs::write(&file, text).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
 }
 
 const RUST_TARGET: &str = "thumbv7em-none-eabihf";
@@ -442,18 +481,25 @@ fn rust_on_cortex_m4f(precision: Precision) {
     let elf = build_rust_firmware();
     let firmware = Firmware::Rust(&elf, precision);
     print_table_head(precision);
+    let mut rows = Vec::new();
     for name in CROSS_MODELS {
         let problem = load_model(name);
         let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
         let expected = rust_answers_in(&problem, &steps, precision);
-        check_and_count(
+        rows.push(check_and_count(
             firmware,
             &dir,
             name,
             &stdin_text(&problem, &steps),
             &expected,
-        );
+        ));
     }
+    write_counts(
+        "rust",
+        precision,
+        "cargo build --release (opt-level 3)",
+        rows,
+    );
 }
 
 #[test]

@@ -43,7 +43,9 @@ struct Args {
     /// Render the sweeps table from existing `sweep.json` files (written by
     /// `sweep --out` or `sweep merge --out`) instead of flying: the commands
     /// in the header are rebuilt from each file's campaign (seed, fields,
-    /// density, disturbance, planners, convexifiers).
+    /// density, disturbance, planners, convexifiers). With `m4f`: the
+    /// `m4f-*.json` files a run of the Cortex-M4F test wrote (`.ci/run`'s,
+    /// say) instead of running it.
     #[arg(long, num_args = 1.., value_name = "FILE", requires = "measured")]
     from_json: Vec<PathBuf>,
     /// With `--from-json`: when, at which commit and on what machine those
@@ -63,6 +65,8 @@ enum Source {
     Sweeps,
     /// `fastmpc-bench --json`: the timing, Schur-against-Riccati and closed-loop tables.
     Bench,
+    /// The Cortex-M4F test under qemu: instructions per solve, C and Rust, f64 and f32 (minutes).
+    M4f,
 }
 
 fn main() -> ExitCode {
@@ -80,12 +84,16 @@ fn run(mut args: Args) -> Result<(), String> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     std::env::set_current_dir(&root).map_err(|e| format!("{}: {e}", root.display()))?;
     if !args.from_json.is_empty() {
-        if args.sources.iter().any(|s| *s != Source::Sweeps) {
-            return Err(
-                "--from-json renders the sweeps table only: give `sweeps` or nothing".into(),
-            );
-        }
-        args.sources = vec![Source::Sweeps];
+        args.sources = match args.sources[..] {
+            [] | [Source::Sweeps] => vec![Source::Sweeps],
+            [Source::M4f] => vec![Source::M4f],
+            _ => {
+                return Err(
+                    "--from-json renders one table from files: give `sweeps` (or nothing) or `m4f`"
+                        .into(),
+                );
+            }
+        };
     }
     if args.sources.is_empty() {
         args.sources = vec![Source::Factorisations, Source::Flights];
@@ -163,6 +171,35 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
             let table = tables::flights(&runs)?;
             Ok(vec![("flights", format!("{}\n{table}", p.header()))])
         }
+        Source::M4f if !args.from_json.is_empty() => {
+            let measured = args.measured.as_deref().unwrap_or_default();
+            let runs = read_json_files(&args.from_json)?;
+            Ok(vec![(
+                "m4f",
+                format!(
+                    "Measured {measured}, by\n\n```sh\n{M4F_COMMAND}\n```\n\nRendered from its `m4f-*.json` by `fastmpc-measure m4f --from-json`.\n\n{}",
+                    tables::m4f(&runs)?
+                ),
+            )])
+        }
+        Source::M4f => {
+            let dir = Path::new("target/measurements");
+            let files: Vec<PathBuf> = ["c-f64", "rust-f64", "c-f32", "rust-f32"]
+                .iter()
+                .map(|build| dir.join(format!("m4f-{build}.json")))
+                .collect();
+            for file in &files {
+                // A file left by an earlier run must not pass for this one's.
+                let _ = std::fs::remove_file(file);
+            }
+            let words: Vec<&str> = M4F_COMMAND.split(' ').skip(1).collect();
+            p.run(&[("CI", "true")], &words)?;
+            let runs = read_json_files(&files)?;
+            Ok(vec![(
+                "m4f",
+                format!("{}\n{}", p.header(), tables::m4f(&runs)?),
+            )])
+        }
         Source::Sweeps if !args.from_json.is_empty() => {
             let measured = args.measured.as_deref().unwrap_or_default();
             let table = sweeps_from_json(&args.from_json, measured)?;
@@ -226,17 +263,31 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
     }
 }
 
+/// The Cortex-M4F test's counted runs, one at a time (the counts do not
+/// depend on the load, the emulator's wall time does). `CI=true` makes a
+/// missing tool fail instead of skipping.
+const M4F_COMMAND: &str =
+    "CI=true cargo test --release -p fastmpc-tests --test m4f -- --test-threads=1 is_counted";
+
+/// Each of `files` parsed as JSON, errors naming the file.
+fn read_json_files(files: &[PathBuf]) -> Result<Vec<serde_json::Value>, String> {
+    files
+        .iter()
+        .map(|file| {
+            let text = std::fs::read_to_string(file)
+                .map_err(|e| format!("{}: cannot read: {e}", file.display()))?;
+            serde_json::from_str(&text).map_err(|e| format!("{}: not JSON: {e}", file.display()))
+        })
+        .collect()
+}
+
 /// The sweeps block from `sweep.json` files already written: a header saying
 /// when they were measured (`measured`, from the caller), the sweep commands
 /// rebuilt from each file, the files, and the table.
 fn sweeps_from_json(files: &[PathBuf], measured: &str) -> Result<String, String> {
     let mut runs = Vec::new();
     let mut commands = String::new();
-    for file in files {
-        let text = std::fs::read_to_string(file)
-            .map_err(|e| format!("{}: cannot read: {e}", file.display()))?;
-        let v: serde_json::Value = serde_json::from_str(&text)
-            .map_err(|e| format!("{}: not JSON: {e}", file.display()))?;
+    for (file, v) in files.iter().zip(read_json_files(files)?) {
         let command = tables::sweep_command(&v).map_err(|e| format!("{}: {e}", file.display()))?;
         commands.push_str(&command);
         commands.push('\n');

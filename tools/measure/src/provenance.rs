@@ -48,6 +48,27 @@ impl Provenance {
             .map_err(|e| format!("{line}: output is not JSON: {e}"))
     }
 
+    /// Runs `args` with the environment `envs` (a cargo command line, from
+    /// the workspace root) for what it writes, and keeps it for the header.
+    pub fn run(&mut self, envs: &[(&str, &str)], args: &[&str]) -> Result<(), String> {
+        let shown: Vec<String> = envs.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let line = [shown.join(" "), args.join(" ")]
+            .join(" ")
+            .trim()
+            .to_string();
+        eprintln!("fastmpc-measure: {line}");
+        let status = Command::new(args[0])
+            .args(&args[1..])
+            .envs(envs.iter().copied())
+            .status()
+            .map_err(|e| format!("{line}: cannot start: {e}"))?;
+        if !status.success() {
+            return Err(format!("{line}: failed ({status})"));
+        }
+        self.commands.push(line);
+        Ok(())
+    }
+
     /// The header of a block: date, commit, machine, load, then the commands.
     pub fn header(&mut self) -> String {
         self.load_end = load_average();

@@ -7,15 +7,15 @@ use serde_json::Value;
 
 /// A Markdown table: a header, its alignment (`-` left, `:` right) and rows.
 pub struct Table {
-    header: Vec<&'static str>,
+    header: Vec<String>,
     right: Vec<bool>,
     rows: Vec<Vec<String>>,
 }
 
 impl Table {
-    fn new(columns: &[(&'static str, bool)]) -> Table {
+    fn new(columns: &[(&str, bool)]) -> Table {
         Table {
-            header: columns.iter().map(|c| c.0).collect(),
+            header: columns.iter().map(|c| c.0.to_string()).collect(),
             right: columns.iter().map(|c| c.1).collect(),
             rows: Vec::new(),
         }
@@ -28,13 +28,7 @@ impl Table {
 
     pub fn render(&self) -> String {
         let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
-        let mut out = line(
-            &self
-                .header
-                .iter()
-                .map(|h| h.to_string())
-                .collect::<Vec<_>>(),
-        );
+        let mut out = line(&self.header);
         let rule: Vec<String> = self
             .right
             .iter()
@@ -451,6 +445,80 @@ pub fn bench_closed_loop(v: &Value) -> Result<String, String> {
     Ok(out)
 }
 
+/// The Cortex-M4F counts of `tests/tests/m4f.rs` (its `m4f-<language>-<precision>.json`
+/// files): one row per solver, one column pair per build (C and Rust, f64
+/// and f32) with the mean and largest instructions per warm-started solve,
+/// and the 168 MHz estimate of each f32 build.
+pub fn m4f(runs: &[Value]) -> Result<String, String> {
+    // The builds in a fixed order, whichever files were given.
+    let order = [("c", "f64"), ("rust", "f64"), ("c", "f32"), ("rust", "f32")];
+    let mut builds = Vec::new();
+    for (language, precision) in order {
+        if let Some(v) = runs.iter().find(|v| {
+            v.get("language").and_then(Value::as_str) == Some(language)
+                && v.get("precision").and_then(Value::as_str) == Some(precision)
+        }) {
+            builds.push((language, precision, v));
+        }
+    }
+    if builds.is_empty() {
+        return Err("no m4f-<language>-<precision>.json among the files".into());
+    }
+    let mut solvers: Vec<String> = Vec::new();
+    for (_, _, v) in &builds {
+        for row in list(v, "rows")? {
+            let name = text(row, "solver")?;
+            if !solvers.contains(&name) {
+                solvers.push(name);
+            }
+        }
+    }
+    let mut header = vec![("solver".to_string(), false)];
+    for (language, precision, v) in &builds {
+        let lang = if *language == "c" { "C" } else { "Rust" };
+        header.push((
+            format!(
+                "{lang} {precision} (`{}`): instructions, mean and max",
+                text(v, "options")?
+            ),
+            true,
+        ));
+        if *precision == "f32" {
+            header.push((format!("{lang} f32 at 168 MHz (ms)"), true));
+        }
+    }
+    let columns: Vec<(&str, bool)> = header.iter().map(|(h, r)| (h.as_str(), *r)).collect();
+    let mut t = Table::new(&columns);
+    for solver in &solvers {
+        let mut row = vec![format!("`{solver}`")];
+        for (_, precision, v) in &builds {
+            let found = list(v, "rows")?
+                .iter()
+                .find(|r| r.get("solver").and_then(Value::as_str) == Some(solver.as_str()));
+            match found {
+                Some(r) => {
+                    row.push(format!(
+                        "{}, {}",
+                        grouped(num(r, "mean_instructions")?),
+                        grouped(num(r, "max_instructions")?)
+                    ));
+                    if *precision == "f32" {
+                        row.push(format!("{:.2}", num(r, "estimate_ms_at_168_mhz")?));
+                    }
+                }
+                None => {
+                    row.push("not run".into());
+                    if *precision == "f32" {
+                        row.push(String::new());
+                    }
+                }
+            }
+        }
+        t.push(row);
+    }
+    Ok(t.render())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -507,5 +575,38 @@ mod tests {
     fn a_missing_field_is_named() {
         let err = bench_timing(&json!({ "rows": [{ "problem": "p" }] })).unwrap_err();
         assert!(err.contains("`horizon`"), "{err}");
+    }
+
+    #[test]
+    fn m4f_rows_follow_the_builds_and_say_what_did_not_run() {
+        let run = |language: &str, precision: &str, rows: Value| {
+            serde_json::json!({
+                "language": language, "precision": precision, "options": "-O2", "rows": rows,
+            })
+        };
+        let row = |solver: &str, mean: f64| {
+            serde_json::json!({
+                "solver": solver, "mean_instructions": mean, "max_instructions": mean + 1.0,
+                "divisions_and_roots": 10.0, "estimate_ms_at_168_mhz": mean / 168e3,
+            })
+        };
+        let runs = [
+            run("c", "f32", serde_json::json!([row("axis", 146000.0)])),
+            run(
+                "c",
+                "f64",
+                serde_json::json!([row("axis", 4000000.0), row("masses", 9000000.0)]),
+            ),
+        ];
+        let table = m4f(&runs).unwrap();
+        let lines: Vec<&str> = table.lines().collect();
+        assert!(lines[0].starts_with("| solver | C f64"), "{table}");
+        assert!(lines[0].contains("| C f32"), "{table}");
+        assert_eq!(
+            lines[2],
+            "| `axis` | 4 000 000, 4 000 001 | 146 000, 146 001 | 0.87 |"
+        );
+        assert_eq!(lines[3], "| `masses` | 9 000 000, 9 000 001 | not run |  |");
+        assert!(m4f(&[]).is_err());
     }
 }
