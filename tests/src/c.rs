@@ -2,9 +2,12 @@
 //! model's C, compile it with `tests/c/harness.c`, drive the harness through
 //! stdin and stdout, and compute the same answers with the generated Rust.
 
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::{Mutex, OnceLock};
 
 use crate::{model_path, random_params, seeded};
 use fastmpc_codegen::describe::Options;
@@ -48,6 +51,7 @@ pub fn harness_defines(name: &str) -> [String; 3] {
 /// `env!("CARGO_TARGET_TMPDIR")` (cargo sets it for integration tests only,
 /// so this library cannot name it itself).
 pub fn scratch(tmp: &str, tag: &str) -> PathBuf {
+    let _ = BUILD_CACHE.set(Path::new(tmp).join("c-harness-builds"));
     let dir = Path::new(tmp).join(format!("c-{tag}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("create a scratch folder");
@@ -96,7 +100,22 @@ pub fn harness_real(precision: Precision) -> &'static str {
     }
 }
 
+/// Where [`compile_harness`] keeps its builds: set by the first [`scratch`]
+/// (whose `tmp` is the test's `CARGO_TARGET_TMPDIR`).
+static BUILD_CACHE: OnceLock<PathBuf> = OnceLock::new();
+
 /// Compile the harness with the solver of `folder` into `out`.
+///
+/// Several test binaries build the same harness for the same solver with the
+/// same flags (the host's -O2 build of every shipped model is the
+/// reference of `c_equivalence`, `c_cross`, `m4f` and `f32_solvers`): a build
+/// is kept under `target/tmp/c-harness-builds`, named by a hash of
+/// everything that goes into it (the compiler and its `--version`, every
+/// argument, the harness and every file of `folder`), and copied from
+/// there when the same inputs come again. A build that failed or warned is
+/// not kept. Without `-DREAL=` the harness computes in `double`; the
+/// define is then made explicit, so that the f64 builds of every test
+/// share one name.
 pub fn compile_harness(
     compiler: &str,
     folder: &Path,
@@ -105,11 +124,26 @@ pub fn compile_harness(
     out: &Path,
 ) -> Result<(), String> {
     let harness = Path::new(env!("CARGO_MANIFEST_DIR")).join("c/harness.c");
+    let mut args: Vec<String> = STRICT.iter().map(|s| s.to_string()).collect();
+    args.extend(flags.iter().map(|s| s.to_string()));
+    if !flags.iter().any(|f| f.starts_with("-DREAL=")) {
+        args.push(harness_real(Precision::F64).into());
+    }
+    args.extend(harness_defines(name));
+    let cached = BUILD_CACHE.get().map(|dir| {
+        dir.join(format!(
+            "{:016x}",
+            build_key(compiler, &args, &harness, folder)
+        ))
+    });
+    if let Some(cached) = &cached
+        && std::fs::copy(cached, out).is_ok()
+    {
+        return Ok(());
+    }
     let mut command = Command::new(compiler);
     command
-        .args(STRICT)
-        .args(flags)
-        .args(harness_defines(name))
+        .args(&args)
         .arg("-I")
         .arg(folder)
         .arg(&harness)
@@ -127,7 +161,64 @@ pub fn compile_harness(
             output.status
         ));
     }
+    if let Some(cached) = cached {
+        keep_build(out, &cached);
+    }
     Ok(())
+}
+
+/// The hash naming a harness build: the compiler and its version, the
+/// arguments, and the contents of the harness and of every file in `folder`
+/// (sorted by name; the folder's path itself does not matter).
+fn build_key(compiler: &str, args: &[String], harness: &Path, folder: &Path) -> u64 {
+    let mut hasher = std::collections::hash_map::DefaultHasher::new();
+    compiler.hash(&mut hasher);
+    compiler_version(compiler).hash(&mut hasher);
+    args.hash(&mut hasher);
+    std::fs::read(harness).unwrap_or_default().hash(&mut hasher);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(folder)
+        .map(|entries| entries.filter_map(|e| e.ok().map(|e| e.path())).collect())
+        .unwrap_or_default();
+    files.sort();
+    for file in files.iter().filter(|f| f.is_file()) {
+        file.file_name().hash(&mut hasher);
+        std::fs::read(file).unwrap_or_default().hash(&mut hasher);
+    }
+    hasher.finish()
+}
+
+/// `compiler --version`, asked once per compiler.
+fn compiler_version(compiler: &str) -> String {
+    static VERSIONS: OnceLock<Mutex<HashMap<String, String>>> = OnceLock::new();
+    let mut versions = VERSIONS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    versions
+        .entry(compiler.to_string())
+        .or_insert_with(|| {
+            Command::new(compiler)
+                .arg("--version")
+                .output()
+                .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+                .unwrap_or_default()
+        })
+        .clone()
+}
+
+/// Keep the build `out` as `cached`: copied to a name of this copy's own
+/// (process and count), then renamed, so a test reading the cache never sees half a file.
+fn keep_build(out: &Path, cached: &Path) {
+    let Some(dir) = cached.parent() else { return };
+    static KEPT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = KEPT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let partial = cached.with_extension(format!("partial-{}-{n}", std::process::id()));
+    let kept = std::fs::create_dir_all(dir)
+        .and_then(|()| std::fs::copy(out, &partial))
+        .and_then(|_| std::fs::rename(&partial, cached));
+    if kept.is_err() {
+        let _ = std::fs::remove_file(&partial);
+    }
 }
 
 /// Run `binary` (under `runner`, e.g. qemu, when given) with `input` on
