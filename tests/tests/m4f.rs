@@ -436,8 +436,10 @@ fn write_counts(language: &str, precision: Precision, options: &str, rows: Vec<s
 const RUST_TARGET: &str = "thumbv7em-none-eabihf";
 
 /// `cargo build --release -p fastmpc-m4f --target thumbv7em-none-eabihf`:
-/// the firmware with every shipped model's generated Rust module.
-fn build_rust_firmware() -> PathBuf {
+/// the firmware with every shipped model's generated Rust module. Returns
+/// the ELF and the `fastmpc-generated` library it was linked with (cargo's
+/// own report of its artifacts, fresh or built).
+fn build_rust_firmware() -> (PathBuf, PathBuf) {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let target = target_dir(env!("CARGO_TARGET_TMPDIR"));
     let output = Command::new(cargo)
@@ -445,6 +447,7 @@ fn build_rust_firmware() -> PathBuf {
             "build",
             "--release",
             "--quiet",
+            "--message-format=json",
             "-p",
             "fastmpc-m4f",
             "--target",
@@ -461,7 +464,26 @@ fn build_rust_firmware() -> PathBuf {
         output.status,
         String::from_utf8_lossy(&output.stderr)
     );
-    target.join(RUST_TARGET).join("release/fastmpc-m4f")
+    let library = String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .filter_map(|line| serde_json::from_str::<serde_json::Value>(line).ok())
+        .filter(|m| {
+            m["reason"] == "compiler-artifact" && m["target"]["name"] == "fastmpc_generated"
+        })
+        .flat_map(|m| {
+            m["filenames"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|f| f.as_str().map(PathBuf::from))
+                .collect::<Vec<_>>()
+        })
+        .find(|f| f.extension().is_some_and(|x| x == "rlib"))
+        .expect("cargo reports the fastmpc-generated library it linked");
+    (
+        target.join(RUST_TARGET).join("release/fastmpc-m4f"),
+        library,
+    )
 }
 
 /// The generated no_std Rust in `precision` on the emulated Cortex-M4F
@@ -478,7 +500,7 @@ fn rust_on_cortex_m4f(precision: Precision) {
         env!("CARGO_TARGET_TMPDIR"),
         &format!("m4f-rust-{}", precision.name()),
     );
-    let elf = build_rust_firmware();
+    let (elf, _) = build_rust_firmware();
     let firmware = Firmware::Rust(&elf, precision);
     print_table_head(precision);
     let mut rows = Vec::new();
@@ -512,83 +534,61 @@ fn f32_rust_on_cortex_m4f_equals_the_host_and_is_counted() {
     rust_on_cortex_m4f(Precision::F32);
 }
 
-/// The f32 Rust module of every shipped model, compiled by itself as a
-/// `no_std` library for thumbv7em-none-eabihf (against the libm the
-/// firmware build made): its object calls no soft-double routine.
+/// The f32 Rust of every shipped model in the firmware's own build of
+/// `fastmpc-generated` for thumbv7em-none-eabihf calls no soft-double
+/// routine (`__aeabi_d*`): every call in the disassembly of the library
+/// (`arm-none-eabi-objdump -dr`) is attributed to the function it is in,
+/// and none of the `fastmpc_generated::f32::<model>` functions makes one.
+/// The f64 modules do make them (every double operation is a routine on
+/// this FPU), which shows the disassembly is read right.
 #[test]
 fn f32_rust_for_cortex_m4f_calls_no_soft_double() {
-    if !(require("arm-none-eabi-nm", "the soft-double check of the f32 Rust")
+    const OBJDUMP: &str = "arm-none-eabi-objdump";
+    if !(require(OBJDUMP, "the soft-double check of the f32 Rust")
         && rust_target_installed(RUST_TARGET, "the Rust firmware"))
     {
         return;
     }
-    let dir = scratch(env!("CARGO_TARGET_TMPDIR"), "m4f-rust-f32-object");
-    build_rust_firmware();
-    let deps = target_dir(env!("CARGO_TARGET_TMPDIR"))
-        .join(RUST_TARGET)
-        .join("release/deps");
-    let libm = std::fs::read_dir(&deps)
-        .expect("the firmware's deps")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .find(|p| {
-            p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("liblibm-"))
-                && p.extension().is_some_and(|x| x == "rlib")
-        })
-        .expect("libm built for the target");
+    let (_, library) = build_rust_firmware();
+    let output = Command::new(OBJDUMP)
+        .args(["-d", "-r", "-C"])
+        .arg(&library)
+        .output()
+        .expect("run arm-none-eabi-objdump");
+    let text = String::from_utf8_lossy(&output.stdout);
+    // (function, soft-double routine) for every call of one.
+    let mut function = String::new();
+    let mut calls: Vec<(String, String)> = Vec::new();
+    for line in text.lines() {
+        if let Some(name) = line
+            .strip_suffix(">:")
+            .and_then(|l| l.split_once(" <"))
+            .map(|(_, name)| name)
+        {
+            function = name.to_string();
+        } else if line.contains("R_ARM_THM_CALL")
+            && let Some(callee) = line.split_whitespace().last()
+            && callee.starts_with("__aeabi_d")
+        {
+            calls.push((function.clone(), callee.to_string()));
+        }
+    }
     for name in CROSS_MODELS {
-        let options = fastmpc_codegen::describe::Options {
-            precision: Some(Precision::F32),
-            ..Default::default()
-        };
-        let accepted = fastmpc_codegen::pipeline::load(fastmpc_tests::model_path(name), options)
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
-        let files = accepted
-            .rust_crate(&format!("{name}.toml"))
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
-        let lib = files
-            .iter()
-            .find(|f| f.name == "src/lib.rs")
-            .expect("a src/lib.rs");
-        let source = dir.join(format!("{name}.rs"));
-        std::fs::write(&source, &lib.contents).expect("write the module");
-        let object = dir.join(format!("{name}.o"));
-        let output = Command::new("rustc")
-            .args([
-                "--edition",
-                "2024",
-                "--crate-type",
-                "lib",
-                "--target",
-                RUST_TARGET,
-            ])
-            .args(["-C", "opt-level=3", "-C", "panic=abort", "--emit", "obj"])
-            .arg("--crate-name")
-            .arg(name)
-            .arg("--extern")
-            .arg(format!("libm={}", libm.display()))
-            .arg("-L")
-            .arg(&deps)
-            .arg("-o")
-            .arg(&object)
-            .arg(&source)
-            .output()
-            .expect("run rustc");
+        let f32_module = format!("fastmpc_generated::f32::{name}::");
+        let f64_module = format!("fastmpc_generated::{name}::");
         assert!(
-            output.status.success(),
-            "rustc on the f32 {name} for {RUST_TARGET}:\n{}",
-            String::from_utf8_lossy(&output.stderr)
+            text.contains(&format!("<{f32_module}Solver::solve>:")),
+            "{name}: no f32 solve in {}",
+            library.display()
         );
-        let nm = Command::new("arm-none-eabi-nm")
-            .arg("-u")
-            .arg(&object)
-            .output()
-            .expect("run arm-none-eabi-nm");
-        let undefined = String::from_utf8_lossy(&nm.stdout).to_string();
-        let soft: Vec<&str> = undefined
-            .lines()
-            .filter(|l| l.contains("__aeabi_d"))
+        let soft: Vec<&(String, String)> = calls
+            .iter()
+            .filter(|(f, _)| f.starts_with(&f32_module))
             .collect();
-        assert!(soft.is_empty(), "{name}: soft-double calls {soft:?}");
+        assert!(soft.is_empty(), "{name} in f32: soft-double calls {soft:?}");
+        assert!(
+            calls.iter().any(|(f, _)| f.starts_with(&f64_module)),
+            "{name} in f64: no soft-double call found; the disassembly is not read right"
+        );
     }
 }
