@@ -100,22 +100,14 @@ pub fn harness_real(precision: Precision) -> &'static str {
     }
 }
 
-/// Where [`compile_harness`] keeps its builds: set by the first [`scratch`]
+/// Where [`cached_compile`] keeps its builds: set by the first [`scratch`]
 /// (whose `tmp` is the test's `CARGO_TARGET_TMPDIR`).
 static BUILD_CACHE: OnceLock<PathBuf> = OnceLock::new();
 
-/// Compile the harness with the solver of `folder` into `out`.
-///
-/// Several test binaries build the same harness for the same solver with the
-/// same flags (the host's -O2 build of every shipped model is the
-/// reference of `c_equivalence`, `c_cross`, `m4f` and `f32_solvers`): a build
-/// is kept under `target/tmp/c-harness-builds`, named by a hash of
-/// everything that goes into it (the compiler and its `--version`, every
-/// argument, the harness and every file of `folder`), and copied from
-/// there when the same inputs come again. A build that failed or warned is
-/// not kept. Without `-DREAL=` the harness computes in `double`; the
-/// define is then made explicit, so that the f64 builds of every test
-/// share one name.
+/// Compile the harness with the solver of `folder` into `out` (through
+/// [`cached_compile`]). Without `-DREAL=` the harness computes in
+/// `double`; the define is then made explicit, so that the f64 builds of
+/// every test are one build.
 pub fn compile_harness(
     compiler: &str,
     folder: &Path,
@@ -130,10 +122,67 @@ pub fn compile_harness(
         args.push(harness_real(Precision::F64).into());
     }
     args.extend(harness_defines(name));
+    let sources = [harness, folder.join(format!("{name}.c"))];
+    cached_compile(compiler, &args, folder, &sources, &["-lm"], out)
+        .map_err(|stderr| format!("{compiler} {flags:?} on {name}: {stderr}"))
+}
+
+/// The Cortex-M4F object (`arm-none-eabi-gcc -O2 -c`, the C tests' flags,
+/// in f32 also `-Wdouble-promotion -Wfloat-conversion`) of `folder`'s solver
+/// `name`, as `out` (through [`cached_compile`]): the object `f32_solvers`
+/// checks for soft-double calls and `m4f` links into its firmware.
+pub fn cortex_m4f_object(
+    folder: &Path,
+    name: &str,
+    precision: Precision,
+    out: &Path,
+) -> Result<(), String> {
+    let mut args: Vec<String> = STRICT.iter().map(|s| s.to_string()).collect();
+    if precision == Precision::F32 {
+        args.extend(NO_DOUBLE.iter().map(|s| s.to_string()));
+    }
+    args.extend(CORTEX_M4F_TARGET.iter().map(|s| s.to_string()));
+    args.extend(["-O2".to_string(), "-c".to_string()]);
+    let sources = [folder.join(format!("{name}.c"))];
+    cached_compile(ARM_GCC, &args, folder, &sources, &[], out).map_err(|stderr| {
+        format!(
+            "{ARM_GCC} -O2 -c on {name} ({}): {stderr}",
+            precision.name()
+        )
+    })
+}
+
+/// The Cortex-M4F's bare-metal C compiler.
+pub const ARM_GCC: &str = "arm-none-eabi-gcc";
+
+/// What `float` code must also pass: no implicit promotion to double, no
+/// implicit narrowing from it.
+pub const NO_DOUBLE: [&str; 2] = ["-Wdouble-promotion", "-Wfloat-conversion"];
+
+/// `compiler flags -I folder sources tail -o out`, failing (with the
+/// exit status and the compiler's words) on an error or any warning.
+///
+/// Several test binaries compile the same sources with the same flags (the
+/// host's -O2 harness of every shipped model is the reference of
+/// `c_equivalence`, `c_cross`, `m4f` and `f32_solvers`; the f32 Cortex-M4F
+/// object is checked by `f32_solvers` and run by `m4f`): a build is kept
+/// under `target/tmp/c-harness-builds`, named by a hash of everything that
+/// goes into it (the compiler and its `--version`, the flags, the contents
+/// of the sources and of every file of `folder`, not their paths), and
+/// copied from there when the same inputs come again. A build that failed
+/// or warned is not kept.
+pub fn cached_compile(
+    compiler: &str,
+    flags: &[String],
+    folder: &Path,
+    sources: &[PathBuf],
+    tail: &[&str],
+    out: &Path,
+) -> Result<(), String> {
     let cached = BUILD_CACHE.get().map(|dir| {
         dir.join(format!(
             "{:016x}",
-            build_key(compiler, &args, &harness, folder)
+            build_key(compiler, flags, sources, tail, folder)
         ))
     });
     if let Some(cached) = &cached
@@ -141,25 +190,19 @@ pub fn compile_harness(
     {
         return Ok(());
     }
-    let mut command = Command::new(compiler);
-    command
-        .args(&args)
+    let output = Command::new(compiler)
+        .args(flags)
         .arg("-I")
         .arg(folder)
-        .arg(&harness)
-        .arg(folder.join(format!("{name}.c")))
-        .arg("-lm")
+        .args(sources)
+        .args(tail)
         .arg("-o")
-        .arg(out);
-    let output = command
+        .arg(out)
         .output()
         .map_err(|e| format!("cannot run {compiler}: {e}"))?;
     let stderr = String::from_utf8_lossy(&output.stderr);
     if !output.status.success() || !stderr.trim().is_empty() {
-        return Err(format!(
-            "{compiler} {flags:?} on {name} ({}):\n{stderr}",
-            output.status
-        ));
+        return Err(format!("{}:\n{stderr}", output.status));
     }
     if let Some(cached) = cached {
         keep_build(out, &cached);
@@ -167,20 +210,26 @@ pub fn compile_harness(
     Ok(())
 }
 
-/// The hash naming a harness build: the compiler and its version, the
-/// arguments, and the contents of the harness and of every file in `folder`
-/// (sorted by name; the folder's path itself does not matter).
-fn build_key(compiler: &str, args: &[String], harness: &Path, folder: &Path) -> u64 {
+/// The hash naming a build: the compiler and its version, the flags, the
+/// contents of the sources and of every file in `folder` (sorted by name;
+/// the paths themselves do not matter).
+fn build_key(
+    compiler: &str,
+    flags: &[String],
+    sources: &[PathBuf],
+    tail: &[&str],
+    folder: &Path,
+) -> u64 {
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
     compiler.hash(&mut hasher);
     compiler_version(compiler).hash(&mut hasher);
-    args.hash(&mut hasher);
-    std::fs::read(harness).unwrap_or_default().hash(&mut hasher);
+    flags.hash(&mut hasher);
+    tail.hash(&mut hasher);
     let mut files: Vec<PathBuf> = std::fs::read_dir(folder)
         .map(|entries| entries.filter_map(|e| e.ok().map(|e| e.path())).collect())
         .unwrap_or_default();
     files.sort();
-    for file in files.iter().filter(|f| f.is_file()) {
+    for file in sources.iter().chain(files.iter().filter(|f| f.is_file())) {
         file.file_name().hash(&mut hasher);
         std::fs::read(file).unwrap_or_default().hash(&mut hasher);
     }

@@ -21,11 +21,6 @@ const TMP: &str = env!("CARGO_TARGET_TMPDIR");
 
 const INSTANCES: usize = 500;
 
-/// What `float` code must also pass: no implicit promotion to double, no
-/// implicit narrowing from it.
-const NO_DOUBLE: [&str; 2] = ["-Wdouble-promotion", "-Wfloat-conversion"];
-
-const ARM_GCC: &str = "arm-none-eabi-gcc";
 const ARM_NM: &str = "arm-none-eabi-nm";
 
 /// `compiler` with the strict flags, `NO_DOUBLE` and `extra` on `sources`;
@@ -57,7 +52,9 @@ fn f32_c_has_no_double_anywhere() {
     let arm = require(ARM_GCC, "the Cortex-M4F object of the f32 C")
         && require(ARM_NM, "the soft-double check of the f32 C");
     for name in MODELS {
-        let prefix = format!("{name}_f32");
+        // The model's own prefix, as m4f.rs emits it: the same Cortex-M4F
+        // object serves both (cached_compile).
+        let prefix = name.to_string();
         let folder = emit_model_as(name, &dir, Precision::F32, &prefix);
         for file in [format!("{prefix}.c"), format!("{prefix}.h")] {
             let text = std::fs::read_to_string(folder.join(&file)).expect("read the emitted C");
@@ -67,26 +64,16 @@ fn f32_c_has_no_double_anywhere() {
             });
             assert!(line.is_none(), "{file}:{}: `double`", line.unwrap_or(0) + 1);
         }
+        // The front end gives the conversion warnings; the -O2 build of the
+        // same file (the harness, below) gives the optimiser's.
         let source = folder.join(format!("{prefix}.c"));
-        let host_object = dir.join(format!("{prefix}.o"));
-        compile(
-            "gcc",
-            &["-O2", "-c"],
-            &[source.as_os_str(), "-o".as_ref(), host_object.as_os_str()],
-            &prefix,
-        );
+        compile("gcc", &["-fsyntax-only"], &[source.as_os_str()], &prefix);
         if !arm {
             continue;
         }
         let object = dir.join(format!("{prefix}-m4f.o"));
-        let mut target: Vec<&str> = CORTEX_M4F_TARGET.to_vec();
-        target.extend(["-O2", "-c"]);
-        compile(
-            ARM_GCC,
-            &target,
-            &[source.as_os_str(), "-o".as_ref(), object.as_os_str()],
-            &format!("{prefix} for the Cortex-M4F"),
-        );
+        cortex_m4f_object(&folder, &prefix, Precision::F32, &object)
+            .unwrap_or_else(|e| panic!("{e}"));
         let undefined = undefined_symbols(&object);
         assert!(
             undefined.iter().any(|s| s == "sqrtf"),

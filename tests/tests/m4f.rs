@@ -27,7 +27,7 @@ use fastmpc_tests::c::*;
 use fastmpc_tests::{CROSS_MODELS, closed_loop, load_model};
 
 const QEMU: &str = "qemu-system-arm";
-const GCC: &str = "arm-none-eabi-gcc";
+const GCC: &str = ARM_GCC;
 /// Harness sessions per model under emulation (the soft-float doubles make a
 /// solve of the masses about 0.1 s of emulated time).
 const INSTANCES: usize = 12;
@@ -69,16 +69,19 @@ fn newlib_include() -> PathBuf {
         .expect("rdimon.specs lies in <root>/lib")
 }
 
-/// The bare-metal ELF of `folder`'s solver with tests/m4f/main.c (the harness
-/// plus counting), at `opt`, warning-free under the C tests' flags.
-fn build_c_elf(folder: &Path, name: &str, precision: Precision, opt: &str, elf: &Path) {
+/// The bare-metal ELF of `folder`'s solver (its -O2 object,
+/// [`cortex_m4f_object`]) with tests/m4f/main.c (the harness plus counting),
+/// warning-free under the C tests' flags.
+fn build_c_elf(folder: &Path, name: &str, precision: Precision, elf: &Path) {
     let m4f = m4f_dir();
+    let object = elf.with_extension("o");
+    cortex_m4f_object(folder, name, precision, &object).unwrap_or_else(|e| panic!("{e}"));
     let output = Command::new(GCC)
         .arg("-isystem")
         .arg(newlib_include())
         .args(STRICT)
         .args(CORTEX_M4F_TARGET)
-        .arg(opt)
+        .arg("-O2")
         .arg(harness_real(precision))
         .arg("--specs=rdimon.specs")
         .args(harness_defines(name))
@@ -90,7 +93,7 @@ fn build_c_elf(folder: &Path, name: &str, precision: Precision, opt: &str, elf: 
         .arg(m4f.join("link.ld"))
         .arg(m4f.join("startup.c"))
         .arg(m4f.join("main.c"))
-        .arg(folder.join(format!("{name}.c")))
+        .arg(&object)
         .arg("-lm")
         .arg("-o")
         .arg(elf)
@@ -99,7 +102,7 @@ fn build_c_elf(folder: &Path, name: &str, precision: Precision, opt: &str, elf: 
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
         output.status.success() && stderr.trim().is_empty(),
-        "{GCC} {opt} on {name} ({}):\n{stderr}",
+        "{GCC} -O2 on {name}'s firmware ({}):\n{stderr}",
         output.status
     );
 }
@@ -340,7 +343,7 @@ fn c_on_cortex_m4f(precision: Precision) {
         )
         .unwrap_or_else(|e| panic!("{e}"));
         let elf = dir.join(format!("{name}.elf"));
-        build_c_elf(&folder, name, precision, "-O2", &elf);
+        build_c_elf(&folder, name, precision, &elf);
 
         let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
         let text = stdin_text(&problem, &steps);
