@@ -198,8 +198,13 @@ pub fn make(id: SolverId, problem: ProblemId) -> Result<Box<dyn StepSolver>, Str
 /// trait, which has just that.
 pub use fastmpc_codegen::describe::interp::Float as Real;
 
+/// The OSQP row, once its conversion is checked (the first time it is asked for).
 #[cfg(feature = "osqp")]
 fn osqp_solver() -> Result<Box<dyn StepSolver>, String> {
+    static CHECKED: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    CHECKED
+        .get_or_init(osqp::conversion_finds_clarabels_solution)
+        .clone()?;
     Ok(Box::new(osqp::OsqpBench::default()))
 }
 

@@ -183,45 +183,50 @@ impl StepSolver for OsqpBench {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// The conversion: OSQP at a tight tolerance (it stops at its 4000
+/// iterations before 1e-9), warm-started along the sequence through the
+/// same updates as the bench row, finds Clarabel's solution (at its 1e-8
+/// tolerances) to 1e-4 on every family. (At the bench's eps 1e-3 it can be
+/// far off along weakly weighted directions, such as the acceleration
+/// states of the axis model: that shows as its row's constraint
+/// violation.) The bench runs it before its OSQP rows, as it checks the C
+/// against the Rust before timing them.
+pub fn conversion_finds_clarabels_solution() -> Result<(), String> {
     use crate::instances::closed_loop;
     use crate::problems::ProblemId;
     use crate::solvers::clarabel::ClarabelBench;
-
-    /// The conversion: OSQP at a tight tolerance (it stops at its 4000
-    /// iterations before 1e-9), warm-started along the sequence through the
-    /// same updates as the bench row, finds Clarabel's solution (at its 1e-8
-    /// tolerances) to 1e-4 on every family. (At the bench's
-    /// eps 1e-3 it can be far off along weakly weighted directions, such as
-    /// the acceleration states of the axis model: that shows as its row's
-    /// constraint violation.)
-    #[test]
-    fn tight_osqp_through_the_updates_finds_clarabels_solution() {
-        for id in [ProblemId::AxisT20, ProblemId::Planar, ProblemId::Masses] {
-            let problem = id.load().expect("the bench spec");
-            let instances = closed_loop(id, &problem, 12);
-            let mut osqp = OsqpBench::with_eps(1e-9);
-            let mut clarabel = ClarabelBench::solve_only();
-            osqp.prepare(&problem, &instances).expect("prepares");
-            clarabel.prepare(&problem, &instances).expect("prepares");
-            osqp.reset();
-            for index in 0..instances.len() {
-                osqp.step(index);
-                clarabel.step(index);
-                let (a, b) = (osqp.z(), clarabel.z());
-                let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
-                let diff = a
-                    .iter()
-                    .zip(&b)
-                    .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-                assert!(
-                    diff <= 1e-4 * scale,
-                    "{} step {index}: OSQP is {diff:.2e} from Clarabel (scale {scale:.2})",
+    for id in [ProblemId::AxisT20, ProblemId::Planar, ProblemId::Masses] {
+        let problem = id.load()?;
+        let instances = closed_loop(id, &problem, 12);
+        let mut osqp = OsqpBench::with_eps(1e-9);
+        let mut clarabel = ClarabelBench::solve_only();
+        osqp.prepare(&problem, &instances)?;
+        clarabel.prepare(&problem, &instances)?;
+        osqp.reset();
+        for index in 0..instances.len() {
+            osqp.step(index);
+            clarabel.step(index);
+            let (a, b) = (osqp.z(), clarabel.z());
+            let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+            let diff = a
+                .iter()
+                .zip(&b)
+                .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            if diff > 1e-4 * scale {
+                return Err(format!(
+                    "the OSQP conversion: {} step {index}: OSQP at eps 1e-9 is {diff:.2e} from Clarabel (scale {scale:.2})",
                     id.key()
-                );
+                ));
             }
         }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn tight_osqp_through_the_updates_finds_clarabels_solution() {
+        super::conversion_finds_clarabels_solution().unwrap_or_else(|e| panic!("{e}"));
     }
 }
