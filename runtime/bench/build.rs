@@ -14,6 +14,7 @@
 //!   as specs in `OUT_DIR/bench-models/` and Rust modules in OUT_DIR (what
 //!   `fastmpc_codegen::Builder` writes: `pipeline::load` and `rust_module`);
 //! - the emitted C of every bench problem, compiled with gcc -O2 and -O3
+//!   (in a release build; -O0 in the dev profile, see `gcc_opt_level`)
 //!   (the factorisation variants at -O2 only), all with -ffp-contract=off,
 //!   into static libraries whose symbols carry the prefixes `<name>_o2` and
 //!   `<name>_o3`, so all of them link into one binary.
@@ -192,10 +193,24 @@ fn compile_c_as(
         .file(folder.join(format!("{prefix}.c")))
         .file(&layout)
         .include(&folder)
-        .opt_level(opt)
+        .opt_level(gcc_opt_level(opt))
         .debug(false)
         .flag("-std=c99")
         .flag("-ffp-contract=off")
         .try_compile(prefix)
         .map_err(|e| format!("compiling the emitted C of {prefix}: {e}"))
+}
+
+/// gcc's optimisation level for the rows named `-O<opt>`: that level in a
+/// release build. In the dev profile (`cargo check`, `clippy`, `doc`, a
+/// debug build) it is -O0: nothing measured there means anything, the
+/// symbols and the results (no contraction either way) are the same, and
+/// CI's lint and docs steps would otherwise run gcc's optimiser on every
+/// bench solver twice more.
+fn gcc_opt_level(opt: u32) -> u32 {
+    if std::env::var("PROFILE").as_deref() == Ok("release") {
+        opt
+    } else {
+        0
+    }
 }
