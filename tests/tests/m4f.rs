@@ -27,7 +27,6 @@ use fastmpc_tests::c::*;
 use fastmpc_tests::{CROSS_MODELS, closed_loop, load_model};
 
 const QEMU: &str = "qemu-system-arm";
-const GCC: &str = ARM_GCC;
 /// Harness sessions per model under emulation (the soft-float doubles make a
 /// solve of the masses about 0.1 s of emulated time).
 const INSTANCES: usize = 12;
@@ -49,14 +48,14 @@ fn m4f_dir() -> PathBuf {
 /// Whether the tools run (and say which does not, failing under CI=true).
 fn tools() -> bool {
     let what = "the Cortex-M4F runs under qemu";
-    require(GCC, what) && require(QEMU, what)
+    require(ARM_GCC, what) && require(QEMU, what)
 }
 
 /// newlib's include folder. Debian's arm-none-eabi-gcc finds its own
 /// freestanding <stdint.h> before newlib's, and then newlib's <inttypes.h>
 /// has no PRIx64; putting newlib's folder first gives the hosted headers.
 fn newlib_include() -> PathBuf {
-    let out = Command::new(GCC)
+    let out = Command::new(ARM_GCC)
         .arg("-print-file-name=rdimon.specs")
         .output()
         .expect("run arm-none-eabi-gcc");
@@ -76,7 +75,7 @@ fn build_c_elf(folder: &Path, name: &str, precision: Precision, elf: &Path) {
     let m4f = m4f_dir();
     let object = elf.with_extension("o");
     cortex_m4f_object(folder, name, precision, &object).unwrap_or_else(|e| panic!("{e}"));
-    let output = Command::new(GCC)
+    let output = Command::new(ARM_GCC)
         .arg("-isystem")
         .arg(newlib_include())
         .args(STRICT)
@@ -102,7 +101,7 @@ fn build_c_elf(folder: &Path, name: &str, precision: Precision, elf: &Path) {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
         output.status.success() && stderr.trim().is_empty(),
-        "{GCC} -O2 on {name}'s firmware ({}):\n{stderr}",
+        "{ARM_GCC} -O2 on {name}'s firmware ({}):\n{stderr}",
         output.status
     );
 }
