@@ -7,6 +7,8 @@ pub mod random_spec;
 
 pub mod c;
 
+pub mod rust_harness;
+
 /// Shipped models generated with every dense block on loop kernels
 /// (`Kernels::Always`, tests/build.rs), under their name with `_kernels`.
 pub mod kernel_models {
@@ -191,12 +193,22 @@ pub fn random_params(problem: &Problem, rng: &mut impl Rng) -> Params {
         Var::State(i) => params.x0[i],
         Var::Input(_) => 0.0,
     };
-    // One band per variable: its lower and upper slots share it.
+    // One band per variable: its lower and upper slots share it, soft and
+    // hard alike, so the band is a hard one's (around the variable's value,
+    // which it contains) when any run-time box on the variable is hard.
+    let hard_slot = |slot: usize| {
+        problem
+            .rows
+            .iter()
+            .any(|r| r.soft.is_none() && matches!(r.rhs, Value::Bound { slot: b, .. } if b == slot))
+    };
     let mut bands: Vec<(Var, f64, f64)> = Vec::new();
     for (slot, s) in problem.bound_slots.iter().enumerate() {
-        let hard = problem.rows.iter().any(|r| {
-            r.soft.is_none() && matches!(r.rhs, Value::Bound { slot: b, .. } if b == slot)
-        });
+        let hard = problem
+            .bound_slots
+            .iter()
+            .enumerate()
+            .any(|(other, o)| o.var == s.var && hard_slot(other));
         let (centre, hw) = match bands.iter().find(|b| b.0 == s.var) {
             Some(&(_, c, hw)) => (c, hw),
             None => {
@@ -357,6 +369,17 @@ pub fn golden_clarabel_settings() -> DefaultSettings<f64> {
         .tol_gap_abs(1e-10)
         .tol_gap_rel(1e-10)
         .tol_feas(1e-10)
+        .build()
+        .expect("valid Clarabel settings")
+}
+
+/// Clarabel at its own default tolerances (1e-8), quiet, at most 500
+/// iterations: the fallback where [`golden_clarabel_settings`] asks for
+/// more than it reaches.
+pub fn default_clarabel_settings() -> DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(500)
         .build()
         .expect("valid Clarabel settings")
 }

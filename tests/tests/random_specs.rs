@@ -10,6 +10,9 @@
 //!    other one too where the Schur complement applies.
 //! 3. Every spec (each is well-posed by construction) is accepted by the one
 //!    decision every doorway takes (`pipeline::parse`).
+//! 4. On a sample of the specs with a run-time model, weights or reference,
+//!    the emitted C and the emitted Rust, compiled and run over a seeded
+//!    session, answer as the interpreter does, bit for bit.
 //!
 //! And the emitters print accepted specs without a panic or an error. The
 //! dense LU check of the Newton step on random specs, for both
@@ -37,7 +40,8 @@ use std::time::Instant;
 
 use fastmpc_codegen::describe::{self, Options, Program, interp};
 use fastmpc_codegen::emit;
-use fastmpc_codegen::instance::export::export_qp;
+use fastmpc_codegen::instance::clarabel_qp::solve as solve_clarabel;
+use fastmpc_codegen::instance::export::{FlatQp, export_qp};
 use fastmpc_codegen::pipeline::{self, Accepted};
 use fastmpc_codegen::reference::{
     CONVERGE_KAPPA_START, CONVERGE_TOLERANCE, ReferenceSolver, SLACK_MARGIN, Status,
@@ -49,8 +53,8 @@ use fastmpc_tests::random_spec::{
     Family, RandomSpec, SpecOptions, comparable_instance, random_spec_with,
 };
 use fastmpc_tests::{
-    MachinePoint, clarabel_solve, random_params, reference_point, scaled_distance, seeded,
-    terminal_error,
+    MachinePoint, clarabel_solve, default_clarabel_settings, random_params, reference_point,
+    scaled_distance, seeded, terminal_error,
 };
 
 /// Extra passes of 200 iterations at the last kappa of a round that ran out.
@@ -468,6 +472,12 @@ struct ClarabelStats {
     worst: f64,
     /// Continuations that went on with Riccati where Schur lost its pivots.
     riccati_at_small_kappa: usize,
+    /// Instances Clarabel solved only at its default tolerances.
+    clarabel_defaults: usize,
+    /// Points more than 1e-4 apart (scaled) along directions where the
+    /// cost is flat to within the bound, and the largest such distance.
+    apart_where_flat: usize,
+    largest_flat_distance: f64,
 }
 
 /// `ReferenceSolver::continuation` from `from` to `to`, and when a round
@@ -486,8 +496,9 @@ fn starts_outside_soft_rows(problem: &Problem, params: &Params) -> bool {
 
 /// golden.rs's checks on one comparable instance: at the spec's kappa,
 /// `0 <= J - J* <= kappa p` (to 1e-6 (1 + |J|)); continued to
-/// [`KAPPA_FINAL`], the same, the point within 1e-4 (scaled) of Clarabel's,
-/// and the terminal rows held to 1e-8 at both.
+/// [`KAPPA_FINAL`], the same, the point within 1e-4 (scaled) of Clarabel's
+/// or apart only where the cost is flat, and the terminal rows held to
+/// 1e-8 at both.
 fn compare_with_clarabel(
     problem: &Problem,
     params: &Params,
@@ -495,16 +506,25 @@ fn compare_with_clarabel(
     stats: &mut ClarabelStats,
 ) {
     let flat = export_qp(problem, params);
-    let clarabel = clarabel_solve(&flat);
+    let mut clarabel = clarabel_solve(&flat);
     if !clarabel.solved() {
-        found.push((
-            format!(
-                "Clarabel {:?} on an instance with a strictly feasible point",
-                clarabel.status
-            ),
-            None,
-        ));
-        return;
+        // Clarabel's tolerances of 1e-10 are beyond its reach on a few
+        // long, weakly weighted instances (InsufficientProgress): its own
+        // defaults (1e-8) then, which the objective's tolerance still covers.
+        let tight = clarabel.status;
+        clarabel = solve_clarabel(&flat, default_clarabel_settings())
+            .expect("the flat QP has consistent dimensions");
+        if !clarabel.solved() {
+            found.push((
+                format!(
+                    "Clarabel {tight:?} at 1e-10, {:?} at its defaults, on an instance with a strictly feasible point",
+                    clarabel.status
+                ),
+                None,
+            ));
+            return;
+        }
+        stats.clarabel_defaults += 1;
     }
     let qp = StructuredQp::new(problem, params);
     let p = problem.barrier_terms() as f64;
@@ -585,13 +605,48 @@ fn compare_with_clarabel(
             ));
         }
     }
-    let distance = scaled_distance(&reference_point(&solver), &clarabel.x);
-    if distance > 1e-4 {
+    // The point: within 1e-4 (scaled) of Clarabel's; or else apart only
+    // where the cost is flat to within the objective's bound. By the
+    // optimality of x*, every feasible x has J(x) - J* >= (x - x*)'P(x - x*)/2,
+    // so the barrier's suboptimality kappa p allows the points to differ by
+    // up to sqrt(2 kappa p / lambda) along a direction of curvature lambda
+    // (an unweighted last state behind a small input weight: 1e-3 apart at
+    // kappa 1e-8, closing as sqrt(kappa) further on). A point apart in a
+    // direction that costs more than that is a wrong point.
+    let point = reference_point(&solver);
+    let distance = scaled_distance(&point, &clarabel.x);
+    let curved = half_p_distance(&flat, &point, &clarabel.x);
+    let j = flat.objective(&point);
+    let flat_apart = curved <= KAPPA_FINAL * p + 1e-6 * (1.0 + j.abs());
+    if distance > 1e-4 && flat_apart {
+        stats.apart_where_flat += 1;
+        stats.largest_flat_distance = stats.largest_flat_distance.max(distance);
+    }
+    if distance > 1e-4 && !flat_apart {
+        let (worst, _) = point
+            .iter()
+            .zip(&clarabel.x)
+            .map(|(a, b)| (a - b).abs())
+            .enumerate()
+            .fold((0, 0.0), |m, (i, d)| if d > m.1 { (i, d) } else { m });
         found.push((
-            format!("at kappa {KAPPA_FINAL:e}: max |x - x*| = {distance:e} (scaled)"),
+            format!(
+                "at kappa {KAPPA_FINAL:e}: max |x - x*| = {distance:e} (scaled) at {}; (x - x*)'P(x - x*)/2 = {:e}, J - J* = {:e}, kappa p = {:e}",
+                flat.variables[worst],
+                half_p_distance(&flat, &point, &clarabel.x),
+                flat.objective(&point) - clarabel.objective,
+                KAPPA_FINAL * problem.barrier_terms() as f64,
+            ),
             None,
         ));
     }
+}
+
+/// `(x - y)' P (x - y) / 2` on the flat QP: by the optimality of y, at most
+/// `J(x) - J(y)` for every feasible x.
+fn half_p_distance(flat: &FlatQp, x: &[f64], y: &[f64]) -> f64 {
+    let d: Vec<f64> = x.iter().zip(y).map(|(a, b)| a - b).collect();
+    flat.objective(&d) - flat.q.iter().zip(&d).map(|(q, d)| q * d).sum::<f64>()
 }
 
 #[test]
@@ -617,10 +672,13 @@ fn reference_matches_clarabel_on_random_specs() {
         compared += 1;
     }
     eprintln!(
-        "Clarabel: {compared} comparable specs compared ({} refused; {} went on with Riccati where Schur lost its pivots at a small kappa); largest |J - J*| / (kappa p + 1e-6 (1 + |J|)) = {:.3}, {:.1} s",
+        "Clarabel: {compared} comparable specs compared ({} refused; {} went on with Riccati where Schur lost its pivots at a small kappa; {} solved by Clarabel at its default tolerances only); largest |J - J*| / (kappa p + 1e-6 (1 + |J|)) = {:.3}; {} points more than 1e-4 apart where the cost is flat (largest {:.1e}), {:.1} s",
         refused(&cases),
         stats.riccati_at_small_kappa,
+        stats.clarabel_defaults,
         stats.worst,
+        stats.apart_where_flat,
+        stats.largest_flat_distance,
         clock.elapsed().as_secs_f64()
     );
     assert!(
@@ -777,22 +835,69 @@ fn interpreted_description_equals_the_reference_bit_for_bit_on_random_specs() {
     findings.assert_none("interpreter against the reference");
 }
 
-// ---- 4. issue 20: the emitted C against the interpreter, bit for bit --------
+// ---- 4. issue 20: the emitted C and Rust against the interpreter -----------
+
+/// One run-time spec's C and Rust, emitted into `dir`, compiled and run
+/// over a seeded session, against the interpreter's answers.
+fn emitted_against_interpreter(case: &Case, dir: &std::path::Path, found: &mut Found) {
+    use fastmpc_tests::c::{
+        bit_difference, compile_harness, interpreted_answers_of, parse_answers, run, session,
+        stdin_text,
+    };
+    use fastmpc_tests::rust_harness::compile_rust_harness;
+    let Ok(accepted) = &case.accepted else {
+        return;
+    };
+    let name = accepted.problem.name.clone();
+    // Both families draw the same seeds: one folder per family and seed.
+    let folder = dir.join(format!("{name}-{:?}", case.spec.family));
+    if let Err(e) = accepted.write_c_folder(&emit::c::Config::new(case.spec.file_name()), &folder) {
+        found.push((format!("C emitter: {e}"), None));
+        return;
+    }
+    let binary = folder.join("harness");
+    if let Err(e) = compile_harness("cc", &folder, &name, &["-O1"], &binary) {
+        found.push((format!("C compiler: {e}"), None));
+        return;
+    }
+    let rust_binary =
+        match compile_rust_harness(accepted, &case.spec.file_name(), &folder.join("rust")) {
+            Ok(binary) => binary,
+            Err(e) => {
+                found.push((e, None));
+                return;
+            }
+        };
+    let steps = session(&accepted.problem, case.spec.seed, 12, false);
+    let input = stdin_text(&accepted.problem, &steps);
+    let interpreted = interpreted_answers_of::<f64>(&accepted.program, &accepted.problem, &steps);
+    for (language, binary) in [("C", &binary), ("Rust", &rust_binary)] {
+        let answers = match run(binary, None, &input) {
+            Ok(out) => parse_answers(&out),
+            Err(e) => {
+                found.push((format!("{language} harness: {e}"), None));
+                continue;
+            }
+        };
+        if let Some(d) = bit_difference(&answers, &interpreted) {
+            found.push((format!("{language} against the interpreter: {d}"), None));
+        }
+    }
+}
 
 /// Every `FASTMPC_RANDOM_C_EVERY`-th accepted spec with a run-time model,
-/// weights or reference (default [`C_EVERY`]) is emitted in C, compiled
-/// with the test harness (strict warnings) and run over a seeded session
-/// of random run-time values (cold and warm solves, resets, 0 and a few
-/// iterations, step by step): its answers equal the interpreter's bit for
-/// bit. (The emitted Rust prints the same description; it is compiled and
-/// compared on the shipped run-time specs, `c_equivalence.rs`.)
+/// weights or reference (default [`C_EVERY`]) is emitted in C and in Rust,
+/// compiled with the test harnesses (the C with strict warnings, the Rust
+/// with rustc `-D warnings`, both speaking `tests/c/harness.c`'s protocol)
+/// and run over one seeded session of random run-time values (cold and
+/// warm solves, resets, 0 and a few iterations, step by step): the C's
+/// answers, the Rust's and the interpreter's are equal bit for bit.
 #[test]
-fn emitted_c_equals_the_interpreter_on_random_runtime_specs() {
-    use fastmpc_tests::c::{
-        assert_same_bits, compile_harness, interpreted_answers_of, parse_answers, require, run,
-        scratch, session, stdin_text,
-    };
-    if !require("cc", "the C compiler the harness is built with") {
+fn emitted_c_and_rust_equal_the_interpreter_on_random_runtime_specs() {
+    use fastmpc_tests::c::{require, scratch};
+    if !require("cc", "the C compiler the harness is built with")
+        || !require("rustc", "the Rust compiler the harness is built with")
+    {
         return;
     }
     let clock = Instant::now();
@@ -800,54 +905,40 @@ fn emitted_c_equals_the_interpreter_on_random_runtime_specs() {
         .unwrap_or(C_EVERY)
         .max(1) as usize;
     let dir = scratch(env!("CARGO_TARGET_TMPDIR"), "random-runtime");
-    let mut findings = Findings::default();
-    let mut compared = 0;
-    let runtime_cases = cases()
+    let runtime_cases: Vec<&Case> = cases()
         .iter()
-        .filter(|c| c.accepted().is_some_and(|(p, _)| p.runtime.any()));
-    for case in runtime_cases.step_by(every) {
-        let Ok(accepted) = &case.accepted else {
-            continue;
-        };
-        findings.run(case, |found| {
-            let name = accepted.problem.name.clone();
-            let folder = dir.join(&name);
-            if let Err(e) =
-                accepted.write_c_folder(&emit::c::Config::new(case.spec.file_name()), &folder)
-            {
-                found.push((format!("C emitter: {e}"), None));
-                return;
-            }
-            let binary = folder.join("harness");
-            if let Err(e) = compile_harness("cc", &folder, &name, &["-O1"], &binary) {
-                found.push((format!("C compiler: {e}"), None));
-                return;
-            }
-            let steps = session(&accepted.problem, case.spec.seed, 12, false);
-            let out = match run(&binary, None, &stdin_text(&accepted.problem, &steps)) {
-                Ok(out) => out,
-                Err(e) => {
-                    found.push((format!("harness: {e}"), None));
-                    return;
-                }
-            };
-            let c = parse_answers(&out);
-            let interpreted =
-                interpreted_answers_of::<f64>(&accepted.program, &accepted.problem, &steps);
-            if let Err(e) = catch_unwind(AssertUnwindSafe(|| {
-                assert_same_bits(&name, &c, &interpreted)
-            })) {
-                found.push((
-                    format!("C against the interpreter: {}", panic_text(e)),
-                    None,
-                ));
-            }
-        });
-        compared += 1;
-    }
+        .filter(|c| c.accepted().is_some_and(|(p, _)| p.runtime.any()))
+        .step_by(every)
+        .collect();
+    // Compiling is most of it: spread over the cores.
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let chunk = runtime_cases.len().div_ceil(threads).max(1);
+    let parts: Vec<Findings> = std::thread::scope(|scope| {
+        let handles: Vec<_> = runtime_cases
+            .chunks(chunk)
+            .map(|part| {
+                let dir = &dir;
+                scope.spawn(move || {
+                    let mut findings = Findings::default();
+                    for case in part {
+                        findings.run(case, |found| emitted_against_interpreter(case, dir, found));
+                    }
+                    findings
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("Findings::run catches panics"))
+            .collect()
+    });
+    let compared = runtime_cases.len();
+    let findings = Findings {
+        list: parts.into_iter().flat_map(|f| f.list).collect(),
+    };
     eprintln!(
-        "C: {compared} run-time specs emitted, compiled and compared with the interpreter, {:.1} s",
+        "C and Rust: {compared} run-time specs emitted, compiled and compared with the interpreter, {:.1} s",
         clock.elapsed().as_secs_f64()
     );
-    findings.assert_none("emitted C against the interpreter");
+    findings.assert_none("emitted C and Rust against the interpreter");
 }
