@@ -7,7 +7,10 @@
 //! `--toggle-collect=<name>_solve`, when valgrind runs) and host time of
 //! the emitted C at -O2.
 //!
-//!     cargo run --release -p fastmpc-codegen --example runtime_cost
+//!     cargo run --release -p fastmpc-codegen --example runtime_cost [-- --json]
+//!
+//! Prints a Markdown table, or with `--json` the rows as JSON, from which
+//! `fastmpc-measure runtime-cost` writes the table of docs/measurements.md.
 
 use std::path::Path;
 use std::process::Command;
@@ -100,13 +103,11 @@ fn callgrind(example: &Path, name: &str, dir: &Path) -> Option<f64> {
 }
 
 fn main() {
+    let json = std::env::args().skip(1).any(|a| a == "--json");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let scratch = std::env::temp_dir().join("fastmpc-runtime-cost");
     let _ = std::fs::remove_dir_all(&scratch);
-    println!(
-        "| solver | A, B | factorisation | flops per solve | host instructions per solve | host time per solve (us) |"
-    );
-    println!("|---|---|---|---:|---:|---:|");
+    let mut rows = Vec::new();
     for model in ["ardrone_axis", "crazyflie"] {
         let spec = root.join(format!("generated/models/{model}.toml"));
         let folded = fastmpc_codegen::spec::load(&spec).unwrap_or_else(|e| panic!("{e}"));
@@ -142,11 +143,41 @@ fn main() {
                 .expect("the example runs");
             let micros = clock.elapsed().as_secs_f64() * 1e6 / f64::from(TIMED_SOLVES);
             assert!(ran.status.success(), "{name}: the example failed");
-            let instructions = callgrind(&example, &name, &dir)
-                .map_or("(no valgrind)".to_string(), |i| format!("{i:.0}"));
-            println!(
-                "| {model} | {what} | {factorization} | {flops} | {instructions} | {micros:.2} |"
-            );
+            rows.push(serde_json::json!({
+                "solver": model,
+                "model": what,
+                "factorization": factorization,
+                "flops_per_solve": flops,
+                "host_instructions_per_solve": callgrind(&example, &name, &dir),
+                "host_micros_per_solve": micros,
+            }));
         }
+    }
+    if json {
+        let out = serde_json::json!({
+            "timed_solves": TIMED_SOLVES,
+            "counted_solves": COUNTED_SOLVES,
+            "compiler": "cc -O2 -ffp-contract=off",
+            "rows": rows,
+        });
+        println!("{out:#}");
+        return;
+    }
+    println!(
+        "| solver | A, B | factorisation | flops per solve | host instructions per solve | host time per solve (us) |"
+    );
+    println!("|---|---|---|---:|---:|---:|");
+    for r in &rows {
+        let instructions = r["host_instructions_per_solve"]
+            .as_f64()
+            .map_or("(no valgrind)".to_string(), |i| format!("{i:.0}"));
+        println!(
+            "| {} | {} | {} | {} | {instructions} | {:.2} |",
+            r["solver"].as_str().unwrap_or_default(),
+            r["model"].as_str().unwrap_or_default(),
+            r["factorization"].as_str().unwrap_or_default(),
+            r["flops_per_solve"],
+            r["host_micros_per_solve"].as_f64().unwrap_or(f64::NAN),
+        );
     }
 }

@@ -67,6 +67,9 @@ enum Source {
     Bench,
     /// The Cortex-M4F test under qemu: instructions per solve, C and Rust, f64 and f32 (minutes).
     M4f,
+    /// `runtime_cost --json`: the axis and Crazyflie solvers folded and with
+    /// A and B at run time (per solve, per stage); callgrind counts when valgrind runs.
+    RuntimeCost,
 }
 
 fn main() -> ExitCode {
@@ -198,6 +201,24 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
             Ok(vec![(
                 "m4f",
                 format!("{}\n{}", p.header(), tables::m4f(&runs)?),
+            )])
+        }
+        Source::RuntimeCost => {
+            let v = p.run_json(&[
+                "cargo",
+                "run",
+                "--release",
+                "-q",
+                "-p",
+                "fastmpc-codegen",
+                "--example",
+                "runtime_cost",
+                "--",
+                "--json",
+            ])?;
+            Ok(vec![(
+                "runtime-cost",
+                format!("{}\n{}", p.header(), tables::runtime_cost(&v)?),
             )])
         }
         Source::Sweeps if !args.from_json.is_empty() => {

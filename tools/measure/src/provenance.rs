@@ -73,7 +73,7 @@ impl Provenance {
     pub fn header(&mut self) -> String {
         self.load_end = load_average();
         let mut out = format!(
-            "Generated {} from commit `{}` on {}, load average {} at the start and {} at the end, by\n\n```sh\n",
+            "Generated {} from commit {} on {}, load average {} at the start and {} at the end, by\n\n```sh\n",
             self.started, self.commit, self.machine, self.load_start, self.load_end
         );
         for command in &self.commands {
@@ -109,8 +109,8 @@ fn commit() -> String {
         ":!docs",
         ":!README.md",
     ]) {
-        Some(changes) if changes.is_empty() => head,
-        _ => format!("{head}` with uncommitted changes besides the documentation `"),
+        Some(changes) if changes.is_empty() => format!("`{head}`"),
+        _ => format!("`{head}` with uncommitted changes besides the documentation"),
     }
 }
 

@@ -445,6 +445,53 @@ pub fn bench_closed_loop(v: &Value) -> Result<String, String> {
     Ok(out)
 }
 
+/// What folding the model buys (`runtime_cost --json`): flops, host
+/// instructions and host time per solve of each solver folded and with its
+/// A and B at run time, each beside the folded one's.
+pub fn runtime_cost(v: &Value) -> Result<String, String> {
+    let rows = list(v, "rows")?;
+    let mut t = Table::new(&[
+        ("solver", false),
+        ("A, B", false),
+        ("factorisation", false),
+        ("flops per solve", true),
+        ("x folded", true),
+        ("host instructions per solve", true),
+        ("x folded", true),
+        ("host time per solve (us)", true),
+    ]);
+    let ratio = |x: Option<f64>, folded: Option<f64>| match (x, folded) {
+        (Some(x), Some(f)) if f > 0.0 => format!("{:.3}", x / f),
+        _ => "-".into(),
+    };
+    for r in rows {
+        let solver = text(r, "solver")?;
+        let folded = rows
+            .iter()
+            .find(|f| {
+                f.get("solver").and_then(Value::as_str) == Some(solver.as_str())
+                    && f.get("model").and_then(Value::as_str) == Some("folded")
+            })
+            .ok_or_else(|| format!("no folded row for `{solver}`"))?;
+        let flops = num(r, "flops_per_solve")?;
+        let instructions = field(r, "host_instructions_per_solve")?.as_f64();
+        t.push(vec![
+            format!("`{solver}`"),
+            text(r, "model")?,
+            text(r, "factorization")?,
+            grouped(flops),
+            ratio(Some(flops), Some(num(folded, "flops_per_solve")?)),
+            opt(r, "host_instructions_per_solve", grouped)?,
+            ratio(
+                instructions,
+                field(folded, "host_instructions_per_solve")?.as_f64(),
+            ),
+            micros(num(r, "host_micros_per_solve")?),
+        ]);
+    }
+    Ok(t.render())
+}
+
 /// The Cortex-M4F counts of `tests/tests/m4f.rs` (its `m4f-<language>-<precision>.json`
 /// files): one row per solver, one column pair per build (C and Rust, f64
 /// and f32) with the mean and largest instructions per warm-started solve,
@@ -575,6 +622,33 @@ mod tests {
     fn a_missing_field_is_named() {
         let err = bench_timing(&json!({ "rows": [{ "problem": "p" }] })).unwrap_err();
         assert!(err.contains("`horizon`"), "{err}");
+    }
+
+    #[test]
+    fn runtime_cost_rows_stand_beside_their_folded_solver() {
+        let row = |model: &str, flops: f64, instructions: Value| {
+            serde_json::json!({
+                "solver": "axis", "model": model, "factorization": "schur",
+                "flops_per_solve": flops, "host_instructions_per_solve": instructions,
+                "host_micros_per_solve": 150.5,
+            })
+        };
+        let v = serde_json::json!({"rows": [
+            row("folded", 1000.0, serde_json::json!(2000.0)),
+            row("run time, per stage", 1050.0, Value::Null),
+        ]});
+        let table = runtime_cost(&v).unwrap();
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(
+            lines[2],
+            "| `axis` | folded | schur | 1 000 | 1.000 | 2 000 | 1.000 | 150 |"
+        );
+        assert_eq!(
+            lines[3],
+            "| `axis` | run time, per stage | schur | 1 050 | 1.050 | - | - | 150 |"
+        );
+        let orphan = serde_json::json!({"rows": [row("run time, per solve", 1.0, Value::Null)]});
+        assert!(runtime_cost(&orphan).is_err());
     }
 
     #[test]
