@@ -340,7 +340,30 @@ fn run_family(hard_speed: bool, seed: u64, n: usize) -> Counts {
         counts.long_at_optimum,
         counts.converged_at_optimum
     );
+    write_counts(hard_speed, seed, &counts);
     counts
+}
+
+/// The family's counts as `target/measurements/hard-rows-<seed>.json`, from
+/// which `fastmpc-measure hard-rows` writes the table of docs/measurements.md.
+fn write_counts(hard_speed: bool, seed: u64, counts: &Counts) {
+    let dir = fastmpc_tests::c::target_dir(env!("CARGO_TARGET_TMPDIR")).join("measurements");
+    std::fs::create_dir_all(&dir).expect("create target/measurements");
+    let file = dir.join(format!("hard-rows-{seed}.json"));
+    let json = serde_json::json!({
+        "family": if hard_speed { "hard polytopes and speed box" } else { "hard polytopes" },
+        "seed": seed,
+        "cases": counts.cases,
+        "feasible": counts.feasible,
+        "short_ok": counts.short_ok,
+        "long_ok": counts.long_ok,
+        "long_ok_at_optimum": counts.long_at_optimum,
+        "continuation_at_optimum": counts.converged_at_optimum,
+        "long_iterations": LONG_ITERATIONS,
+        "long_kappa": LONG_KAPPA,
+    });
+    let text = serde_json::to_string_pretty(&json).expect("JSON");
+    std::fs::write(&file, text).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
 }
 
 #[test]

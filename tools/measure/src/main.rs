@@ -70,6 +70,8 @@ enum Source {
     /// `runtime_cost --json`: the axis and Crazyflie solvers folded and with
     /// A and B at run time (per solve, per stage); callgrind counts when valgrind runs.
     RuntimeCost,
+    /// The hard-row test's two families: feasibility by Clarabel, `ok` codes, the continuation.
+    HardRows,
 }
 
 fn main() -> ExitCode {
@@ -221,6 +223,24 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
                 format!("{}\n{}", p.header(), tables::runtime_cost(&v)?),
             )])
         }
+        Source::HardRows => {
+            let dir = Path::new("target/measurements");
+            let files: Vec<PathBuf> = HARD_ROW_SEEDS
+                .iter()
+                .map(|seed| dir.join(format!("hard-rows-{seed}.json")))
+                .collect();
+            for file in &files {
+                // A file left by an earlier run must not pass for this one's.
+                let _ = std::fs::remove_file(file);
+            }
+            let words: Vec<&str> = HARD_ROWS_COMMAND.split(' ').collect();
+            p.run(&[], &words)?;
+            let runs = read_json_files(&files)?;
+            Ok(vec![(
+                "hard-rows",
+                format!("{}\n{}", p.header(), tables::hard_rows(&runs)?),
+            )])
+        }
         Source::Sweeps if !args.from_json.is_empty() => {
             let measured = args.measured.as_deref().unwrap_or_default();
             let table = sweeps_from_json(&args.from_json, measured)?;
@@ -289,6 +309,12 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
 /// missing tool fail instead of skipping.
 const M4F_COMMAND: &str =
     "CI=true cargo test --release -p fastmpc-tests --test m4f -- --test-threads=1 is_counted";
+
+/// The hard-row test's two family tests (seeds [`HARD_ROW_SEEDS`]).
+const HARD_ROWS_COMMAND: &str =
+    "cargo test --release -p fastmpc-tests --test hard_rows -- ok_only_when_true";
+/// The seeds of `tests/tests/hard_rows.rs`'s families, in the table's order.
+const HARD_ROW_SEEDS: [u64; 2] = [17, 1717];
 
 /// Each of `files` parsed as JSON, errors naming the file.
 fn read_json_files(files: &[PathBuf]) -> Result<Vec<serde_json::Value>, String> {

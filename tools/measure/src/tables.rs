@@ -445,6 +445,35 @@ pub fn bench_closed_loop(v: &Value) -> Result<String, String> {
     Ok(out)
 }
 
+/// The hard-row families (`hard-rows-<seed>.json` of `tests/tests/hard_rows.rs`).
+pub fn hard_rows(runs: &[Value]) -> Result<String, String> {
+    if runs.is_empty() {
+        return Err("no hard-rows-<seed>.json among the files".into());
+    }
+    let mut t = Table::new(&[
+        ("family", false),
+        ("cases", true),
+        ("feasible (Clarabel)", true),
+        ("spec's iterations `ok`", true),
+        ("long solve `ok`", true),
+        ("long `ok` at Clarabel's optimum (1e-3)", true),
+        ("continuation at the optimum", true),
+    ]);
+    for v in runs {
+        let count = |path: &str| num(v, path).map(|x| format!("{x:.0}"));
+        t.push(vec![
+            format!("{} (seed {})", text(v, "family")?, count("seed")?),
+            count("cases")?,
+            count("feasible")?,
+            count("short_ok")?,
+            count("long_ok")?,
+            count("long_ok_at_optimum")?,
+            count("continuation_at_optimum")?,
+        ]);
+    }
+    Ok(t.render())
+}
+
 /// What folding the model buys (`runtime_cost --json`): flops, host
 /// instructions and host time per solve of each solver folded and with its
 /// A and B at run time, each beside the folded one's.
@@ -622,6 +651,22 @@ mod tests {
     fn a_missing_field_is_named() {
         let err = bench_timing(&json!({ "rows": [{ "problem": "p" }] })).unwrap_err();
         assert!(err.contains("`horizon`"), "{err}");
+    }
+
+    #[test]
+    fn hard_rows_rows_name_their_family_and_seed() {
+        let v = serde_json::json!({
+            "family": "hard polytopes", "seed": 17, "cases": 40, "feasible": 21,
+            "short_ok": 4, "long_ok": 17, "long_ok_at_optimum": 17,
+            "continuation_at_optimum": 21,
+        });
+        let table = hard_rows(&[v]).unwrap();
+        assert_eq!(
+            table.lines().nth(2),
+            Some("| hard polytopes (seed 17) | 40 | 21 | 4 | 17 | 17 | 21 |")
+        );
+        assert!(hard_rows(&[]).is_err());
+        assert!(hard_rows(&[serde_json::json!({"family": "x"})]).is_err());
     }
 
     #[test]
