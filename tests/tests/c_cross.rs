@@ -180,6 +180,7 @@ fn cortex_m4f_build_is_warning_free_and_sized() {
     let dir = scratch(TMP, "cortex-m4f");
     println!("| solver | precision | .text (bytes) | .rodata (bytes) | workspace (bytes) |");
     println!("|---|---|---:|---:|---:|");
+    let mut rows = Vec::new();
     for name in CROSS_MODELS {
         for precision in [Precision::F64, Precision::F32] {
             let prefix = format!("{name}_{}", precision.name());
@@ -209,6 +210,23 @@ fn cortex_m4f_build_is_warning_free_and_sized() {
                 "| `{name}` | {} | {text} | {rodata} | {workspace} |",
                 precision.name()
             );
+            rows.push(serde_json::json!({
+                "solver": name,
+                "precision": precision.name(),
+                "text_bytes": text,
+                "rodata_bytes": rodata,
+                "workspace_bytes": workspace,
+            }));
         }
     }
+    // For `fastmpc-measure m4f-sizes`: the table of docs/measurements.md.
+    let out = fastmpc_tests::c::target_dir(TMP).join("measurements");
+    std::fs::create_dir_all(&out).expect("create target/measurements");
+    let json = serde_json::json!({
+        "compiler": "arm-none-eabi-gcc -Os -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard",
+        "rows": rows,
+    });
+    let file = out.join("m4f-sizes.json");
+    std::fs::write(&file, serde_json::to_string_pretty(&json).expect("JSON"))
+        .unwrap_or_else(|e| panic!("{}: {e}", file.display()));
 }

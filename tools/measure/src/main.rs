@@ -72,6 +72,8 @@ enum Source {
     RuntimeCost,
     /// The hard-row test's two families: feasibility by Clarabel, `ok` codes, the continuation.
     HardRows,
+    /// The Cortex-M4F build of `c_cross`: `.text`, `.rodata` and workspace per solver, f64 and f32.
+    M4fSizes,
 }
 
 fn main() -> ExitCode {
@@ -241,6 +243,17 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
                 format!("{}\n{}", p.header(), tables::hard_rows(&runs)?),
             )])
         }
+        Source::M4fSizes => {
+            let file = Path::new("target/measurements/m4f-sizes.json");
+            let _ = std::fs::remove_file(file);
+            let words: Vec<&str> = M4F_SIZES_COMMAND.split(' ').skip(1).collect();
+            p.run(&[("CI", "true")], &words)?;
+            let v = read_json_files(&[file.to_path_buf()])?.remove(0);
+            Ok(vec![(
+                "m4f-sizes",
+                format!("{}\n{}", p.header(), tables::m4f_sizes(&v)?),
+            )])
+        }
         Source::Sweeps if !args.from_json.is_empty() => {
             let measured = args.measured.as_deref().unwrap_or_default();
             let table = sweeps_from_json(&args.from_json, measured)?;
@@ -309,6 +322,9 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
 /// missing tool fail instead of skipping.
 const M4F_COMMAND: &str =
     "CI=true cargo test --release -p fastmpc-tests --test m4f -- --test-threads=1 is_counted";
+
+/// The Cortex-M4F size test of `c_cross` (`CI=true`: a missing tool fails).
+const M4F_SIZES_COMMAND: &str = "CI=true cargo test --release -p fastmpc-tests --test c_cross -- cortex_m4f_build_is_warning_free_and_sized";
 
 /// The hard-row test's two family tests (seeds [`HARD_ROW_SEEDS`]).
 const HARD_ROWS_COMMAND: &str =

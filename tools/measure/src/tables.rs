@@ -445,6 +445,31 @@ pub fn bench_closed_loop(v: &Value) -> Result<String, String> {
     Ok(out)
 }
 
+/// The Cortex-M4F code and data sizes (`m4f-sizes.json` of `c_cross`).
+pub fn m4f_sizes(v: &Value) -> Result<String, String> {
+    let mut t = Table::new(&[
+        ("solver", false),
+        ("precision", false),
+        (".text (bytes)", true),
+        (".rodata (bytes)", true),
+        ("workspace (bytes)", true),
+    ]);
+    for r in list(v, "rows")? {
+        t.push(vec![
+            format!("`{}`", text(r, "solver")?),
+            text(r, "precision")?,
+            grouped(num(r, "text_bytes")?),
+            grouped(num(r, "rodata_bytes")?),
+            grouped(num(r, "workspace_bytes")?),
+        ]);
+    }
+    Ok(format!(
+        "Compiled with `{}` (`-c`, one object per solver).\n\n{}",
+        text(v, "compiler")?,
+        t.render()
+    ))
+}
+
 /// The hard-row families (`hard-rows-<seed>.json` of `tests/tests/hard_rows.rs`).
 pub fn hard_rows(runs: &[Value]) -> Result<String, String> {
     if runs.is_empty() {
@@ -651,6 +676,21 @@ mod tests {
     fn a_missing_field_is_named() {
         let err = bench_timing(&json!({ "rows": [{ "problem": "p" }] })).unwrap_err();
         assert!(err.contains("`horizon`"), "{err}");
+    }
+
+    #[test]
+    fn m4f_sizes_rows_follow_the_file() {
+        let v = serde_json::json!({"compiler": "gcc -Os", "rows": [
+            {"solver": "axis", "precision": "f32", "text_bytes": 12345,
+             "rodata_bytes": 80, "workspace_bytes": 13456},
+        ]});
+        let table = m4f_sizes(&v).unwrap();
+        assert!(table.starts_with("Compiled with `gcc -Os`"), "{table}");
+        assert!(
+            table.contains("| `axis` | f32 | 12 345 | 80 | 13 456 |"),
+            "{table}"
+        );
+        assert!(m4f_sizes(&serde_json::json!({"rows": []})).is_err());
     }
 
     #[test]
