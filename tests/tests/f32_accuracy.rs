@@ -324,7 +324,8 @@ fn header() {
     println!("|---|---:|---:|---:|---|---:|---|---|---|---:|---:|---|---|");
 }
 
-fn row(problem: &Problem, iterations: usize, st: &Study) {
+/// Prints the study's row; returns it as JSON (for `fastmpc-measure f32-accuracy`).
+fn row(problem: &Problem, iterations: usize, st: &Study) -> serde_json::Value {
     println!(
         "| `{}` | {} | {:.0e} | {iterations} | {:.1e}, {:.1e} | {:.1e} | {:.1e}, {:.1e} | {:.1e}, {:.1e} | {:.1e}, {:.1e} | {:.1e} | {} of {} | {}, {} | {} ({}) |",
         problem.name,
@@ -347,6 +348,28 @@ fn row(problem: &Problem, iterations: usize, st: &Study) {
         st.far.0,
         st.far.1,
     );
+    serde_json::json!({
+        "model": problem.name,
+        "horizon": problem.horizon,
+        "kappa": problem.settings.kappa,
+        "iterations": iterations,
+        "first_input_median": st.first_input.median(),
+        "first_input_max": st.first_input.max(),
+        "data_only_max": st.data_only.max(),
+        "plan_median": st.plan.median(),
+        "plan_max": st.plan.max(),
+        "residual_f64_median": st.double.median(),
+        "residual_f64_max": st.double.max(),
+        "residual_f32_median": st.single.median(),
+        "residual_f32_max": st.single.max(),
+        "residual_rounded_f64_median": st.rounded.median(),
+        "status_differs": st.status_differs,
+        "solves": st.solves,
+        "capped_f32": st.capped.0,
+        "capped_f64": st.capped.1,
+        "far": st.far.0,
+        "far_f64_unconverged": st.far.1,
+    })
 }
 
 /// The closed loop of a shipped model (the same for every setting studied).
@@ -374,11 +397,12 @@ fn instances() -> usize {
 #[test]
 fn f32_against_f64_on_the_closed_loop() {
     header();
+    let mut rows = Vec::new();
     for name in MODELS {
         let problem = load_model(name);
         let iterations = problem.settings.iterations;
         let st = study(&problem, &shipped_loop(&problem), iterations);
-        row(&problem, iterations, &st);
+        rows.push(row(&problem, iterations, &st));
         assert!(st.first_input.max() <= 1e-4, "{name}: first input");
         assert!(st.plan.max() <= 1e-3, "{name}: plan");
         assert!(st.status_differs * 100 <= st.solves, "{name}: statuses");
@@ -389,6 +413,13 @@ fn f32_against_f64_on_the_closed_loop() {
             st.rounded.median()
         );
     }
+    // For `fastmpc-measure f32-accuracy`: the table of docs/measurements.md.
+    let dir = fastmpc_tests::c::target_dir(env!("CARGO_TARGET_TMPDIR")).join("measurements");
+    std::fs::create_dir_all(&dir).expect("create target/measurements");
+    let file = dir.join("f32-accuracy.json");
+    let json = serde_json::json!({ "steps": instances(), "rows": rows });
+    std::fs::write(&file, serde_json::to_string_pretty(&json).expect("JSON"))
+        .unwrap_or_else(|e| panic!("{}: {e}", file.display()));
 }
 
 /// `spec` of a shipped model with another horizon.
@@ -414,19 +445,19 @@ fn f32_against_f64_across_kappa_iterations_and_horizon() {
         let loop_params = shipped_loop(&problem);
         let iterations = problem.settings.iterations;
         for k in [3, iterations, 12, 25] {
-            row(&problem, k, &study(&problem, &loop_params, k));
+            let _ = row(&problem, k, &study(&problem, &loop_params, k));
         }
         for kappa in [1e-1, 1e-3, 1e-4] {
             let mut p = problem.clone();
             p.settings.kappa = kappa;
-            row(&p, iterations, &study(&p, &loop_params, iterations));
+            let _ = row(&p, iterations, &study(&p, &loop_params, iterations));
         }
     }
     for horizon in [10, 30, 60] {
         let problem = with_horizon("ardrone_axis", horizon);
         let iterations = problem.settings.iterations;
         let loop_params = shipped_loop(&problem);
-        row(
+        let _ = row(
             &problem,
             iterations,
             &study(&problem, &loop_params, iterations),

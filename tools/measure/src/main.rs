@@ -74,6 +74,8 @@ enum Source {
     HardRows,
     /// The Cortex-M4F build of `c_cross`: `.text`, `.rodata` and workspace per solver, f64 and f32.
     M4fSizes,
+    /// f32 against f64 on 500-step closed loops of every shipped model (minutes).
+    F32Accuracy,
 }
 
 fn main() -> ExitCode {
@@ -254,6 +256,17 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
                 format!("{}\n{}", p.header(), tables::m4f_sizes(&v)?),
             )])
         }
+        Source::F32Accuracy => {
+            let file = Path::new("target/measurements/f32-accuracy.json");
+            let _ = std::fs::remove_file(file);
+            let words: Vec<&str> = F32_ACCURACY_COMMAND.split(' ').skip(1).collect();
+            p.run(&[("FASTMPC_FULL_TESTS", "1")], &words)?;
+            let v = read_json_files(&[file.to_path_buf()])?.remove(0);
+            Ok(vec![(
+                "f32-accuracy",
+                format!("{}\n{}", p.header(), tables::f32_accuracy(&v)?),
+            )])
+        }
         Source::Sweeps if !args.from_json.is_empty() => {
             let measured = args.measured.as_deref().unwrap_or_default();
             let table = sweeps_from_json(&args.from_json, measured)?;
@@ -325,6 +338,9 @@ const M4F_COMMAND: &str =
 
 /// The Cortex-M4F size test of `c_cross` (`CI=true`: a missing tool fails).
 const M4F_SIZES_COMMAND: &str = "CI=true cargo test --release -p fastmpc-tests --test c_cross -- cortex_m4f_build_is_warning_free_and_sized";
+
+/// The closed-loop study of `f32_accuracy`, in full (500 steps per model).
+const F32_ACCURACY_COMMAND: &str = "FASTMPC_FULL_TESTS=1 cargo test --release -p fastmpc-tests --test f32_accuracy -- f32_against_f64_on_the_closed_loop";
 
 /// The hard-row test's two family tests (seeds [`HARD_ROW_SEEDS`]).
 const HARD_ROWS_COMMAND: &str =

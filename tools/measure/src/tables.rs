@@ -445,6 +445,61 @@ pub fn bench_closed_loop(v: &Value) -> Result<String, String> {
     Ok(out)
 }
 
+/// f32 against f64 on the closed loops (`f32-accuracy.json` of `f32_accuracy`).
+pub fn f32_accuracy(v: &Value) -> Result<String, String> {
+    let mut t = Table::new(&[
+        ("model", false),
+        ("T", true),
+        ("kappa", true),
+        ("K", true),
+        ("first input / range: median, max", false),
+        ("f64 on f32 data: max", true),
+        ("plan: median, max", false),
+        ("residual f64: median, max", false),
+        ("f32 point: median, max", false),
+        ("f64 point in f32: median", true),
+        ("status differs", true),
+        ("capped f32, f64", false),
+        ("> 1e-4 (f64 unconverged)", false),
+    ]);
+    let e = |r: &Value, path: &str| num(r, path).map(|x| format!("{x:.1e}"));
+    let n = |r: &Value, path: &str| num(r, path).map(|x| format!("{x:.0}"));
+    for r in list(v, "rows")? {
+        t.push(vec![
+            format!("`{}`", text(r, "model")?),
+            n(r, "horizon")?,
+            format!("{:.0e}", num(r, "kappa")?),
+            n(r, "iterations")?,
+            format!(
+                "{}, {}",
+                e(r, "first_input_median")?,
+                e(r, "first_input_max")?
+            ),
+            e(r, "data_only_max")?,
+            format!("{}, {}", e(r, "plan_median")?, e(r, "plan_max")?),
+            format!(
+                "{}, {}",
+                e(r, "residual_f64_median")?,
+                e(r, "residual_f64_max")?
+            ),
+            format!(
+                "{}, {}",
+                e(r, "residual_f32_median")?,
+                e(r, "residual_f32_max")?
+            ),
+            e(r, "residual_rounded_f64_median")?,
+            format!("{} of {}", n(r, "status_differs")?, n(r, "solves")?),
+            format!("{}, {}", n(r, "capped_f32")?, n(r, "capped_f64")?),
+            format!("{} ({})", n(r, "far")?, n(r, "far_f64_unconverged")?),
+        ]);
+    }
+    Ok(format!(
+        "Closed loops of {} steps per model.\n\n{}",
+        n(v, "steps")?,
+        t.render()
+    ))
+}
+
 /// The Cortex-M4F code and data sizes (`m4f-sizes.json` of `c_cross`).
 pub fn m4f_sizes(v: &Value) -> Result<String, String> {
     let mut t = Table::new(&[
@@ -676,6 +731,24 @@ mod tests {
     fn a_missing_field_is_named() {
         let err = bench_timing(&json!({ "rows": [{ "problem": "p" }] })).unwrap_err();
         assert!(err.contains("`horizon`"), "{err}");
+    }
+
+    #[test]
+    fn f32_accuracy_rows_show_every_column() {
+        let v = serde_json::json!({"steps": 500, "rows": [{
+            "model": "axis", "horizon": 20, "kappa": 0.01, "iterations": 6,
+            "first_input_median": 1e-6, "first_input_max": 2e-5, "data_only_max": 3e-6,
+            "plan_median": 1e-6, "plan_max": 1e-4, "residual_f64_median": 1e-9,
+            "residual_f64_max": 2e-8, "residual_f32_median": 1e-5, "residual_f32_max": 4e-5,
+            "residual_rounded_f64_median": 2e-5, "status_differs": 0, "solves": 500,
+            "capped_f32": 1, "capped_f64": 2, "far": 0, "far_f64_unconverged": 0,
+        }]});
+        let table = f32_accuracy(&v).unwrap();
+        assert!(table.starts_with("Closed loops of 500 steps"), "{table}");
+        assert!(
+            table.contains("| `axis` | 20 | 1e-2 | 6 | 1.0e-6, 2.0e-5 | 3.0e-6 | 1.0e-6, 1.0e-4 | 1.0e-9, 2.0e-8 | 1.0e-5, 4.0e-5 | 2.0e-5 | 0 of 500 | 1, 2 | 0 (0) |"),
+            "{table}"
+        );
     }
 
     #[test]
