@@ -1,10 +1,12 @@
-//! The generated API's constants and their docs: one table for both
-//! emitters, so the Rust module (`pub const NX: usize`) and the C header
-//! (`#define <PREFIX>_NX`) expose the same numbers under the same names.
-//! The docs differ only where they name a language's own symbols.
+//! The generated API described once for both emitters: its constants and
+//! their docs (so the Rust module's `pub const NX: usize` and the C
+//! header's `#define <PREFIX>_NX` are the same numbers under the same
+//! names), and the [`Api`]: the fields of the parameters and the status,
+//! the codes a usable solve ends with, and the sums of `target_state`. The
+//! docs differ only where they name a language's own symbols.
 
-use crate::describe::ir::{ParamKind, ParamShape, Program};
-use crate::spec::problem::Precision;
+use crate::describe::ir::{ParamKind, ParamShape, Program, ScalarId};
+use crate::spec::problem::{Precision, StatusCode};
 
 /// A constant's value, and how C spells it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -200,4 +202,197 @@ pub fn runtime_summary(p: &Program) -> String {
         "Run-time model and cost: {}. The entries the spec fixes are folded into the code and its structural zeros skipped; the run-time entries are read from the params at every solve, and a solve refuses (InvalidParams) a run-time A or B that is not 0 outside its pattern, or a weight that is not > 0 where the spec's is > 0 and 0 where it is 0. The eq. 10 helper target_state uses the nominal A.",
         parts.join(", ")
     )
+}
+
+/// The public skeleton of a generated solver, described once: what the
+/// Rust emitter renders with `quote!` and the C templates lay out. A field,
+/// a status entry or a summed term added here appears in both languages.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Api {
+    /// The fields of `Params` (`<prefix>_params`), in declaration order.
+    pub params: Vec<ParamField>,
+    /// The fields of `Status` (`<prefix>_status`), in declaration order.
+    pub status: Vec<StatusField>,
+    /// The codes with which the first input may be applied (`is_good`).
+    pub usable_codes: Vec<StatusCode>,
+    pub target_state: TargetState,
+}
+
+/// One field of the parameters: an array of the solver's reals (no
+/// dimensions: a scalar).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamField {
+    /// The IR name (C appends `_` to a keyword).
+    pub name: String,
+    /// Its doc line, without the closing full stop.
+    pub doc: String,
+    /// The dimensions, outermost first (a staged field's stages first).
+    pub dims: Vec<usize>,
+    /// Whether it is a run-time bound (`Params::bounds_mut`, `<prefix>_bound`).
+    pub bound: bool,
+}
+
+/// One field of the status and where `status()` reads it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StatusField {
+    pub name: &'static str,
+    pub value: StatusValue,
+    /// Its doc comment in Rust; a `\n` starts another `///` line.
+    pub rust_doc: &'static str,
+    /// Its comment in C; `{PREFIX}` and `{prefix}` stand for the C prefix
+    /// in upper and in given case.
+    pub c_doc: &'static str,
+}
+
+/// What a status field holds, read from the workspace scalar the layout
+/// names (stored as the solver's real) or from an API constant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StatusValue {
+    /// A count: `u32` in Rust, `unsigned int` in C.
+    Count(ScalarId),
+    /// A real of the solver's precision.
+    Real(ScalarId),
+    /// A flag stored as 0 or 1: `bool` in Rust, `int` in C (`> 0.5`).
+    Flag(ScalarId),
+    /// A [`StatusCode`]'s value: the enum in Rust, `int` in C.
+    Code(ScalarId),
+    /// A real constant of the API ([`constants`]), by name.
+    Constant(&'static str),
+}
+
+/// `target_state` (eq. 10): `xs[i]` is the sum, term after term in
+/// [`TargetState::terms`] order and `j` upwards in each, of
+/// `matrix[i][offset + j] * argument[j]`, from 0. Both languages loop over
+/// these terms, so they sum in the same order by construction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TargetState {
+    /// The constant matrix (`[I - A; C]`'s least-squares inverse), by name.
+    pub matrix: &'static str,
+    /// The arguments in signature order: name and length constant.
+    pub arguments: Vec<(&'static str, &'static str)>,
+    pub terms: Vec<TargetTerm>,
+}
+
+/// One sum of [`TargetState`]: `argument` against the matrix's columns
+/// from `offset` (an API constant's name; `None`: 0).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TargetTerm {
+    pub argument: &'static str,
+    pub len: &'static str,
+    pub offset: Option<&'static str>,
+}
+
+impl Api {
+    /// The API of `p`.
+    pub fn of(p: &Program) -> Api {
+        let l = &p.layout;
+        let field = |name, value, rust_doc, c_doc| StatusField {
+            name,
+            value,
+            rust_doc,
+            c_doc,
+        };
+        use StatusValue::*;
+        Api {
+            params: p
+                .params
+                .iter()
+                .map(|par| ParamField {
+                    name: par.name.clone(),
+                    doc: par.doc.clone(),
+                    dims: param_dims(&par.shape),
+                    bound: par.kind.is_bound(),
+                })
+                .collect(),
+            status: vec![
+                field(
+                    "iterations",
+                    Count(l.status_iterations),
+                    "Newton iterations done.",
+                    "Newton iterations done.",
+                ),
+                field(
+                    "primal_residual",
+                    Real(l.status_primal),
+                    "`||r_p||` at the returned point.",
+                    "||r_p|| at the returned point.",
+                ),
+                field(
+                    "dual_residual",
+                    Real(l.status_dual),
+                    "`||(r_d, r_s)||` at the returned point.",
+                    "||(r_d, r_s)|| at the returned point.",
+                ),
+                field(
+                    "start_residual",
+                    Real(l.status_start),
+                    "`||r||` at the starting point of the solve.",
+                    "||r|| at the starting point of the solve.",
+                ),
+                field(
+                    "line_search_capped",
+                    Flag(l.status_capped),
+                    "Whether a line search hit its cap of backtracking steps.",
+                    "1 when a line search hit its cap of backtracking steps, else 0.",
+                ),
+                field(
+                    "gap_bound",
+                    Constant("GAP_BOUND"),
+                    "`kappa * p`, the bound on suboptimality at convergence.",
+                    "kappa * p, the bound on suboptimality at convergence.",
+                ),
+                field(
+                    "finite",
+                    Flag(l.status_finite),
+                    "Whether the solution (z, s, nu) is finite.",
+                    "1 when the solution (z, s, nu) is finite, else 0.",
+                ),
+                field(
+                    "factored",
+                    Flag(l.status_factored),
+                    "Whether every iteration's factorisation gave a direction\n(a pivot that is not positive gives none: that iteration did not move).",
+                    "1 when every iteration's factorisation gave a direction, else 0.",
+                ),
+                field(
+                    "code",
+                    Code(l.status_code),
+                    "How the solve ended.",
+                    "One of the {PREFIX}_STATUS_* codes ({prefix}_status_code).",
+                ),
+            ],
+            usable_codes: StatusCode::ALL
+                .into_iter()
+                .filter(|c| c.is_usable())
+                .collect(),
+            target_state: TargetState {
+                matrix: "TARGET_MATRIX",
+                arguments: vec![("setpoint", "NY"), ("w", "NX")],
+                terms: vec![
+                    TargetTerm {
+                        argument: "w",
+                        len: "NX",
+                        offset: None,
+                    },
+                    TargetTerm {
+                        argument: "setpoint",
+                        len: "NY",
+                        offset: Some("NX"),
+                    },
+                ],
+            },
+        }
+    }
+}
+
+/// A parameter's dimensions, outermost first.
+fn param_dims(shape: &ParamShape) -> Vec<usize> {
+    match shape {
+        ParamShape::Scalar => vec![],
+        ParamShape::Vector(n) => vec![*n],
+        ParamShape::Staged { stages, dims } => {
+            let mut d = vec![*stages];
+            d.extend(dims);
+            d
+        }
+    }
 }

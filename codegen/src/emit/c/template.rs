@@ -9,7 +9,7 @@ use super::body::function_body;
 use super::{CReal, Config, STRICT_FLAGS, c_name, c_real, comment_text, internal};
 use crate::describe::interp::ParamValues;
 use crate::describe::ir::*;
-use crate::emit::api;
+use crate::emit::api::{self, Api, ParamField, StatusValue};
 use crate::error::Error;
 use crate::spec::problem::{Precision, StatusCode};
 
@@ -49,8 +49,11 @@ pub(super) struct Model {
     solve_doc: String,
     solve_body: String,
     layout: LayoutC,
+    status: Vec<StatusFieldC>,
     status_codes: Vec<StatusCodeC>,
-    target: Option<TargetC>,
+    /// The C names of the codes with which the first input may be applied.
+    usable_codes: Vec<&'static str>,
+    target: TargetC,
 }
 
 #[derive(Serialize)]
@@ -92,15 +95,17 @@ struct LayoutC {
     nu_terminal: Option<String>,
     slack: Option<String>,
     slack_width: usize,
-    status_primal: String,
-    status_dual: String,
-    status_start: String,
-    status_capped: String,
-    status_finite: String,
-    status_iterations: String,
-    status_factored: String,
-    status_code: String,
     params_ok: String,
+}
+
+/// A field of the status struct: `ty name;`, and `value` the expression
+/// `<prefix>_last_status` sets it to.
+#[derive(Serialize)]
+struct StatusFieldC {
+    name: &'static str,
+    ty: &'static str,
+    doc: String,
+    value: String,
 }
 
 /// One status code: `<PREFIX>_STATUS_<NAME> = value`.
@@ -111,9 +116,21 @@ struct StatusCodeC {
     doc: String,
 }
 
+/// `target_state` ([`api::TargetState`]): its parameters as declared, the
+/// matrix's C name and the sums in order.
 #[derive(Serialize)]
 struct TargetC {
-    name: String,
+    arguments: Vec<String>,
+    matrix: String,
+    terms: Vec<TargetTermC>,
+}
+
+/// `acc += matrix[i][column] * argument[j]` for `j` below `len`.
+#[derive(Serialize)]
+struct TargetTermC {
+    argument: &'static str,
+    len: String,
+    column: String,
 }
 
 impl Model {
@@ -124,15 +141,16 @@ impl Model {
         prefix: &str,
     ) -> Result<Model, Error> {
         let upper = prefix.to_ascii_uppercase();
+        let api = Api::of(p);
         let l = &p.layout;
         let array = |a: ArrayId| c_name(&p.arrays[a.0].name);
         let scalar = |s: ScalarId| c_name(&p.scalars[s.0].name);
         let slack_width = l.slack.map_or(0, |a| p.arrays[a.0].width);
-        let bounds: Vec<String> = p
+        let bounds: Vec<String> = api
             .params
             .iter()
-            .filter(|par| par.kind.is_bound())
-            .map(|par| c_name(&par.name))
+            .filter(|f| f.bound)
+            .map(|f| c_name(&f.name))
             .collect();
         let macros = api::constants(p)
             .into_iter()
@@ -181,10 +199,10 @@ impl Model {
             doc: comment_text(doc),
             dims,
         };
-        let params = p
+        let params = api
             .params
             .iter()
-            .map(|par| field(&par.name, &par.doc, param_dims(&par.shape)))
+            .map(|f| field(&f.name, &f.doc, f.dims.clone()))
             .collect::<Vec<_>>();
         let arrays = p
             .arrays
@@ -215,13 +233,51 @@ impl Model {
             }
         }
         let solve = p.function(l.solve);
-        let target = p
-            .consts
+        let real = CReal::of(p.precision);
+        let status = api
+            .status
             .iter()
-            .find(|c| c.name == "TARGET_MATRIX")
-            .map(|c| TargetC {
-                name: format!("{prefix}_{}", c.name),
-            });
+            .map(|f| {
+                let ws = |s: ScalarId| format!("ws->{}", scalar(s));
+                let (ty, value) = match f.value {
+                    StatusValue::Count(s) => ("unsigned int", format!("(unsigned int){}", ws(s))),
+                    StatusValue::Real(s) => (real.ty, ws(s)),
+                    StatusValue::Flag(s) => ("int", format!("{} > 0.5{}", ws(s), real.suffix)),
+                    StatusValue::Code(s) => ("int", format!("(int){}", ws(s))),
+                    StatusValue::Constant(c) => (real.ty, format!("{upper}_{c}")),
+                };
+                StatusFieldC {
+                    name: f.name,
+                    ty,
+                    doc: f
+                        .c_doc
+                        .replace("{PREFIX}", &upper)
+                        .replace("{prefix}", prefix),
+                    value,
+                }
+            })
+            .collect();
+        let t = &api.target_state;
+        let target = TargetC {
+            arguments: t
+                .arguments
+                .iter()
+                .map(|(name, len)| format!("const {} {name}[{upper}_{len}]", real.ty))
+                .collect(),
+            matrix: format!("{prefix}_{}", t.matrix),
+            terms: t
+                .terms
+                .iter()
+                .map(|term| TargetTermC {
+                    argument: term.argument,
+                    len: format!("{upper}_{}", term.len),
+                    column: match term.offset {
+                        Some(o) => format!("{upper}_{o} + j"),
+                        None => "j".into(),
+                    },
+                })
+                .collect(),
+        };
         Ok(Model {
             name: p.name.clone(),
             prefix: prefix.to_string(),
@@ -233,7 +289,7 @@ impl Model {
                 format!(" --prefix {prefix}")
             },
             version: env!("CARGO_PKG_VERSION"),
-            real: CReal::of(p.precision),
+            real,
             print_cast: match p.precision {
                 Precision::F64 => "",
                 Precision::F32 => "(double)",
@@ -254,9 +310,9 @@ impl Model {
                 .collect::<Vec<_>>()
                 .join(", "),
             bounds,
-            default_params: default_initializer(p, defaults)?,
-            params_from_values: params_copy(p, true),
-            params_to_values: params_copy(p, false),
+            default_params: default_initializer(&api.params, defaults, p.precision)?,
+            params_from_values: params_copy(&api.params, true),
+            params_to_values: params_copy(&api.params, false),
             params,
             arrays,
             scalars,
@@ -271,16 +327,9 @@ impl Model {
                 nu_terminal: l.nu_terminal.map(array),
                 slack: l.slack.map(array),
                 slack_width,
-                status_primal: scalar(l.status_primal),
-                status_dual: scalar(l.status_dual),
-                status_start: scalar(l.status_start),
-                status_capped: scalar(l.status_capped),
-                status_finite: scalar(l.status_finite),
-                status_iterations: scalar(l.status_iterations),
-                status_factored: scalar(l.status_factored),
-                status_code: scalar(l.status_code),
                 params_ok: scalar(l.params_ok),
             },
+            status,
             status_codes: StatusCode::ALL
                 .iter()
                 .map(|c| StatusCodeC {
@@ -289,6 +338,7 @@ impl Model {
                     doc: c.doc().to_string(),
                 })
                 .collect(),
+            usable_codes: api.usable_codes.iter().map(|c| c.c_name()).collect(),
             target,
         })
     }
@@ -296,10 +346,10 @@ impl Model {
 
 /// The body of `params_from_values` (`from`) or `params_to_values`: every
 /// field element in declaration order, last index fastest.
-fn params_copy(p: &Program, from: bool) -> String {
+fn params_copy(params: &[ParamField], from: bool) -> String {
     let mut out = String::from("    int n = 0;\n");
-    for par in &p.params {
-        let dims = param_dims(&par.shape);
+    for par in params {
+        let dims = &par.dims;
         let index: String = (0..dims.len()).map(|i| format!("[i{i}]")).collect();
         let field = format!("p->{}{index}", c_name(&par.name));
         let copy = if from {
@@ -323,30 +373,22 @@ fn params_copy(p: &Program, from: bool) -> String {
     out
 }
 
-fn param_dims(shape: &ParamShape) -> Vec<usize> {
-    match shape {
-        ParamShape::Scalar => vec![],
-        ParamShape::Vector(n) => vec![*n],
-        ParamShape::Staged { stages, dims } => {
-            let mut d = vec![*stages];
-            d.extend(dims);
-            d
-        }
-    }
-}
-
 /// A fully braced initializer of the params struct (`-Wmissing-braces`).
-fn default_initializer(p: &Program, defaults: &ParamValues) -> Result<String, Error> {
-    if defaults.len() != p.params.len() {
+fn default_initializer(
+    params: &[ParamField],
+    defaults: &ParamValues,
+    precision: Precision,
+) -> Result<String, Error> {
+    if defaults.len() != params.len() {
         return Err(internal(format!(
             "{} default parameter values for {} fields",
             defaults.len(),
-            p.params.len()
+            params.len()
         )));
     }
     let mut fields = Vec::new();
-    for (par, values) in p.params.iter().zip(defaults) {
-        let dims = param_dims(&par.shape);
+    for (par, values) in params.iter().zip(defaults) {
+        let dims = &par.dims;
         if values.len() != dims.iter().product::<usize>() {
             return Err(internal(format!(
                 "default of `{}` has {} values for shape {dims:?}",
@@ -360,7 +402,7 @@ fn default_initializer(p: &Program, defaults: &ParamValues) -> Result<String, Er
             let inner: usize = dims[1..].iter().product();
             let rows = values
                 .chunks(inner)
-                .map(|c| braced(c, &dims[1..], p.precision))
+                .map(|c| braced(c, &dims[1..], precision))
                 .collect::<Result<Vec<_>, _>>()?;
             fields.push(format!(
                 "    {{ /* {name} */
@@ -371,7 +413,7 @@ fn default_initializer(p: &Program, defaults: &ParamValues) -> Result<String, Er
         } else {
             fields.push(format!(
                 "    {}, /* {name} */",
-                braced(values, &dims, p.precision)?
+                braced(values, dims, precision)?
             ));
         }
     }
