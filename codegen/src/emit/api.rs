@@ -396,3 +396,42 @@ fn param_dims(shape: &ParamShape) -> Vec<usize> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::describe::{Options, describe};
+    use crate::test_models::model;
+
+    /// `target_state`'s sums read every column of its matrix once, left to
+    /// right, and each argument over its whole length.
+    #[test]
+    fn target_state_sums_every_column_once_in_order() {
+        let p = describe(&model("ardrone_axis"), Options::default()).expect("describes");
+        let count = |name: &str| match constants(&p).into_iter().find(|c| c.name == name) {
+            Some(Constant {
+                value: Value::Count(n),
+                ..
+            }) => n,
+            other => panic!("`{name}` is not a count constant: {other:?}"),
+        };
+        let t = Api::of(&p).target_state;
+        let matrix = p
+            .consts
+            .iter()
+            .find(|c| c.name == t.matrix)
+            .expect("matrix");
+        let mut column = 0;
+        for term in &t.terms {
+            assert_eq!(term.offset.map_or(0, count), column, "{term:?}");
+            let (_, len) = t
+                .arguments
+                .iter()
+                .find(|(a, _)| *a == term.argument)
+                .expect("argument");
+            assert_eq!(*len, term.len, "{term:?}");
+            column += count(term.len);
+        }
+        assert_eq!(column, matrix.rows[0].len());
+    }
+}
