@@ -32,6 +32,8 @@ pub mod ardrone_axis {
     pub const FLOPS_PER_SOLVE: usize = 76317;
     /// Size of the workspace (`Solver`) in bytes.
     pub const WORKSPACE_BYTES: usize = 26912;
+    /// Columns of `Solver::slacks` per stage (soft rows of the widest stage).
+    pub const SLACK_WIDTH: usize = 4;
     /// Soft rows of each stage 0..=T (the columns of `Solver::slacks` in use).
     pub const SOFT_ROWS: [usize; HORIZON + 1] = [
         0, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4,
@@ -4484,15 +4486,23 @@ pub mod ardrone_axis {
         }
         /// Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w.
         pub fn multipliers(&self) -> [[f64; NX]; HORIZON] {
-            self.nu
+            let mut out = [[0.0; NX]; HORIZON];
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = self.nu[k];
+            }
+            out
         }
         /// Multipliers of the terminal equalities.
         pub fn terminal_multipliers(&self) -> [f64; N_TERMINAL] {
             self.nu_terminal[0]
         }
         /// Slacks of the soft rows per stage 0..=T (the first `SOFT_ROWS[k]` of each).
-        pub fn slacks(&self) -> [[f64; 4]; HORIZON + 1] {
-            self.slack
+        pub fn slacks(&self) -> [[f64; SLACK_WIDTH]; HORIZON + 1] {
+            let mut out = [[0.0; SLACK_WIDTH]; HORIZON + 1];
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = self.slack[k];
+            }
+            out
         }
     }
     /// Target state for a position setpoint and disturbance estimate

@@ -5,7 +5,7 @@
 //! the codes a usable solve ends with, and the sums of `target_state`. The
 //! docs differ only where they name a language's own symbols.
 
-use crate::describe::ir::{ParamKind, ParamShape, Program, ScalarId};
+use crate::describe::ir::{ArrayId, ParamKind, ParamShape, Program, ScalarId};
 use crate::spec::problem::{Precision, StatusCode};
 
 /// A constant's value, and how C spells it.
@@ -164,9 +164,11 @@ pub fn constants(p: &Program) -> Vec<Constant> {
                 }
             },
         ),
-        c_only(
+        both(
             "SLACK_WIDTH",
             Count(slack_width),
+            Sizes,
+            "Columns of `Solver::slacks` per stage (soft rows of the widest stage).",
             "Columns of the slacks accessor per stage (soft rows of the widest stage).",
         ),
     ]
@@ -215,7 +217,42 @@ pub struct Api {
     pub status: Vec<StatusField>,
     /// The codes with which the first input may be applied (`is_good`).
     pub usable_codes: Vec<StatusCode>,
+    /// The solution's accessors, in declaration order.
+    pub accessors: Vec<Accessor>,
     pub target_state: TargetState,
+}
+
+/// One accessor of the solution: a copy of stages of a workspace array,
+/// `out[k][i] = array[first_stage + k][i]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Accessor {
+    pub name: &'static str,
+    /// The C function's output parameter.
+    pub output: &'static str,
+    /// Its doc comment in Rust.
+    pub rust_doc: &'static str,
+    /// Its comment in C; `{PREFIX}` and `{prefix}` stand for the C prefix.
+    pub c_doc: &'static str,
+    /// The array it copies; `None` where the spec has none (no terminal
+    /// rows, no soft rows): the copy is empty.
+    pub array: Option<ArrayId>,
+    pub first_stage: usize,
+    pub stages: Stages,
+    /// Its width, an API constant's name.
+    pub width: &'static str,
+    /// Whether C writes it into a pointer, stage-major (its length may be 0).
+    pub c_flat: bool,
+}
+
+/// How many stages an [`Accessor`] copies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stages {
+    /// One: the accessor returns a vector.
+    One,
+    /// `HORIZON` stages.
+    Horizon,
+    /// `HORIZON + 1` stages (0..=T).
+    HorizonAndFinal,
 }
 
 /// One field of the parameters: an array of the solver's reals (no
@@ -364,6 +401,7 @@ impl Api {
                 .into_iter()
                 .filter(|c| c.is_usable())
                 .collect(),
+            accessors: accessors(p),
             target_state: TargetState {
                 matrix: "TARGET_MATRIX",
                 arguments: vec![("setpoint", "NY"), ("w", "NX")],
@@ -382,6 +420,92 @@ impl Api {
             },
         }
     }
+}
+
+/// The accessors of `p`'s solution.
+fn accessors(p: &Program) -> Vec<Accessor> {
+    let l = &p.layout;
+    let accessor =
+        |name, output, rust_doc, c_doc, array, first_stage, stages, width, c_flat| Accessor {
+            name,
+            output,
+            rust_doc,
+            c_doc,
+            array,
+            first_stage,
+            stages,
+            width,
+            c_flat,
+        };
+    use Stages::*;
+    vec![
+        accessor(
+            "first_input",
+            "du0",
+            "The first decision du(0), to apply now.",
+            "The first decision du(0), to apply now.",
+            Some(l.du),
+            0,
+            One,
+            "NU",
+            false,
+        ),
+        accessor(
+            "inputs",
+            "du",
+            "Decisions du(0..T).",
+            "Decisions du(0..T).",
+            Some(l.du),
+            0,
+            Horizon,
+            "NU",
+            false,
+        ),
+        accessor(
+            "states",
+            "x",
+            "Predicted states x(1..=T).",
+            "Predicted states x(1..=T).",
+            Some(l.x),
+            1,
+            Horizon,
+            "NX",
+            false,
+        ),
+        accessor(
+            "multipliers",
+            "nu",
+            "Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w.",
+            "Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w.",
+            Some(l.nu),
+            0,
+            Horizon,
+            "NX",
+            false,
+        ),
+        accessor(
+            "terminal_multipliers",
+            "nu_terminal",
+            "Multipliers of the terminal equalities.",
+            "Multipliers of the terminal equalities: {PREFIX}_N_TERMINAL values into nu_terminal.",
+            l.nu_terminal,
+            0,
+            One,
+            "N_TERMINAL",
+            true,
+        ),
+        accessor(
+            "slacks",
+            "slacks",
+            "Slacks of the soft rows per stage 0..=T (the first `SOFT_ROWS[k]` of each).",
+            "Slacks of the soft rows per stage 0..=T: ({PREFIX}_HORIZON + 1) * {PREFIX}_SLACK_WIDTH values into slacks, stage-major; the first {prefix}_SOFT_ROWS[k] of stage k are in use.",
+            l.slack,
+            0,
+            HorizonAndFinal,
+            "SLACK_WIDTH",
+            true,
+        ),
+    ]
 }
 
 /// A parameter's dimensions, outermost first.

@@ -4375,8 +4375,7 @@ void ardrone_axis_states(const ardrone_axis_workspace *ws, double x[ARDRONE_AXIS
     }
 }
 
-void ardrone_axis_multipliers(const ardrone_axis_workspace *ws,
-    double nu[ARDRONE_AXIS_HORIZON][ARDRONE_AXIS_NX])
+void ardrone_axis_multipliers(const ardrone_axis_workspace *ws, double nu[ARDRONE_AXIS_HORIZON][ARDRONE_AXIS_NX])
 {
     for (int k = 0; k < ARDRONE_AXIS_HORIZON; ++k) {
         for (int i = 0; i < ARDRONE_AXIS_NX; ++i) {
@@ -4394,7 +4393,7 @@ void ardrone_axis_terminal_multipliers(const ardrone_axis_workspace *ws, double 
 
 void ardrone_axis_slacks(const ardrone_axis_workspace *ws, double *slacks)
 {
-    for (int k = 0; k <= ARDRONE_AXIS_HORIZON; ++k) {
+    for (int k = 0; k < ARDRONE_AXIS_HORIZON + 1; ++k) {
         for (int i = 0; i < ARDRONE_AXIS_SLACK_WIDTH; ++i) {
             slacks[k * ARDRONE_AXIS_SLACK_WIDTH + i] = ws->slack[k][i];
         }

@@ -343,8 +343,7 @@ void ardrone_axis_inputs(const ardrone_axis_workspace *ws, double du[ARDRONE_AXI
 void ardrone_axis_states(const ardrone_axis_workspace *ws, double x[ARDRONE_AXIS_HORIZON][ARDRONE_AXIS_NX]);
 
 /* Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w. */
-void ardrone_axis_multipliers(const ardrone_axis_workspace *ws,
-    double nu[ARDRONE_AXIS_HORIZON][ARDRONE_AXIS_NX]);
+void ardrone_axis_multipliers(const ardrone_axis_workspace *ws, double nu[ARDRONE_AXIS_HORIZON][ARDRONE_AXIS_NX]);
 
 /* Multipliers of the terminal equalities: ARDRONE_AXIS_N_TERMINAL values into nu_terminal. */
 void ardrone_axis_terminal_multipliers(const ardrone_axis_workspace *ws, double *nu_terminal);

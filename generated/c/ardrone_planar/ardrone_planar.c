@@ -9269,8 +9269,7 @@ void ardrone_planar_states(const ardrone_planar_workspace *ws, double x[ARDRONE_
     }
 }
 
-void ardrone_planar_multipliers(const ardrone_planar_workspace *ws,
-    double nu[ARDRONE_PLANAR_HORIZON][ARDRONE_PLANAR_NX])
+void ardrone_planar_multipliers(const ardrone_planar_workspace *ws, double nu[ARDRONE_PLANAR_HORIZON][ARDRONE_PLANAR_NX])
 {
     for (int k = 0; k < ARDRONE_PLANAR_HORIZON; ++k) {
         for (int i = 0; i < ARDRONE_PLANAR_NX; ++i) {
@@ -9288,7 +9287,7 @@ void ardrone_planar_terminal_multipliers(const ardrone_planar_workspace *ws, dou
 
 void ardrone_planar_slacks(const ardrone_planar_workspace *ws, double *slacks)
 {
-    for (int k = 0; k <= ARDRONE_PLANAR_HORIZON; ++k) {
+    for (int k = 0; k < ARDRONE_PLANAR_HORIZON + 1; ++k) {
         for (int i = 0; i < ARDRONE_PLANAR_SLACK_WIDTH; ++i) {
             slacks[k * ARDRONE_PLANAR_SLACK_WIDTH + i] = ws->slack[k][i];
         }

@@ -331,8 +331,7 @@ void ardrone_planar_inputs(const ardrone_planar_workspace *ws, double du[ARDRONE
 void ardrone_planar_states(const ardrone_planar_workspace *ws, double x[ARDRONE_PLANAR_HORIZON][ARDRONE_PLANAR_NX]);
 
 /* Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w. */
-void ardrone_planar_multipliers(const ardrone_planar_workspace *ws,
-    double nu[ARDRONE_PLANAR_HORIZON][ARDRONE_PLANAR_NX]);
+void ardrone_planar_multipliers(const ardrone_planar_workspace *ws, double nu[ARDRONE_PLANAR_HORIZON][ARDRONE_PLANAR_NX]);
 
 /* Multipliers of the terminal equalities: ARDRONE_PLANAR_N_TERMINAL values into nu_terminal. */
 void ardrone_planar_terminal_multipliers(const ardrone_planar_workspace *ws, double *nu_terminal);

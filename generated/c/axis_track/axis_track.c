@@ -4365,8 +4365,7 @@ void axis_track_states(const axis_track_workspace *ws, double x[AXIS_TRACK_HORIZ
     }
 }
 
-void axis_track_multipliers(const axis_track_workspace *ws,
-    double nu[AXIS_TRACK_HORIZON][AXIS_TRACK_NX])
+void axis_track_multipliers(const axis_track_workspace *ws, double nu[AXIS_TRACK_HORIZON][AXIS_TRACK_NX])
 {
     for (int k = 0; k < AXIS_TRACK_HORIZON; ++k) {
         for (int i = 0; i < AXIS_TRACK_NX; ++i) {
@@ -4384,7 +4383,7 @@ void axis_track_terminal_multipliers(const axis_track_workspace *ws, double *nu_
 
 void axis_track_slacks(const axis_track_workspace *ws, double *slacks)
 {
-    for (int k = 0; k <= AXIS_TRACK_HORIZON; ++k) {
+    for (int k = 0; k < AXIS_TRACK_HORIZON + 1; ++k) {
         for (int i = 0; i < AXIS_TRACK_SLACK_WIDTH; ++i) {
             slacks[k * AXIS_TRACK_SLACK_WIDTH + i] = ws->slack[k][i];
         }

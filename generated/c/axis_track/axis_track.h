@@ -343,8 +343,7 @@ void axis_track_inputs(const axis_track_workspace *ws, double du[AXIS_TRACK_HORI
 void axis_track_states(const axis_track_workspace *ws, double x[AXIS_TRACK_HORIZON][AXIS_TRACK_NX]);
 
 /* Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w. */
-void axis_track_multipliers(const axis_track_workspace *ws,
-    double nu[AXIS_TRACK_HORIZON][AXIS_TRACK_NX]);
+void axis_track_multipliers(const axis_track_workspace *ws, double nu[AXIS_TRACK_HORIZON][AXIS_TRACK_NX]);
 
 /* Multipliers of the terminal equalities: AXIS_TRACK_N_TERMINAL values into nu_terminal. */
 void axis_track_terminal_multipliers(const axis_track_workspace *ws, double *nu_terminal);

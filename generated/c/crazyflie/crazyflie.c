@@ -19552,8 +19552,7 @@ void crazyflie_states(const crazyflie_workspace *ws, double x[CRAZYFLIE_HORIZON]
     }
 }
 
-void crazyflie_multipliers(const crazyflie_workspace *ws,
-    double nu[CRAZYFLIE_HORIZON][CRAZYFLIE_NX])
+void crazyflie_multipliers(const crazyflie_workspace *ws, double nu[CRAZYFLIE_HORIZON][CRAZYFLIE_NX])
 {
     for (int k = 0; k < CRAZYFLIE_HORIZON; ++k) {
         for (int i = 0; i < CRAZYFLIE_NX; ++i) {
@@ -19564,14 +19563,14 @@ void crazyflie_multipliers(const crazyflie_workspace *ws,
 
 void crazyflie_terminal_multipliers(const crazyflie_workspace *ws, double *nu_terminal)
 {
-    /* No terminal equalities. */
+    /* Nothing to copy: the spec has none. */
     (void)ws;
     (void)nu_terminal;
 }
 
 void crazyflie_slacks(const crazyflie_workspace *ws, double *slacks)
 {
-    /* No soft rows. */
+    /* Nothing to copy: the spec has none. */
     (void)ws;
     (void)slacks;
 }

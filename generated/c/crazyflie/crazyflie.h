@@ -311,8 +311,7 @@ void crazyflie_inputs(const crazyflie_workspace *ws, double du[CRAZYFLIE_HORIZON
 void crazyflie_states(const crazyflie_workspace *ws, double x[CRAZYFLIE_HORIZON][CRAZYFLIE_NX]);
 
 /* Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w. */
-void crazyflie_multipliers(const crazyflie_workspace *ws,
-    double nu[CRAZYFLIE_HORIZON][CRAZYFLIE_NX]);
+void crazyflie_multipliers(const crazyflie_workspace *ws, double nu[CRAZYFLIE_HORIZON][CRAZYFLIE_NX]);
 
 /* Multipliers of the terminal equalities: CRAZYFLIE_N_TERMINAL values into nu_terminal. */
 void crazyflie_terminal_multipliers(const crazyflie_workspace *ws, double *nu_terminal);

@@ -24278,8 +24278,7 @@ void crazyflie_ltv_states(const crazyflie_ltv_workspace *ws, double x[CRAZYFLIE_
     }
 }
 
-void crazyflie_ltv_multipliers(const crazyflie_ltv_workspace *ws,
-    double nu[CRAZYFLIE_LTV_HORIZON][CRAZYFLIE_LTV_NX])
+void crazyflie_ltv_multipliers(const crazyflie_ltv_workspace *ws, double nu[CRAZYFLIE_LTV_HORIZON][CRAZYFLIE_LTV_NX])
 {
     for (int k = 0; k < CRAZYFLIE_LTV_HORIZON; ++k) {
         for (int i = 0; i < CRAZYFLIE_LTV_NX; ++i) {
@@ -24290,14 +24289,14 @@ void crazyflie_ltv_multipliers(const crazyflie_ltv_workspace *ws,
 
 void crazyflie_ltv_terminal_multipliers(const crazyflie_ltv_workspace *ws, double *nu_terminal)
 {
-    /* No terminal equalities. */
+    /* Nothing to copy: the spec has none. */
     (void)ws;
     (void)nu_terminal;
 }
 
 void crazyflie_ltv_slacks(const crazyflie_ltv_workspace *ws, double *slacks)
 {
-    /* No soft rows. */
+    /* Nothing to copy: the spec has none. */
     (void)ws;
     (void)slacks;
 }

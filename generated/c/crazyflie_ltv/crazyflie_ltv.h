@@ -324,8 +324,7 @@ void crazyflie_ltv_inputs(const crazyflie_ltv_workspace *ws, double du[CRAZYFLIE
 void crazyflie_ltv_states(const crazyflie_ltv_workspace *ws, double x[CRAZYFLIE_LTV_HORIZON][CRAZYFLIE_LTV_NX]);
 
 /* Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w. */
-void crazyflie_ltv_multipliers(const crazyflie_ltv_workspace *ws,
-    double nu[CRAZYFLIE_LTV_HORIZON][CRAZYFLIE_LTV_NX]);
+void crazyflie_ltv_multipliers(const crazyflie_ltv_workspace *ws, double nu[CRAZYFLIE_LTV_HORIZON][CRAZYFLIE_LTV_NX]);
 
 /* Multipliers of the terminal equalities: CRAZYFLIE_LTV_N_TERMINAL values into nu_terminal. */
 void crazyflie_ltv_terminal_multipliers(const crazyflie_ltv_workspace *ws, double *nu_terminal);

@@ -19552,8 +19552,7 @@ void crazyflie_t20_states(const crazyflie_t20_workspace *ws, double x[CRAZYFLIE_
     }
 }
 
-void crazyflie_t20_multipliers(const crazyflie_t20_workspace *ws,
-    double nu[CRAZYFLIE_T20_HORIZON][CRAZYFLIE_T20_NX])
+void crazyflie_t20_multipliers(const crazyflie_t20_workspace *ws, double nu[CRAZYFLIE_T20_HORIZON][CRAZYFLIE_T20_NX])
 {
     for (int k = 0; k < CRAZYFLIE_T20_HORIZON; ++k) {
         for (int i = 0; i < CRAZYFLIE_T20_NX; ++i) {
@@ -19564,14 +19563,14 @@ void crazyflie_t20_multipliers(const crazyflie_t20_workspace *ws,
 
 void crazyflie_t20_terminal_multipliers(const crazyflie_t20_workspace *ws, double *nu_terminal)
 {
-    /* No terminal equalities. */
+    /* Nothing to copy: the spec has none. */
     (void)ws;
     (void)nu_terminal;
 }
 
 void crazyflie_t20_slacks(const crazyflie_t20_workspace *ws, double *slacks)
 {
-    /* No soft rows. */
+    /* Nothing to copy: the spec has none. */
     (void)ws;
     (void)slacks;
 }

@@ -311,8 +311,7 @@ void crazyflie_t20_inputs(const crazyflie_t20_workspace *ws, double du[CRAZYFLIE
 void crazyflie_t20_states(const crazyflie_t20_workspace *ws, double x[CRAZYFLIE_T20_HORIZON][CRAZYFLIE_T20_NX]);
 
 /* Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w. */
-void crazyflie_t20_multipliers(const crazyflie_t20_workspace *ws,
-    double nu[CRAZYFLIE_T20_HORIZON][CRAZYFLIE_T20_NX]);
+void crazyflie_t20_multipliers(const crazyflie_t20_workspace *ws, double nu[CRAZYFLIE_T20_HORIZON][CRAZYFLIE_T20_NX]);
 
 /* Multipliers of the terminal equalities: CRAZYFLIE_T20_N_TERMINAL values into nu_terminal. */
 void crazyflie_t20_terminal_multipliers(const crazyflie_t20_workspace *ws, double *nu_terminal);

@@ -11056,8 +11056,7 @@ void masses_states(const masses_workspace *ws, double x[MASSES_HORIZON][MASSES_N
     }
 }
 
-void masses_multipliers(const masses_workspace *ws,
-    double nu[MASSES_HORIZON][MASSES_NX])
+void masses_multipliers(const masses_workspace *ws, double nu[MASSES_HORIZON][MASSES_NX])
 {
     for (int k = 0; k < MASSES_HORIZON; ++k) {
         for (int i = 0; i < MASSES_NX; ++i) {
@@ -11068,14 +11067,14 @@ void masses_multipliers(const masses_workspace *ws,
 
 void masses_terminal_multipliers(const masses_workspace *ws, double *nu_terminal)
 {
-    /* No terminal equalities. */
+    /* Nothing to copy: the spec has none. */
     (void)ws;
     (void)nu_terminal;
 }
 
 void masses_slacks(const masses_workspace *ws, double *slacks)
 {
-    /* No soft rows. */
+    /* Nothing to copy: the spec has none. */
     (void)ws;
     (void)slacks;
 }

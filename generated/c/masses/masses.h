@@ -329,8 +329,7 @@ void masses_inputs(const masses_workspace *ws, double du[MASSES_HORIZON][MASSES_
 void masses_states(const masses_workspace *ws, double x[MASSES_HORIZON][MASSES_NX]);
 
 /* Multipliers of the dynamics rows, block k for x(k+1) = A x(k) + B du(k) + w. */
-void masses_multipliers(const masses_workspace *ws,
-    double nu[MASSES_HORIZON][MASSES_NX]);
+void masses_multipliers(const masses_workspace *ws, double nu[MASSES_HORIZON][MASSES_NX]);
 
 /* Multipliers of the terminal equalities: MASSES_N_TERMINAL values into nu_terminal. */
 void masses_terminal_multipliers(const masses_workspace *ws, double *nu_terminal);

@@ -53,6 +53,7 @@ pub(super) struct Model {
     status_codes: Vec<StatusCodeC>,
     /// The C names of the codes with which the first input may be applied.
     usable_codes: Vec<&'static str>,
+    accessors: Vec<AccessorC>,
     target: TargetC,
 }
 
@@ -114,6 +115,22 @@ struct StatusCodeC {
     name: String,
     value: u8,
     doc: String,
+}
+
+/// An accessor ([`api::Accessor`]): `void name(const ws *ws, declaration)`
+/// copying `target = source` over `k` below `stages` (when staged) and `i`
+/// below `width`; no `source`: the spec has no such array (nothing copied).
+#[derive(Serialize)]
+struct AccessorC {
+    name: String,
+    /// Its comment in the header, `/* ... */` included.
+    comment: String,
+    output: &'static str,
+    declaration: String,
+    stages: Option<String>,
+    width: String,
+    target: String,
+    source: Option<String>,
 }
 
 /// `target_state` ([`api::TargetState`]): its parameters as declared, the
@@ -257,6 +274,54 @@ impl Model {
                 }
             })
             .collect();
+        let accessors = api
+            .accessors
+            .iter()
+            .map(|a| {
+                let width = format!("{upper}_{}", a.width);
+                let stages = match a.stages {
+                    api::Stages::One => None,
+                    api::Stages::Horizon => Some(format!("{upper}_HORIZON")),
+                    api::Stages::HorizonAndFinal => Some(format!("{upper}_HORIZON + 1")),
+                };
+                let out = a.output;
+                let declaration = match (a.c_flat, &stages) {
+                    (true, _) => format!("{} *{out}", real.ty),
+                    (false, None) => format!("{} {out}[{width}]", real.ty),
+                    (false, Some(s)) => format!("{} {out}[{s}][{width}]", real.ty),
+                };
+                let target = match (a.c_flat, &stages) {
+                    (true, Some(_)) => format!("{out}[k * {width} + i]"),
+                    (false, Some(_)) => format!("{out}[k][i]"),
+                    (_, None) => format!("{out}[i]"),
+                };
+                let stage = match (&stages, a.first_stage) {
+                    (None, first) => first.to_string(),
+                    (Some(_), 0) => "k".to_string(),
+                    (Some(_), first) => format!("k + {first}"),
+                };
+                let doc = a
+                    .c_doc
+                    .replace("{PREFIX}", &upper)
+                    .replace("{prefix}", prefix);
+                AccessorC {
+                    name: format!("{prefix}_{}", a.name),
+                    // One line when it fits, else a wrapped block.
+                    comment: if doc.len() <= 94 {
+                        format!("/* {} */", comment_text(&doc))
+                    } else {
+                        let block = wrap_comment(&doc);
+                        format!("/*\n{} */", block.trim_start_matches(" *\n"))
+                    },
+                    output: out,
+                    declaration,
+                    stages,
+                    width,
+                    target,
+                    source: a.array.map(|id| format!("ws->{}[{stage}][i]", array(id))),
+                }
+            })
+            .collect();
         let t = &api.target_state;
         let target = TargetC {
             arguments: t
@@ -339,6 +404,7 @@ impl Model {
                 })
                 .collect(),
             usable_codes: api.usable_codes.iter().map(|c| c.c_name()).collect(),
+            accessors,
             target,
         })
     }

@@ -221,3 +221,42 @@ pub(super) fn target_state(api: &Api, precision: Precision) -> TokenStream {
         }
     }
 }
+
+/// The solution's accessors of `Solver` ([`api::Accessor`]).
+pub(super) fn accessors(api: &Api, p: &Program) -> TokenStream {
+    let real = real_type(p.precision);
+    let fns = api.accessors.iter().map(|a| {
+        let name = format_ident!("{}", a.name);
+        let doc = format!(" {}", a.rust_doc);
+        let width = format_ident!("{}", a.width);
+        let array = a.array.map(|id| format_ident!("{}", p.arrays[id.0].name));
+        let first = usize_lit(a.first_stage);
+        let stage = match a.first_stage {
+            0 => quote!(k),
+            _ => quote!(k + #first),
+        };
+        let stages = match a.stages {
+            api::Stages::One => None,
+            api::Stages::Horizon => Some(quote!(HORIZON)),
+            api::Stages::HorizonAndFinal => Some(quote!(HORIZON + 1)),
+        };
+        let (ty, body) = match (&stages, &array) {
+            (None, Some(arr)) => (quote!([#real; #width]), quote!(self.#arr[#first])),
+            (None, None) => (quote!([#real; #width]), quote!([0.0; #width])),
+            (Some(s), Some(arr)) => (
+                quote!([[#real; #width]; #s]),
+                quote! {
+                    let mut out = [[0.0; #width]; #s];
+                    for (k, o) in out.iter_mut().enumerate() { *o = self.#arr[#stage]; }
+                    out
+                },
+            ),
+            (Some(s), None) => (quote!([[#real; #width]; #s]), quote!([[0.0; #width]; #s])),
+        };
+        quote! {
+            #[doc = #doc]
+            pub fn #name(&self) -> #ty { #body }
+        }
+    });
+    quote!(#(#fns)*)
+}
