@@ -2,7 +2,7 @@
 //! description reads or writes, allocated once per trace in a fixed order
 //! (the order names them in the emitted code and fixes the workspace's
 //! layout). [`allocate`] lays out the array groups ([`arrays`]), then the
-//! scalars ([`scalars`]) and the parameters ([`params`]).
+//! scalars ([`mod@scalars`]) and the parameters ([`mod@params`]).
 
 use super::Row;
 use crate::describe::ir::*;
