@@ -1,4 +1,4 @@
-//! Tracing: the solver algorithm is written once, in `solver.rs`, over
+//! Tracing: the solver algorithm is written once, in `solver/`, over
 //! symbolic scalars. A [`Sym`] is either a number known when generating
 //! (structural zeros, model entries, fixed bounds) or a temporary computed at
 //! run time. Every operation folds what it can (`0 * x = 0`, `x + 0 = x`,

@@ -7,7 +7,7 @@ use crate::describe::trace::Tracer;
 use crate::spec::problem::Problem;
 
 /// An array allocated only when `cond` (a stage has soft rows, the problem
-/// terminal rows, ...): absent, it takes no slot in the layout.
+/// terminal rows, ...): absent, it takes no place in the workspace.
 fn opt(t: &mut Tracer, cond: bool, name: &str, doc: &str, st: usize, w: usize) -> Option<ArrayId> {
     cond.then(|| t.array(name, doc, st, w))
 }
@@ -119,8 +119,9 @@ pub(super) fn direction(t: &mut Tracer, z: Sizes) -> Direction {
     }
 }
 
-/// Per inequality row: its slack `t_i` and direction, and the barrier's
-/// curvatures and reciprocals the Newton system and line search reuse.
+/// Per inequality row: its slack `t_i` and direction, the barrier's
+/// curvatures and reciprocals the Newton system and line search reuse, and
+/// the soft slacks' residual.
 pub(super) struct RowTerms {
     pub(super) t_row: Option<ArrayId>,
     pub(super) dt_row: Option<ArrayId>,
@@ -192,7 +193,8 @@ pub(super) fn row_terms(t: &mut Tracer, z: Sizes) -> RowTerms {
 }
 
 /// The dual residual at the current point and at the line search's trial
-/// point, split so a trial step updates only what moves linearly.
+/// point. Its linear part is kept with that part's change along the step,
+/// so a trial point's is `rlin + step dlin`, not recomputed (residual.rs).
 pub(super) struct Residuals {
     pub(super) rd: ArrayId,
     pub(super) t_try: Option<ArrayId>,
@@ -244,8 +246,8 @@ pub(super) fn residuals(t: &mut Tracer, z: Sizes) -> Residuals {
     }
 }
 
-/// The Newton system per stage: its reduced right-hand side, the factor of
-/// the stage block `Phi_k` and the primal residual it is solved against.
+/// The Newton system's stage pieces: the reduced dual residual, the factor
+/// of each stage's block `Phi_k = L D L'`, and the primal residual.
 pub(super) struct StageBlocks {
     pub(super) rtd: ArrayId,
     pub(super) phi_l: ArrayId,
