@@ -2,6 +2,8 @@
 //! `OUT_DIR/models.rs`, which `include!`s them all (in file-name order), so
 //! a new spec in `models/` is a new module with no other edit. The same
 //! specs in f32 go to `OUT_DIR/f32/` (the crate's `f32` module).
+//! `OUT_DIR/list.rs` is the list of them all, `for_each_model!`, which the
+//! solver adapters of the controller, the runtime and the bench iterate.
 
 use std::path::{Path, PathBuf};
 
@@ -32,7 +34,33 @@ fn run() -> Result<(), String> {
     let single = out.join("f32");
     std::fs::create_dir_all(&single).map_err(|e| format!("{}: {e}", single.display()))?;
     write_models(&specs, &single, Precision::F32)?;
-    Ok(())
+    write_list(&specs, &out)
+}
+
+/// `for_each_model!`: every module's name, f64 and f32 paths and what its
+/// `Params` takes besides x0, w and the one target (see the crate doc).
+fn write_list(specs: &[PathBuf], out: &Path) -> Result<(), String> {
+    let mut entries = String::new();
+    for spec in specs {
+        let file = spec.display().to_string();
+        let text = std::fs::read_to_string(spec).map_err(|e| format!("{file}: {e}"))?;
+        let problem = fastmpc_codegen::spec::parse(&text, &file).map_err(|e| e.to_string())?;
+        let params = match problem.polytopes.len() {
+            _ if problem.runtime.any() => "other",
+            0 => "bounds",
+            1 => "polytope",
+            _ => "other",
+        };
+        let name = &problem.name;
+        entries.push_str(&format!(
+            "            {name} {{ f64: $crate::{name}, f32: $crate::f32::{name}, params: {params} }}\n"
+        ));
+    }
+    let text = format!(
+        "/// Calls the callback with every module (see the crate doc).\n#[macro_export]\nmacro_rules! for_each_model {{\n    ($($callback:ident)::+) => {{\n        $($callback)::+! {{\n{entries}        }}\n    }};\n}}\n"
+    );
+    let path = out.join("list.rs");
+    std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Generate every spec in `precision` into `dir`, and `dir/models.rs`
