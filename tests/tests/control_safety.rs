@@ -9,7 +9,13 @@ use fastmpc_control::controller::{ControllerConfig, PolygonController};
 use fastmpc_control::mpc::{Model, Mpc, PLANAR_NX, Polytopes, Setup, SolveStatus, StatusCode};
 use fastmpc_control::polygon::{FACES, PolygonConfig, PolygonConvexifier};
 
-fastmpc_control::generated_axis_mpc!(PlainAxis, fastmpc_generated::ardrone_axis);
+fastmpc_control::generated_solver!(
+    AxisModule,
+    fastmpc_generated::ardrone_axis,
+    model: fastmpc_generated::ardrone_axis,
+    params: bounds
+);
+type PlainAxis = fastmpc_control::LoopSolver<AxisModule, 4, 1, 1, 20>;
 
 /// Defect 2: `set_iterations` did nothing unless the macro got `with_iterations`.
 #[test]

@@ -2,7 +2,8 @@
 //! that runs every control step: convexification ([`orthogonal`], section
 //! II.A; [`polygon`], section II.B), state estimation ([`estimator`]), the
 //! disturbance estimate ([`disturbance`]) and the MPC loop ([`controller`])
-//! over any solver implementing [`mpc::Mpc`].
+//! over any solver implementing [`mpc::Mpc`]; [`adapter`] adapts every
+//! generated solver module to it (and to the runtime and the bench).
 //! For linear time-varying MPC of a nonlinear vehicle: the quadrotor's
 //! rigid body ([`quadrotor`]) and its linearisation along the last plan
 //! into one `A(k)`, `B(k)` per stage ([`rti`]).
@@ -14,10 +15,12 @@
 // Matrix and vector formulas read best with explicit indices.
 #![allow(clippy::needless_range_loop)]
 
+pub mod adapter;
 pub mod config;
 pub mod controller;
 pub mod disturbance;
 pub mod estimator;
+mod generated_solver;
 pub mod geometry;
 pub mod linalg;
 pub mod map;
@@ -30,6 +33,7 @@ pub mod route;
 pub mod rti;
 pub mod vehicle;
 
+pub use adapter::{GeneratedSolver, LoopSolver};
 pub use config::ConfigError;
 pub use controller::{
     ControllerConfig, Formulation, OrthogonalController, PolygonController, StepReport,

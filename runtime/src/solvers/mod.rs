@@ -9,7 +9,8 @@
 //! in `dispatch!` (the macro below).
 //!
 //! - [`generated`]: the generated modules (`fastmpc_generated::{ardrone_axis,
-//!   ardrone_planar}`) through the macros of `fastmpc-control`.
+//!   ardrone_planar}`) through the adapter of `fastmpc-control`
+//!   (`fastmpc_control::adapter`).
 //! - [`reference`][mod@reference]: `fastmpc_codegen::reference::ReferenceSolver` (run-time
 //!   sizes) on the same shipped specs; it equals the generated solvers bit
 //!   for bit, so flights with it are a cross-check.
