@@ -67,6 +67,19 @@ impl ProblemId {
         ProblemId::SHIPPED.contains(&self)
     }
 
+    /// The `name` of the shipped spec this problem is as it is (the
+    /// generated crate's module), `None` for the bench-only horizons.
+    pub fn shipped_spec(self) -> Option<&'static str> {
+        match self {
+            ProblemId::AxisT20 => Some("ardrone_axis"),
+            ProblemId::Planar => Some("ardrone_planar"),
+            ProblemId::Masses => Some("masses"),
+            ProblemId::CrazyflieT10 => Some("crazyflie"),
+            ProblemId::CrazyflieT20 => Some("crazyflie_t20"),
+            ProblemId::AxisT10 | ProblemId::AxisT30 | ProblemId::AxisT60 => None,
+        }
+    }
+
     /// The model's name (the JSON's `problem`).
     pub fn model(self) -> &'static str {
         match self {

@@ -279,7 +279,7 @@ pub fn run_problem(
     let (ids, mut solvers): (Vec<SolverId>, Vec<Box<dyn StepSolver>>) = table.into_iter().unzip();
     solvers.insert(0, Box::new(ClarabelBench::exact()));
     for k in SWEEP {
-        solvers.push(rust::solver(id, Some(k)));
+        solvers.push(rust::solver(id, Some(k))?);
         if check_reference {
             solvers.push(Box::new(reference::Reference::new(Some(k))));
         }
@@ -328,8 +328,8 @@ mod tests {
         let scenario = Scenario::new(id, &problem, 200);
         let solvers = vec![
             make(SolverId::GeneratedRust, id).expect("generated"),
-            rust::solver(id, Some(problem.settings.iterations)),
-            rust::solver(id, Some(3)),
+            rust::solver(id, Some(problem.settings.iterations)).expect("generated"),
+            rust::solver(id, Some(3)).expect("generated"),
             Box::new(reference::Reference::new(Some(3))),
             Box::new(ClarabelBench::exact()) as Box<dyn StepSolver>,
         ];

@@ -163,7 +163,7 @@ impl SolverId {
     /// (`None` for the rows that do not run it).
     pub fn flops(self, problem: ProblemId) -> Option<rust::Flops> {
         match self {
-            SolverId::GeneratedRust | SolverId::GeneratedC(_) => Some(rust::flops(problem)),
+            SolverId::GeneratedRust | SolverId::GeneratedC(_) => rust::flops(problem),
             // The same description as the spec's f64 solver, printed in f32.
             SolverId::F32Rust | SolverId::F32C => rust::f32_flops(problem),
             SolverId::FactoredRust(f) | SolverId::FactoredC(f) => rust::factored_flops(problem, f),
@@ -177,7 +177,7 @@ impl SolverId {
 /// its feature, a variant of a bench-only horizon).
 pub fn make(id: SolverId, problem: ProblemId) -> Result<Box<dyn StepSolver>, String> {
     Ok(match id {
-        SolverId::GeneratedRust => rust::solver(problem, None),
+        SolverId::GeneratedRust => rust::solver(problem, None)?,
         SolverId::GeneratedC(level) => c::solver(problem, level)?,
         SolverId::FactoredRust(f) => rust::factored(problem, f)?,
         SolverId::FactoredC(f) => c::factored(problem, f)?,

@@ -6,16 +6,20 @@
 //! (`fastmpc_generated::f32::<name>`).
 
 use fastmpc_codegen::Problem;
-use fastmpc_codegen::spec::problem::Factorization;
+use fastmpc_codegen::spec::problem::{Factorization, Precision};
+use fastmpc_control::GeneratedSolver;
 
-use super::{Real, StepSolver};
+use super::StepSolver;
 use crate::instances::Instance;
 use crate::problems::ProblemId;
 
 /// The generated Rust solver of `problem`, at the spec's iterations or at
 /// `iterations` (at most the module's `MAX_ITERATIONS`).
-pub fn solver(problem: ProblemId, iterations: Option<usize>) -> Box<dyn StepSolver> {
-    (module(problem).boxed)(iterations)
+pub fn solver(
+    problem: ProblemId,
+    iterations: Option<usize>,
+) -> Result<Box<dyn StepSolver>, String> {
+    Ok((module(problem)?.boxed)(iterations))
 }
 
 /// The factorisation variant `f` of the shipped `problem` (at the spec's
@@ -55,8 +59,8 @@ pub fn no_variant(problem: ProblemId, f: Factorization) -> String {
 }
 
 /// The counted flops of `problem`'s generated module (the spec as it is).
-pub fn flops(problem: ProblemId) -> Flops {
-    module(problem).flops
+pub fn flops(problem: ProblemId) -> Option<Flops> {
+    module(problem).ok().map(|m| m.flops)
 }
 
 /// The counted flops of the variant `f` of `problem`, if the bench has it.
@@ -82,194 +86,307 @@ pub struct Flops {
     pub solve: usize,
 }
 
+/// `Module` of the adapter `$adapter` of the generated module `$m`.
+macro_rules! module_of {
+    ($adapter:ty, $($m:ident)::+) => {
+        Module::of::<$adapter, { $($m)::+::NX }, { $($m)::+::NU }, { $($m)::+::NY }, { $($m)::+::HORIZON }>()
+    };
+}
+
+/// The `Module` of the bench-only module `$name` (`crate::generated`).
+macro_rules! bench_module {
+    ($name:ident) => {
+        module_of!(bench_only::$name::F64, crate::generated::$name)
+    };
+}
+
 /// The generated module of `problem`'s spec as it is.
-fn module(problem: ProblemId) -> Module {
-    match problem {
-        ProblemId::AxisT10 => axis_t10::MODULE,
-        ProblemId::AxisT20 => axis_t20::MODULE,
-        ProblemId::AxisT30 => axis_t30::MODULE,
-        ProblemId::AxisT60 => axis_t60::MODULE,
-        ProblemId::Planar => planar::MODULE,
-        ProblemId::Masses => masses::MODULE,
-        ProblemId::CrazyflieT10 => crazyflie_t10::MODULE,
-        ProblemId::CrazyflieT20 => crazyflie_t20::MODULE,
-    }
+fn module(problem: ProblemId) -> Result<Module, String> {
+    Ok(match problem {
+        ProblemId::AxisT10 => bench_module!(ardrone_axis_t10),
+        ProblemId::AxisT30 => bench_module!(ardrone_axis_t30),
+        ProblemId::AxisT60 => bench_module!(ardrone_axis_t60),
+        _ => shipped(problem, Precision::F64).ok_or_else(|| {
+            format!(
+                "no generated Rust of {} (not in fastmpc_generated::for_each_model!)",
+                problem.key()
+            )
+        })?,
+    })
 }
 
 /// The generated module of the variant `f` of the shipped `problem`.
 fn variant_module(problem: ProblemId, f: Factorization) -> Option<Module> {
     use Factorization::{Riccati, Schur};
     Some(match (problem, f) {
-        (ProblemId::AxisT20, Schur) => axis_t20_schur::MODULE,
-        (ProblemId::AxisT20, Riccati) => axis_t20_riccati::MODULE,
-        (ProblemId::Planar, Schur) => planar_schur::MODULE,
-        (ProblemId::Planar, Riccati) => planar_riccati::MODULE,
-        (ProblemId::Masses, Schur) => masses_schur::MODULE,
-        (ProblemId::Masses, Riccati) => masses_riccati::MODULE,
-        (ProblemId::CrazyflieT10, Schur) => crazyflie_t10_schur::MODULE,
-        (ProblemId::CrazyflieT10, Riccati) => crazyflie_t10_riccati::MODULE,
-        (ProblemId::CrazyflieT20, Schur) => crazyflie_t20_schur::MODULE,
-        (ProblemId::CrazyflieT20, Riccati) => crazyflie_t20_riccati::MODULE,
+        (ProblemId::AxisT20, Schur) => bench_module!(ardrone_axis_schur),
+        (ProblemId::AxisT20, Riccati) => bench_module!(ardrone_axis_riccati),
+        (ProblemId::Planar, Schur) => bench_module!(ardrone_planar_schur),
+        (ProblemId::Planar, Riccati) => bench_module!(ardrone_planar_riccati),
+        (ProblemId::Masses, Schur) => bench_module!(masses_schur),
+        (ProblemId::Masses, Riccati) => bench_module!(masses_riccati),
+        (ProblemId::CrazyflieT10, Schur) => bench_module!(crazyflie_schur),
+        (ProblemId::CrazyflieT10, Riccati) => bench_module!(crazyflie_riccati),
+        (ProblemId::CrazyflieT20, Schur) => bench_module!(crazyflie_t20_schur),
+        (ProblemId::CrazyflieT20, Riccati) => bench_module!(crazyflie_t20_riccati),
         _ => return None,
     })
 }
 
 /// The single-precision module of the shipped `problem`.
 fn f32_module(problem: ProblemId) -> Option<Module> {
-    Some(match problem {
-        ProblemId::AxisT20 => axis_t20_f32::MODULE,
-        ProblemId::Planar => planar_f32::MODULE,
-        ProblemId::Masses => masses_f32::MODULE,
-        ProblemId::CrazyflieT10 => crazyflie_t10_f32::MODULE,
-        ProblemId::CrazyflieT20 => crazyflie_t20_f32::MODULE,
-        _ => return None,
-    })
+    shipped(problem, Precision::F32)
 }
 
-/// A generated module's `Params` for one instance.
-pub trait FromParams: Sized {
-    fn from_params(problem: &Problem, params: &fastmpc_codegen::Params) -> Self;
+/// The generated crate's module of the shipped `problem` in `precision`.
+fn shipped(problem: ProblemId, precision: Precision) -> Option<Module> {
+    problem
+        .shipped_spec()
+        .and_then(|name| shipped_module(name, precision))
 }
 
-/// `to[i] = from[i]` in the solver's precision (rounded once).
-fn convert<R: Real>(to: &mut [R], from: &[f64]) {
-    for (to, from) in to.iter_mut().zip(from) {
-        *to = R::from_f64(*from);
+/// `shipped_module`: every module of the generated crate the adapter takes,
+/// by its spec's name, from the crate's own list.
+macro_rules! shipped_modules {
+    ($($name:ident { f64: $($f64:ident)::+, f32: $($f32:ident)::+, params: $kind:ident })*) => {
+        /// The generated crate's module `name` in `precision` (`None`: no
+        /// such module, or one of kind `other`, which the bench does not run).
+        fn shipped_module(name: &str, precision: Precision) -> Option<Module> {
+            $(
+                if name == stringify!($name) {
+                    return shipped_modules!(@row $kind, $name, precision, $($f64)::+);
+                }
+            )*
+            None
+        }
+    };
+    (@row other, $name:ident, $precision:ident, $($m:ident)::+) => {
+        None
+    };
+    (@row $kind:ident, $name:ident, $precision:ident, $($m:ident)::+) => {
+        Some(match $precision {
+            Precision::F64 => module_of!(adapters::$name::F64, $($m)::+),
+            Precision::F32 => module_of!(adapters::$name::F32, $($m)::+),
+        })
+    };
+}
+fastmpc_generated::for_each_model!(shipped_modules);
+
+/// The adapters of the generated crate's modules (`name::F64`, `name::F32`).
+mod adapters {
+    fastmpc_generated::for_each_model!(fastmpc_control::generated_solvers);
+}
+
+/// The adapters of the bench's own modules (`runtime/bench/build.rs`), `name::F64`.
+mod bench_only {
+    macro_rules! adapt {
+        ($($name:ident: $kind:ident),* $(,)?) => {
+            $(pub mod $name {
+                fastmpc_control::generated_solver!(
+                    pub F64,
+                    crate::generated::$name,
+                    model: crate::generated::$name,
+                    params: $kind
+                );
+            })*
+        };
+    }
+    adapt!(
+        ardrone_axis_t10: bounds,
+        ardrone_axis_t30: bounds,
+        ardrone_axis_t60: bounds,
+        ardrone_axis_schur: bounds,
+        ardrone_axis_riccati: bounds,
+        ardrone_planar_schur: polytope,
+        ardrone_planar_riccati: polytope,
+        masses_schur: bounds,
+        masses_riccati: bounds,
+        crazyflie_schur: bounds,
+        crazyflie_riccati: bounds,
+        crazyflie_t20_schur: bounds,
+        crazyflie_t20_riccati: bounds,
+    );
+}
+
+impl Module {
+    /// The row of the adapted module `S`.
+    fn of<S, const NX: usize, const NU: usize, const NY: usize, const H: usize>() -> Module
+    where
+        S: GeneratedSolver<NX, NU, NY, H> + 'static,
+    {
+        Module {
+            boxed: |iterations| Box::new(Bench::<S, NX, NU, NY, H>::new(iterations)),
+            flops: Flops {
+                iteration: S::FLOPS_PER_ITERATION,
+                solve: S::FLOPS_PER_SOLVE,
+            },
+        }
     }
 }
 
-/// The bench row of one generated module; with `polytopes`, its `Params`
-/// has the planar model's polytope fields.
-macro_rules! generated_rust {
-    ($name:ident, $module:path $(, $polytopes:ident)?) => {
-        pub mod $name {
-            use $module as generated;
-
-            use super::{FromParams, Instance, Problem, Real, StepSolver, convert};
-
-            impl FromParams for generated::Params {
-                fn from_params(_problem: &Problem, p: &fastmpc_codegen::Params) -> Self {
-                    let mut g = generated::Params::zeroed();
-                    convert(&mut g.x0, p.x0.as_slice());
-                    convert(&mut g.w, p.w.as_slice());
-                    convert(&mut g.target, p.target.as_slice());
-                    for (field, value) in g.bounds_mut().into_iter().zip(&p.bounds) {
-                        *field = Real::from_f64(*value);
-                    }
-                    $(generated_rust!(@$polytopes g, _problem, p);)?
-                    g
-                }
-            }
-
-            pub const MODULE: super::Module = super::Module {
-                boxed: |iterations| Box::new(Bench::new(iterations)),
-                flops: super::Flops {
-                    iteration: generated::FLOPS_PER_ITERATION,
-                    solve: generated::FLOPS_PER_SOLVE,
-                },
-            };
-
-            pub struct Bench {
-                solver: Box<generated::Solver>,
-                iterations: Option<usize>,
-                params: Vec<generated::Params>,
-            }
-
-            impl Bench {
-                pub fn new(iterations: Option<usize>) -> Bench {
-                    Bench {
-                        solver: Box::new(generated::Solver::new()),
-                        iterations,
-                        params: Vec::new(),
-                    }
-                }
-            }
-
-            impl StepSolver for Bench {
-                fn clear(&mut self) {
-                    self.params.clear();
-                    self.solver.reset();
-                }
-
-                fn push(&mut self, problem: &Problem, instance: &Instance) -> Result<usize, String> {
-                    self.params.push(generated::Params::from_params(problem, &instance.params));
-                    Ok(self.params.len() - 1)
-                }
-
-                fn reset(&mut self) {
-                    self.solver.reset();
-                }
-
-                fn step(&mut self, index: usize) {
-                    let params = &self.params[index];
-                    let status = match self.iterations {
-                        None => self.solver.solve(params),
-                        Some(k) => self.solver.solve_with_iterations(params, k),
-                    };
-                    std::hint::black_box(status);
-                }
-
-                fn z(&self) -> Vec<f64> {
-                    let (x, du) = (self.solver.states(), self.solver.inputs());
-                    let mut z = Vec::with_capacity(generated::HORIZON * (generated::NX + generated::NU));
-                    for k in 0..generated::HORIZON {
-                        z.extend(du[k].iter().chain(&x[k]).map(|v| Real::to_f64(*v)));
-                    }
-                    z
-                }
-            }
-        }
-    };
-    (@polytopes $g:ident, $problem:ident, $p:ident) => {
-        let group = &$problem.polytopes[0];
-        for (k, stage) in $p.polytopes[0].iter().enumerate() {
-            for r in 0..group.rows {
-                for c in 0..group.states.len() {
-                    $g.polytope0_a[k][r][c] = Real::from_f64(stage.a[(r, c)]);
-                }
-                $g.polytope0_b[k][r] = Real::from_f64(stage.b[r]);
-            }
-        }
-    };
+/// One generated module's bench row: its instances converted to its
+/// `Params` up front (not timed), one solve per step.
+struct Bench<
+    S: GeneratedSolver<NX, NU, NY, H>,
+    const NX: usize,
+    const NU: usize,
+    const NY: usize,
+    const H: usize,
+> {
+    solver: Box<S>,
+    iterations: Option<usize>,
+    params: Vec<S::Params>,
 }
 
-generated_rust!(axis_t10, crate::generated::ardrone_axis_t10);
-generated_rust!(axis_t20, fastmpc_generated::ardrone_axis);
-generated_rust!(axis_t30, crate::generated::ardrone_axis_t30);
-generated_rust!(axis_t60, crate::generated::ardrone_axis_t60);
-generated_rust!(planar, fastmpc_generated::ardrone_planar, polytopes);
-generated_rust!(masses, fastmpc_generated::masses);
-generated_rust!(crazyflie_t10, fastmpc_generated::crazyflie);
-generated_rust!(crazyflie_t20, fastmpc_generated::crazyflie_t20);
+impl<S, const NX: usize, const NU: usize, const NY: usize, const H: usize> Bench<S, NX, NU, NY, H>
+where
+    S: GeneratedSolver<NX, NU, NY, H>,
+{
+    fn new(iterations: Option<usize>) -> Self {
+        Bench {
+            solver: Box::new(S::new()),
+            iterations,
+            params: Vec::new(),
+        }
+    }
+}
 
-generated_rust!(axis_t20_schur, crate::generated::ardrone_axis_schur);
-generated_rust!(axis_t20_riccati, crate::generated::ardrone_axis_riccati);
-generated_rust!(
-    planar_schur,
-    crate::generated::ardrone_planar_schur,
-    polytopes
-);
-generated_rust!(
-    planar_riccati,
-    crate::generated::ardrone_planar_riccati,
-    polytopes
-);
-generated_rust!(masses_schur, crate::generated::masses_schur);
-generated_rust!(masses_riccati, crate::generated::masses_riccati);
-generated_rust!(crazyflie_t10_schur, crate::generated::crazyflie_schur);
-generated_rust!(crazyflie_t10_riccati, crate::generated::crazyflie_riccati);
-generated_rust!(crazyflie_t20_schur, crate::generated::crazyflie_t20_schur);
-generated_rust!(
-    crazyflie_t20_riccati,
-    crate::generated::crazyflie_t20_riccati
-);
+/// `problem`'s instance `p` as the module's `Params` (in its precision).
+fn params<S, const NX: usize, const NU: usize, const NY: usize, const H: usize>(
+    problem: &Problem,
+    p: &fastmpc_codegen::Params,
+) -> Result<S::Params, String>
+where
+    S: GeneratedSolver<NX, NU, NY, H>,
+{
+    let size = |what: &str| format!("{}: {what} is not of the module's size", problem.name);
+    let array = |v: &[f64], what: &str| <[f64; NX]>::try_from(v).map_err(|_| size(what));
+    let mut g = S::params(
+        &array(p.x0.as_slice(), "x0")?,
+        &array(p.w.as_slice(), "w")?,
+        &array(p.target.as_slice(), "target")?,
+    );
+    for (slot, value) in p.bounds.iter().enumerate() {
+        if !S::set_bound(&mut g, slot, *value) {
+            return Err(size("the run-time bounds"));
+        }
+    }
+    for (group, stages) in problem.polytopes.iter().zip(&p.polytopes) {
+        for (k, stage) in stages.iter().enumerate() {
+            for r in 0..group.rows {
+                let a: Vec<f64> = (0..group.states.len()).map(|c| stage.a[(r, c)]).collect();
+                if !S::set_polytope_row(&mut g, k, r, &a, stage.b[r]) {
+                    return Err(size("a polytope row"));
+                }
+            }
+        }
+    }
+    Ok(g)
+}
 
-generated_rust!(axis_t20_f32, fastmpc_generated::f32::ardrone_axis);
-generated_rust!(
-    planar_f32,
-    fastmpc_generated::f32::ardrone_planar,
-    polytopes
-);
-generated_rust!(masses_f32, fastmpc_generated::f32::masses);
-generated_rust!(crazyflie_t10_f32, fastmpc_generated::f32::crazyflie);
-generated_rust!(crazyflie_t20_f32, fastmpc_generated::f32::crazyflie_t20);
+impl<S, const NX: usize, const NU: usize, const NY: usize, const H: usize> StepSolver
+    for Bench<S, NX, NU, NY, H>
+where
+    S: GeneratedSolver<NX, NU, NY, H>,
+{
+    fn clear(&mut self) {
+        self.params.clear();
+        self.solver.reset();
+    }
+
+    fn push(&mut self, problem: &Problem, instance: &Instance) -> Result<usize, String> {
+        self.params
+            .push(params::<S, NX, NU, NY, H>(problem, &instance.params)?);
+        Ok(self.params.len() - 1)
+    }
+
+    fn reset(&mut self) {
+        self.solver.reset();
+    }
+
+    fn step(&mut self, index: usize) {
+        let params = &self.params[index];
+        let iterations = self.iterations.unwrap_or(S::ITERATIONS);
+        std::hint::black_box(self.solver.solve(params, iterations));
+    }
+
+    fn z(&self) -> Vec<f64> {
+        let (x, du) = (self.solver.states(), self.solver.inputs());
+        let mut z = Vec::with_capacity(H * (NX + NU));
+        for k in 0..H {
+            z.extend(du[k].iter().chain(&x[k]));
+        }
+        z
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::instances::closed_loop;
+
+    /// `z` of the module `$m` used directly, as the bench rows did before the
+    /// shared adapter, on `problem`'s instances (warm-started, the spec's K).
+    macro_rules! direct_z {
+        ($m:path, $problem:expr, $instances:expr) => {{
+            use $m as m;
+            let mut solver = Box::new(m::Solver::new());
+            let mut zs = Vec::new();
+            for instance in $instances {
+                let p = &instance.params;
+                let mut g = m::Params::zeroed();
+                let real = |v: &f64| <_ as fastmpc_codegen::describe::interp::Float>::from_f64(*v);
+                g.x0 = std::array::from_fn(|i| real(&p.x0[i]));
+                g.w = std::array::from_fn(|i| real(&p.w[i]));
+                g.target = std::array::from_fn(|i| real(&p.target[i]));
+                for (field, value) in g.bounds_mut().into_iter().zip(&p.bounds) {
+                    *field = real(value);
+                }
+                direct_z!(@polytopes g, $problem, p, real);
+                let _ = solver.solve(&g);
+                let mut z = Vec::new();
+                for k in 0..m::HORIZON {
+                    let (du, x) = (solver.inputs()[k], solver.states()[k]);
+                    z.extend(du.iter().chain(&x).map(|v| f64::from(*v)));
+                }
+                zs.push(z);
+            }
+            zs
+        }};
+        (@polytopes $g:ident, $problem:expr, $p:ident, $real:ident) => {
+            if let Some(group) = $problem.polytopes.first() {
+                for (k, stage) in $p.polytopes[0].iter().enumerate() {
+                    for r in 0..group.rows {
+                        for c in 0..group.states.len() {
+                            $g.polytope0_a[k][r][c] = $real(&stage.a[(r, c)]);
+                        }
+                        $g.polytope0_b[k][r] = $real(&stage.b[r]);
+                    }
+                }
+            }
+        };
+    }
+
+    /// The rows through the adapter solve what the modules solve directly,
+    /// to the bit, in f64 and f32 (the planar one with its polytope rows).
+    #[test]
+    fn adapted_rows_equal_the_modules_used_directly() {
+        let problem = ProblemId::Planar.load().expect("the planar spec");
+        let instances = closed_loop(ProblemId::Planar, &problem, 40);
+        let adapted = |precision| {
+            let mut row = (shipped(ProblemId::Planar, precision).expect("a row").boxed)(None);
+            row.prepare(&problem, &instances).expect("converts");
+            (0..instances.len())
+                .map(|i| {
+                    row.step(i);
+                    row.z()
+                })
+                .collect::<Vec<_>>()
+        };
+        let f64_direct = direct_z!(fastmpc_generated::ardrone_planar, problem, &instances);
+        let f32_direct = direct_z!(fastmpc_generated::f32::ardrone_planar, problem, &instances);
+        assert_eq!(adapted(Precision::F64), f64_direct);
+        assert_eq!(adapted(Precision::F32), f32_direct);
+        assert_ne!(f64_direct, f32_direct);
+    }
+}
