@@ -451,8 +451,9 @@ pub struct Layout {
     pub start: FunctionId,
     pub iterate: FunctionId,
     pub finish: FunctionId,
-    /// Whether the workspace holds a warm start.
-    pub warm: ScalarId,
+    /// Whether the workspace holds a warm start (only where the spec
+    /// warm-starts: `solver.warm_start = false` has none).
+    pub warm: Option<ScalarId>,
     /// Status fields.
     pub status_primal: ScalarId,
     pub status_dual: ScalarId,

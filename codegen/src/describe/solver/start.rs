@@ -76,7 +76,7 @@ impl Desc<'_> {
             })
         };
         let nuf = self.a.nuf;
-        let warm_start = self.p.settings.warm_start;
+        // Allocated only where the spec warm-starts (`solver.warm_start`).
         let warm = self.s.warm;
         let nf = self.nf;
         // The warm branch and the cold branch, traced into an if/else.
@@ -108,7 +108,7 @@ impl Desc<'_> {
                 }
             }
         };
-        if warm_start {
+        if let Some(warm) = warm {
             me.if_then(
                 |t| (t.load_scalar(warm), CondKind::Gt, Sym::C(0.5)),
                 |t| {
@@ -167,7 +167,7 @@ impl Desc<'_> {
             cold(&mut me);
         }
         self.t = me;
-        if warm_start {
+        if let Some(warm) = warm {
             self.t.set_scalar(warm, Sym::ONE);
         }
         // Pull the start strictly inside the hard boxes.

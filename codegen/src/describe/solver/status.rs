@@ -117,7 +117,7 @@ impl Desc<'_> {
             |_| {},
             |t| set(t, StatusCode::NotFinite),
         );
-        if self.p.settings.warm_start {
+        if let Some(warm) = warm {
             self.t.if_then(
                 |t| (t.load_scalar(code), CondKind::Gt, Sym::C(2.5)),
                 |t| {

@@ -58,7 +58,6 @@ impl Program {
             }
         }
         for s in [
-            l.warm,
             l.status_primal,
             l.status_dual,
             l.status_start,
@@ -68,7 +67,10 @@ impl Program {
             l.status_code,
             l.status_iterations,
             l.params_ok,
-        ] {
+        ]
+        .into_iter()
+        .chain(l.warm)
+        {
             if s.0 >= self.scalars.len() {
                 return invalid(format!(
                     "the layout names scalar {} of {}",

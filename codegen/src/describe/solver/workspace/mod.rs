@@ -75,7 +75,9 @@ pub(super) struct Arrays {
 }
 
 pub(super) struct Scalars {
-    pub(super) warm: ScalarId,
+    /// Only where the spec warm-starts (`solver.warm_start`): nothing
+    /// else reads it, and an unread field is a warning in the user's build.
+    pub(super) warm: Option<ScalarId>,
     pub(super) left: ScalarId,
     pub(super) res2: ScalarId,
     pub(super) rp2: ScalarId,
@@ -278,5 +280,9 @@ pub(super) fn allocate(
         ric_gamma,
         ric_ed0,
     };
-    (a, scalars(t), params(t, problem))
+    (
+        a,
+        scalars(t, problem.settings.warm_start),
+        params(t, problem),
+    )
 }

@@ -5,12 +5,15 @@ use crate::describe::trace::Tracer;
 
 /// The scalars of the solve: the line search's state, the status it returns
 /// and the flags that carry between iterations and solves.
-pub(super) fn scalars(t: &mut Tracer) -> Scalars {
+/// `warm` only where the solver warm-starts (`warm_start`).
+pub(super) fn scalars(t: &mut Tracer, warm_start: bool) -> Scalars {
     Scalars {
-        warm: t.scalar(
-            "warm",
-            "1 when the workspace holds a solution to warm-start from",
-        ),
+        warm: warm_start.then(|| {
+            t.scalar(
+                "warm",
+                "1 when the workspace holds a solution to warm-start from",
+            )
+        }),
         left: t.scalar(
             "backtracks_left",
             "shrinks the decrease phase may still make",
