@@ -197,13 +197,7 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
                 .iter()
                 .map(|build| dir.join(format!("m4f-{build}.json")))
                 .collect();
-            for file in &files {
-                // A file left by an earlier run must not pass for this one's.
-                let _ = std::fs::remove_file(file);
-            }
-            let words: Vec<&str> = M4F_COMMAND.split(' ').skip(1).collect();
-            p.run(&[("CI", "true")], &words)?;
-            let runs = read_json_files(&files)?;
+            let runs = run_for_json(&mut p, M4F_COMMAND, &files)?;
             Ok(vec![(
                 "m4f",
                 format!("{}\n{}", p.header(), tables::m4f(&runs)?),
@@ -233,35 +227,23 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
                 .iter()
                 .map(|seed| dir.join(format!("hard-rows-{seed}.json")))
                 .collect();
-            for file in &files {
-                // A file left by an earlier run must not pass for this one's.
-                let _ = std::fs::remove_file(file);
-            }
-            let words: Vec<&str> = HARD_ROWS_COMMAND.split(' ').collect();
-            p.run(&[], &words)?;
-            let runs = read_json_files(&files)?;
+            let runs = run_for_json(&mut p, HARD_ROWS_COMMAND, &files)?;
             Ok(vec![(
                 "hard-rows",
                 format!("{}\n{}", p.header(), tables::hard_rows(&runs)?),
             )])
         }
         Source::M4fSizes => {
-            let file = Path::new("target/measurements/m4f-sizes.json");
-            let _ = std::fs::remove_file(file);
-            let words: Vec<&str> = M4F_SIZES_COMMAND.split(' ').skip(1).collect();
-            p.run(&[("CI", "true")], &words)?;
-            let v = read_json_files(&[file.to_path_buf()])?.remove(0);
+            let file = PathBuf::from("target/measurements/m4f-sizes.json");
+            let v = run_for_json(&mut p, M4F_SIZES_COMMAND, &[file])?.remove(0);
             Ok(vec![(
                 "m4f-sizes",
                 format!("{}\n{}", p.header(), tables::m4f_sizes(&v)?),
             )])
         }
         Source::F32Accuracy => {
-            let file = Path::new("target/measurements/f32-accuracy.json");
-            let _ = std::fs::remove_file(file);
-            let words: Vec<&str> = F32_ACCURACY_COMMAND.split(' ').skip(1).collect();
-            p.run(&[("FASTMPC_FULL_TESTS", "1")], &words)?;
-            let v = read_json_files(&[file.to_path_buf()])?.remove(0);
+            let file = PathBuf::from("target/measurements/f32-accuracy.json");
+            let v = run_for_json(&mut p, F32_ACCURACY_COMMAND, &[file])?.remove(0);
             Ok(vec![(
                 "f32-accuracy",
                 format!("{}\n{}", p.header(), tables::f32_accuracy(&v)?),
@@ -347,6 +329,27 @@ const HARD_ROWS_COMMAND: &str =
     "cargo test --release -p fastmpc-tests --test hard_rows -- ok_only_when_true";
 /// The seeds of `tests/tests/hard_rows.rs`'s families, in the table's order.
 const HARD_ROW_SEEDS: [u64; 2] = [17, 1717];
+
+/// Runs `command` (leading `KEY=value` words are its environment) for the
+/// JSON `files` it writes, removed first so that a file left by an earlier
+/// run cannot pass for this one's; the files, parsed.
+fn run_for_json(
+    p: &mut Provenance,
+    command: &str,
+    files: &[PathBuf],
+) -> Result<Vec<serde_json::Value>, String> {
+    for file in files {
+        let _ = std::fs::remove_file(file);
+    }
+    let words: Vec<&str> = command.split(' ').collect();
+    let split = words.iter().take_while(|w| w.contains('=')).count();
+    let envs: Vec<(&str, &str)> = words[..split]
+        .iter()
+        .filter_map(|w| w.split_once('='))
+        .collect();
+    p.run(&envs, &words[split..])?;
+    read_json_files(files)
+}
 
 /// Each of `files` parsed as JSON, errors naming the file.
 fn read_json_files(files: &[PathBuf]) -> Result<Vec<serde_json::Value>, String> {
