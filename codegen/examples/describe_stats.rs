@@ -5,103 +5,197 @@
 //! descriptions run.
 //!
 //!     cargo run --release -p fastmpc-codegen --example describe_stats -- --sections
+//!
+//! Besides the text it writes every number (the sections always) to
+//! `target/measurements/flops-by-section.json`, from which
+//! `fastmpc-measure flops-by-section` writes the table of docs/measurements.md.
+//! The sections are counted as `Program::flops` counts (element loops
+//! multiplied out, the longer branch of a test, a backtracking loop once),
+//! so they add up to the iteration's flops; the example fails if they do not.
 
-use std::collections::BTreeMap;
+use std::path::PathBuf;
 
-use fastmpc_codegen::describe::ir::{Count, Op, Program, Stmt};
+use fastmpc_codegen::describe::ir::{Count, LoopId, Op, Program, Stmt};
 use fastmpc_codegen::describe::{self, interp::Machine};
 use fastmpc_codegen::spec::problem::Factorization;
 
-/// Flops and divisions of `body` by section, loops multiplied out.
+/// Flops and divisions per section, in the order the sections come.
+#[derive(Default, Clone)]
+struct Sections(Vec<(String, usize, usize)>);
+
+impl Sections {
+    fn add(&mut self, section: &str, flops: usize, divisions: usize) {
+        match self.0.iter_mut().find(|(s, _, _)| s == section) {
+            Some((_, f, d)) => {
+                *f += flops;
+                *d += divisions;
+            }
+            None => self.0.push((section.to_string(), flops, divisions)),
+        }
+    }
+
+    fn merge(&mut self, other: &Sections) {
+        for (s, f, d) in &other.0 {
+            self.add(s, *f, *d);
+        }
+    }
+
+    fn flops(&self) -> usize {
+        self.0.iter().map(|s| s.1).sum()
+    }
+
+    fn divisions(&self) -> usize {
+        self.0.iter().map(|s| s.2).sum()
+    }
+}
+
+/// Flops and divisions of `body` by section, loops multiplied out (`env`:
+/// the values of the enclosing element loops, which kernel bounds read).
 fn tally(
     prog: &Program,
     body: &[Stmt],
     times: usize,
     section: &str,
-    out: &mut BTreeMap<String, (usize, usize)>,
+    env: &mut Vec<(LoopId, usize)>,
+    out: &mut Sections,
 ) {
     let mut section = section.to_string();
     for s in body {
         match s {
-            Stmt::Comment(c) => section = c.chars().take(70).collect(),
-            Stmt::Let(_, op) => {
-                let e = out.entry(section.clone()).or_default();
-                e.0 += times * op.flops();
-                e.1 += times * usize::from(matches!(op, Op::Div(..)));
-            }
+            Stmt::Comment(c) => section = heading(c),
+            Stmt::Let(_, op) => out.add(
+                &section,
+                times * op.flops(),
+                times * usize::from(matches!(op, Op::Div(..))),
+            ),
+            Stmt::Accumulate { .. } => out.add(&section, times, 0),
             Stmt::For {
                 start, end, body, ..
-            } => tally(prog, body, times * (end - start), &section, out),
+            } => tally(prog, body, times * (end - start), &section, env, out),
+            Stmt::Loop {
+                var,
+                start,
+                end,
+                body,
+                ..
+            } => {
+                let value = |env: &Vec<(LoopId, usize)>, v: LoopId| {
+                    env.iter()
+                        .rev()
+                        .find(|(w, _)| *w == v)
+                        .map_or(0, |&(_, x)| x)
+                };
+                let (a, b) = (start.eval(|v| value(env, v)), end.eval(|v| value(env, v)));
+                for x in a..b {
+                    env.push((*var, x));
+                    tally(prog, body, times, &section, env, out);
+                    env.pop();
+                }
+            }
             Stmt::Repeat { count, body } => {
                 let n = match count {
                     Count::Fixed(_) => 1,
                     Count::Iterations { .. } => prog.iterations,
                 };
-                tally(prog, body, times * n, &section, out)
+                tally(prog, body, times * n, &section, env, out)
             }
             Stmt::If {
                 then, otherwise, ..
             } => {
-                tally(prog, then, times, &section, out);
-                tally(prog, otherwise, times, &section, out);
+                // The longer branch, as `Program::flops` counts.
+                let (mut a, mut b) = (Sections::default(), Sections::default());
+                tally(prog, then, times, &section, env, &mut a);
+                tally(prog, otherwise, times, &section, env, &mut b);
+                out.merge(if b.flops() > a.flops() { &b } else { &a });
             }
-            Stmt::Call(f) => tally(prog, &prog.function(*f).body, times, &section, out),
-            Stmt::Block { comment, body } => {
-                let c: String = comment.chars().take(70).collect();
-                tally(prog, body, times, &c, out)
-            }
+            Stmt::Call(f) => tally(
+                prog,
+                &prog.function(*f).body,
+                times,
+                &section,
+                &mut Vec::new(),
+                out,
+            ),
+            Stmt::Block { comment, body } => tally(prog, body, times, &heading(comment), env, out),
             _ => {}
         }
     }
 }
 
+/// A section's name: the first line of its heading comment.
+fn heading(comment: &str) -> String {
+    comment
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .trim()
+        .to_string()
+}
+
+/// `target/measurements/` of the target folder this example was built in
+/// (`<target>/release/examples/describe_stats`), for `fastmpc-measure`.
+fn measurements_dir() -> Result<PathBuf, String> {
+    let exe = std::env::current_exe().map_err(|e| format!("where this example is: {e}"))?;
+    let target = exe
+        .ancestors()
+        .nth(3)
+        .ok_or_else(|| format!("{} is not in a cargo target folder", exe.display()))?;
+    Ok(target.join("measurements"))
+}
+
 fn main() {
+    if let Err(e) = run() {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<(), String> {
     let sections = std::env::args().any(|a| a == "--sections");
     let models = ["ardrone_axis", "ardrone_planar", "masses"];
     let factorizations = [Factorization::Schur, Factorization::Riccati];
+    let mut rows = Vec::new();
     for (model, fact) in models
         .iter()
         .flat_map(|m| factorizations.iter().map(move |f| (m, *f)))
     {
-        let mut p = fastmpc_codegen::spec::load(format!("generated/models/{model}.toml")).unwrap();
+        let path = format!("generated/models/{model}.toml");
+        let mut p = fastmpc_codegen::spec::load(&path).map_err(|e| e.to_string())?;
         p.settings.factorization = fact;
         let f = format!("{model} ({})", fact.name());
         let t0 = std::time::Instant::now();
-        let prog = describe::describe(&p, Default::default()).expect("describes");
+        let prog = describe::describe(&p, Default::default()).map_err(|e| format!("{f}: {e}"))?;
         let el = t0.elapsed();
-        let mut per_solve = BTreeMap::new();
-        tally(
-            &prog,
-            &prog.function(prog.layout.solve).body,
-            1,
-            "",
-            &mut per_solve,
-        );
+        let mut per_solve = Sections::default();
+        let solve = &prog.function(prog.layout.solve).body;
+        tally(&prog, solve, 1, "", &mut Vec::new(), &mut per_solve);
+        let mut per_iteration = Sections::default();
+        let iterate = &prog.function(prog.layout.iterate).body;
+        tally(&prog, iterate, 1, "", &mut Vec::new(), &mut per_iteration);
+        let flops_per_iteration = prog.flops(prog.layout.iterate);
+        if per_iteration.flops() != flops_per_iteration {
+            return Err(format!(
+                "{f}: the sections add up to {} flops, the iteration has {flops_per_iteration}",
+                per_iteration.flops()
+            ));
+        }
         println!(
-            "{f}: describe {:?}, flops/iter {}, flops/solve {}, divisions/solve {}, ws bytes {}",
+            "{f}: describe {:?}, flops/iter {flops_per_iteration}, flops/solve {}, divisions/solve {}, ws bytes {}",
             el,
-            prog.flops(prog.layout.iterate),
             prog.flops(prog.layout.solve),
-            per_solve.values().map(|v| v.1).sum::<usize>(),
+            per_solve.divisions(),
             prog.workspace_bytes()
         );
         if sections {
-            let mut per_iteration = BTreeMap::new();
-            tally(
-                &prog,
-                &prog.function(prog.layout.iterate).body,
-                1,
-                "",
-                &mut per_iteration,
-            );
-            for (section, (flops, _)) in per_iteration {
+            for (section, flops, _) in &per_iteration.0 {
                 println!("  {flops:7}  {section}");
             }
         }
         let mut params = fastmpc_codegen::Params::zeros(&p);
         params.x0[0] = 1.0;
         let pv = describe::interp::param_values(&p, &params);
-        let mut m = Machine::new(&prog).expect("a valid description");
+        let mut m = Machine::new(&prog).map_err(|e| format!("{f}: {e}"))?;
+        let mut checks = Vec::new();
         for it in [6, 6, 30] {
             m.run(&prog, prog.layout.solve, &pv, it);
             let s = &m.scalars;
@@ -115,6 +209,36 @@ fn main() {
                 s[l.status_finite.0],
                 &m.arrays[l.du.0][0]
             );
+            checks.push(serde_json::json!({
+                "iterations": it,
+                "primal_residual": s[l.status_primal.0],
+                "dual_residual": s[l.status_dual.0],
+                "finite": s[l.status_finite.0] != 0.0,
+            }));
         }
+        rows.push(serde_json::json!({
+            "model": model,
+            "factorization": fact.name(),
+            "nx": p.nx(),
+            "nu": p.nu(),
+            "horizon": p.horizon,
+            "iterations": prog.iterations,
+            "describe_seconds": el.as_secs_f64(),
+            "flops_per_iteration": flops_per_iteration,
+            "flops_per_solve": prog.flops(prog.layout.solve),
+            "divisions_per_solve": per_solve.divisions(),
+            "workspace_bytes": prog.workspace_bytes(),
+            "sections": per_iteration.0.iter().map(|(section, flops, divisions)| {
+                serde_json::json!({"section": section, "flops": flops, "divisions": divisions})
+            }).collect::<Vec<_>>(),
+            "interpreted_solves": checks,
+        }));
     }
+    let dir = measurements_dir()?;
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let file = dir.join("flops-by-section.json");
+    let json = serde_json::json!({ "rows": rows });
+    std::fs::write(&file, format!("{json:#}\n")).map_err(|e| format!("{}: {e}", file.display()))?;
+    eprintln!("describe_stats: wrote {}", file.display());
+    Ok(())
 }
