@@ -22,6 +22,10 @@
 //! beside the default one, which is how the kernel threshold was measured.
 //! Work files go to `target/budgets/`, the Rust crates to the system's
 //! temporary folder (`fastmpc-budgets/`, outside this workspace).
+//!
+//! Besides the table it writes the rows and the options to
+//! `target/measurements/budgets.json`, from which `fastmpc-measure budgets`
+//! writes the tables of docs/measurements.md.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -34,6 +38,7 @@ use fastmpc_codegen::instance::clarabel_qp::clarabel::solver::{DefaultSettingsBu
 use fastmpc_codegen::instance::export::export_qp;
 use fastmpc_codegen::instance::params_file::default_params;
 use fastmpc_codegen::pipeline::{self, write_files};
+use fastmpc_codegen::spec::problem::Factorization;
 
 /// The Cortex-M4F flags of the size table (`tests/tests/c_cross.rs`).
 const CORTEX_M4F: [&str; 6] = [
@@ -127,13 +132,114 @@ fn run() -> Result<(), String> {
         "| model | n | m | kernels | factorisation | generate (s) | C (KB) | gcc -O2 (s) | gcc peak (MB) | M4F .text (KB) | Rust crate build (s) | flops/solve | C time/solve (us) | Clarabel solve-only (us) | C ratio | Rust time/solve (us) | Rust ratio |"
     );
     println!("|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let mut rows = Vec::new();
     for (name, text) in &specs {
         for &kernels in &args.kernels {
             let row = measure(name, text, kernels, args.rust, &work)?;
-            println!("{row}");
+            println!("{}", row.text());
+            rows.push(row.json());
         }
     }
+    let json = serde_json::json!({
+        "options": {
+            "masses": args.masses,
+            "kernels": args.kernels.iter().map(|&k| kernels_name(k)).collect::<Vec<_>>(),
+            "axis": args.axis,
+            "rust": args.rust,
+        },
+        "batches": BATCHES,
+        "batch_seconds": BATCH_TIME.as_secs_f64(),
+        "host_compiler": "gcc -std=c99 -O2 -ffp-contract=off",
+        "m4f_compiler": format!("arm-none-eabi-gcc -std=c99 {}", CORTEX_M4F.join(" ")),
+        "rows": rows,
+    });
+    let dir = measurements_dir()?;
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let file = dir.join("budgets.json");
+    std::fs::write(&file, format!("{json:#}\n")).map_err(|e| format!("{}: {e}", file.display()))?;
+    eprintln!("budgets: wrote {}", file.display());
     Ok(())
+}
+
+/// `target/measurements/` of the target folder this example was built in
+/// (`<target>/release/examples/budgets`), for `fastmpc-measure`.
+fn measurements_dir() -> Result<PathBuf, String> {
+    let exe = std::env::current_exe().map_err(|e| format!("where this example is: {e}"))?;
+    let target = exe
+        .ancestors()
+        .nth(3)
+        .ok_or_else(|| format!("{} is not in a cargo target folder", exe.display()))?;
+    Ok(target.join("measurements"))
+}
+
+/// One solver's measurements (times in seconds).
+struct Row {
+    name: String,
+    nx: usize,
+    nu: usize,
+    horizon: usize,
+    kernels: Kernels,
+    factorization: Factorization,
+    generate: f64,
+    c_bytes: u64,
+    gcc: f64,
+    gcc_peak_mb: f64,
+    m4f_text_bytes: usize,
+    rust_build: Option<f64>,
+    flops: usize,
+    c_per_solve: f64,
+    clarabel_per_solve: f64,
+    rust_per_solve: Option<f64>,
+}
+
+impl Row {
+    /// The row of the printed table.
+    fn text(&self) -> String {
+        let rust_s = self.rust_build.map_or("-".into(), |b| format!("{b:.1}"));
+        let rust_cols = match self.rust_per_solve {
+            Some(per) => format!("{:.1} | {:.1}", per * 1e6, self.clarabel_per_solve / per),
+            None => "- | -".into(),
+        };
+        format!(
+            "| {} | {} | {} | {} | {:?} | {:.2} | {:.0} | {:.1} | {:.0} | {:.0} | {rust_s} | {} | {:.1} | {:.1} | {:.1} | {rust_cols} |",
+            self.name,
+            self.nx,
+            self.nu,
+            kernels_name(self.kernels),
+            self.factorization,
+            self.generate,
+            self.c_bytes as f64 / 1e3,
+            self.gcc,
+            self.gcc_peak_mb,
+            self.m4f_text_bytes as f64 / 1e3,
+            self.flops,
+            self.c_per_solve * 1e6,
+            self.clarabel_per_solve * 1e6,
+            self.clarabel_per_solve / self.c_per_solve,
+        )
+    }
+
+    /// The row for `budgets.json` (ratios are left to the reader).
+    fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "model": self.name,
+            "nx": self.nx,
+            "nu": self.nu,
+            "horizon": self.horizon,
+            "kernels": kernels_name(self.kernels),
+            "factorization": self.factorization.name(),
+            "generate_seconds": self.generate,
+            "c_bytes": self.c_bytes,
+            "gcc_o2_seconds": self.gcc,
+            "gcc_o2_peak_mb": self.gcc_peak_mb,
+            "m4f_text_bytes": self.m4f_text_bytes,
+            "rust_build_seconds": self.rust_build,
+            "flops_per_solve": self.flops,
+            "c_micros_per_solve": self.c_per_solve * 1e6,
+            "clarabel_micros_per_solve": self.clarabel_per_solve * 1e6,
+            "rust_micros_per_solve": self.rust_per_solve.map(|s| s * 1e6),
+        })
+    }
 }
 
 /// The masses family at `n_masses` (n = 2 N, m = N / 2, T = 30).
@@ -198,7 +304,7 @@ fn measure(
     kernels: Kernels,
     rust: bool,
     work: &Path,
-) -> Result<String, String> {
+) -> Result<Row, String> {
     let options = Options {
         kernels,
         ..Options::default()
@@ -213,41 +319,44 @@ fn measure(
         .map_err(|e| e.to_string())?;
     let generate = start.elapsed().as_secs_f64();
     let source = dir.join(format!("{name}.c"));
-    let c_kb = std::fs::metadata(&source).map_err(|e| e.to_string())?.len() as f64 / 1e3;
+    let c_bytes = std::fs::metadata(&source).map_err(|e| e.to_string())?.len();
 
     let object = dir.join(format!("{name}.o"));
     let (gcc_s, gcc_mb) = timed_compile(&source, &object)?;
-    let text_kb = m4f_text(&source, &dir.join(format!("{name}-m4f.o")))? as f64 / 1e3;
+    let m4f_text_bytes = m4f_text(&source, &dir.join(format!("{name}-m4f.o")))?;
     // Outside this workspace, or cargo takes it for a member.
     let crate_dir = std::env::temp_dir().join(format!(
         "fastmpc-budgets/{name}-{}-rust",
         kernels_name(kernels)
     ));
-    let (rust_s, rust_per_solve) = if rust {
+    let (rust_build, rust_per_solve) = if rust {
         let build = rust_crate_build(&accepted, &file, &crate_dir)?;
         let per = rust_time_per_solve(&accepted.problem, &crate_dir)?;
-        (format!("{build:.1}"), Some(per))
+        (Some(build), Some(per))
     } else {
-        ("-".into(), None)
+        (None, None)
     };
-    let per_solve = c_time_per_solve(name, &dir, &object)?;
-    let clarabel = clarabel_solve_only(&accepted.problem)?;
-    let rust_cols = match rust_per_solve {
-        Some(per) => format!("{:.1} | {:.1}", per * 1e6, clarabel / per),
-        None => "- | -".into(),
-    };
-    let flops = accepted.program.flops(accepted.program.layout.solve);
+    let c_per_solve = c_time_per_solve(name, &dir, &object)?;
+    let clarabel_per_solve = clarabel_solve_only(&accepted.problem)?;
     let p = &accepted.problem;
-    Ok(format!(
-        "| {name} | {} | {} | {} | {:?} | {generate:.2} | {c_kb:.0} | {gcc_s:.1} | {gcc_mb:.0} | {text_kb:.0} | {rust_s} | {flops} | {:.1} | {:.1} | {:.1} | {rust_cols} |",
-        p.nx(),
-        p.nu(),
-        kernels_name(kernels),
-        p.settings.factorization,
-        per_solve * 1e6,
-        clarabel * 1e6,
-        clarabel / per_solve,
-    ))
+    Ok(Row {
+        name: name.to_string(),
+        nx: p.nx(),
+        nu: p.nu(),
+        horizon: p.horizon,
+        kernels,
+        factorization: p.settings.factorization,
+        generate,
+        c_bytes,
+        gcc: gcc_s,
+        gcc_peak_mb: gcc_mb,
+        m4f_text_bytes,
+        rust_build,
+        flops: accepted.program.flops(accepted.program.layout.solve),
+        c_per_solve,
+        clarabel_per_solve,
+        rust_per_solve,
+    })
 }
 
 /// `gcc -O2 -c` under `/usr/bin/time -v`: (wall seconds, peak resident MB).
