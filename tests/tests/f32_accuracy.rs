@@ -513,7 +513,7 @@ fn round_kept_state(machine: &mut Machine<f64>) {
 /// solve (a perturbation of 6e-8 of each kept value, no f32 arithmetic at
 /// all) against f64, and (b) each of f32 and f64 at K against the optimum
 /// (f64 at 60 iterations, residual below 1e-6 on every solve checked).
-/// Measured (docs/measurements.md, "Not yet scripted"): where f32 parts from f64 by more
+/// Measured (docs/measurements.md, "F32 at small kappa"): where f32 parts from f64 by more
 /// than its rounding, f64 itself has not converged, and f32 at K is as far
 /// from the optimum as f64 at K; the rounded warm start alone moves f64
 /// much less, so the parting comes from the rounding of the unconverged
@@ -528,6 +528,7 @@ fn f32_at_small_kappa_is_as_close_to_the_optimum_as_f64() {
         "| model | kappa | K | f32 vs f64: max | f64 with f32 warm start vs f64: max | f64 vs optimum: max | f32 vs optimum: max | f64 residual > 1 |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    let mut rows = Vec::new();
     for name in ["ardrone_axis", "ardrone_planar"] {
         let base = load_model(name);
         let loop_params = shipped_loop(&base);
@@ -578,6 +579,18 @@ fn f32_at_small_kappa_is_as_close_to_the_optimum_as_f64() {
                     worst[3],
                     loop_params.len()
                 );
+                rows.push(serde_json::json!({
+                    "model": name,
+                    "kappa": kappa,
+                    "iterations": k,
+                    "f32_vs_f64_max": worst[0],
+                    "f64_rounded_warm_start_vs_f64_max": worst[1],
+                    "f64_vs_optimum_max": worst[2],
+                    "f32_vs_optimum_max": worst[3],
+                    "f64_unconverged": unconverged,
+                    "solves": loop_params.len(),
+                    "optimum_residual_max": worst_residual,
+                }));
                 // f32 is never much farther from the optimum than f64 is
                 // (what its rounding of the first input allows beside it).
                 assert!(
@@ -589,4 +602,15 @@ fn f32_at_small_kappa_is_as_close_to_the_optimum_as_f64() {
             }
         }
     }
+    // For `fastmpc-measure f32-small-kappa`: the table of docs/measurements.md.
+    let dir = fastmpc_tests::c::target_dir(env!("CARGO_TARGET_TMPDIR")).join("measurements");
+    std::fs::create_dir_all(&dir).expect("create target/measurements");
+    let file = dir.join("f32-small-kappa.json");
+    let json = serde_json::json!({
+        "steps": instances(),
+        "optimum_iterations": OPTIMUM_ITERATIONS,
+        "rows": rows,
+    });
+    std::fs::write(&file, serde_json::to_string_pretty(&json).expect("JSON"))
+        .unwrap_or_else(|e| panic!("{}: {e}", file.display()));
 }
