@@ -13,6 +13,7 @@ use clap::{Parser, ValueEnum};
 
 mod markers;
 mod provenance;
+mod studies;
 mod tables;
 
 use provenance::Provenance;
@@ -31,7 +32,8 @@ struct Args {
     /// The files whose generated blocks are rewritten (each block is in one).
     #[arg(long, default_values = ["docs/measurements.md", "README.md"])]
     file: Vec<PathBuf>,
-    /// Run the bench with `--quick` (fewer steps and rounds, callgrind on one row).
+    /// Run the bench with `--quick` (fewer steps and rounds, callgrind on one
+    /// row); `f32-small-kappa` on 100-step loops instead of 500.
     #[arg(long)]
     quick: bool,
     /// Build the bench with OSQP (`--features osqp`; needs cmake).
@@ -76,6 +78,13 @@ enum Source {
     M4fSizes,
     /// f32 against f64 on 500-step closed loops of every shipped model (minutes).
     F32Accuracy,
+    /// The generator's budgets (`examples/budgets.rs`): the masses family and
+    /// the axis model, then the kernel thresholds (minutes; gcc, arm-none-eabi-gcc, /usr/bin/time).
+    Budgets,
+    /// f32 against f64 and the optimum at small kappa (many minutes; `--quick` fewer).
+    F32SmallKappa,
+    /// The flops of one Newton iteration by section (`examples/describe_stats.rs`).
+    FlopsBySection,
 }
 
 fn main() -> ExitCode {
@@ -249,6 +258,9 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
                 format!("{}\n{}", p.header(), tables::f32_accuracy(&v)?),
             )])
         }
+        Source::Budgets => studies::measure_budgets(),
+        Source::F32SmallKappa => studies::measure_f32_small_kappa(args.quick),
+        Source::FlopsBySection => studies::measure_flops_by_section(),
         Source::Sweeps if !args.from_json.is_empty() => {
             let measured = args.measured.as_deref().unwrap_or_default();
             let table = sweeps_from_json(&args.from_json, measured)?;

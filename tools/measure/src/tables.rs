@@ -13,7 +13,7 @@ pub struct Table {
 }
 
 impl Table {
-    fn new(columns: &[(&str, bool)]) -> Table {
+    pub(crate) fn new(columns: &[(&str, bool)]) -> Table {
         Table {
             header: columns.iter().map(|c| c.0.to_string()).collect(),
             right: columns.iter().map(|c| c.1).collect(),
@@ -21,7 +21,7 @@ impl Table {
         }
     }
 
-    fn push(&mut self, row: Vec<String>) {
+    pub(crate) fn push(&mut self, row: Vec<String>) {
         debug_assert_eq!(row.len(), self.header.len());
         self.rows.push(row);
     }
@@ -42,33 +42,33 @@ impl Table {
     }
 }
 
-fn field<'a>(v: &'a Value, path: &str) -> Result<&'a Value, String> {
+pub(crate) fn field<'a>(v: &'a Value, path: &str) -> Result<&'a Value, String> {
     path.split('.')
         .try_fold(v, |v, key| v.get(key))
         .ok_or_else(|| format!("the JSON has no field `{path}`"))
 }
 
-fn num(v: &Value, path: &str) -> Result<f64, String> {
+pub(crate) fn num(v: &Value, path: &str) -> Result<f64, String> {
     field(v, path)?
         .as_f64()
         .ok_or_else(|| format!("field `{path}`: expected a number"))
 }
 
-fn text(v: &Value, path: &str) -> Result<String, String> {
+pub(crate) fn text(v: &Value, path: &str) -> Result<String, String> {
     field(v, path)?
         .as_str()
         .map(str::to_string)
         .ok_or_else(|| format!("field `{path}`: expected a string"))
 }
 
-fn list<'a>(v: &'a Value, path: &str) -> Result<&'a Vec<Value>, String> {
+pub(crate) fn list<'a>(v: &'a Value, path: &str) -> Result<&'a Vec<Value>, String> {
     field(v, path)?
         .as_array()
         .ok_or_else(|| format!("field `{path}`: expected an array"))
 }
 
 /// A number or `null` (`-`).
-fn opt(v: &Value, path: &str, show: impl Fn(f64) -> String) -> Result<String, String> {
+pub(crate) fn opt(v: &Value, path: &str, show: impl Fn(f64) -> String) -> Result<String, String> {
     match field(v, path)? {
         Value::Null => Ok("-".into()),
         x => x
@@ -92,7 +92,7 @@ pub fn grouped(x: f64) -> String {
 }
 
 /// A time in microseconds as the bench prints it: two decimals below 100.
-fn micros(x: f64) -> String {
+pub(crate) fn micros(x: f64) -> String {
     if x < 100.0 {
         format!("{x:.2}")
     } else {
