@@ -17,8 +17,9 @@ use crate::tables::{Table, field, grouped, list, micros, num, opt, text};
 /// The generator's budgets: the masses family at N = 6, 12, 24 and the axis model.
 pub const BUDGETS_COMMAND: &str =
     "cargo run --release -p fastmpc-codegen --features clarabel --example budgets";
-/// The kernel thresholds: small masses on loop kernels and unrolled, C only.
-pub const BUDGETS_KERNELS_COMMAND: &str = "cargo run --release -p fastmpc-codegen --features clarabel --example budgets -- --masses 4,6,8 --kernels auto,never --no-rust";
+/// The kernel thresholds: small masses with every block on loop kernels,
+/// as `auto` decides and unrolled, C only.
+pub const BUDGETS_KERNELS_COMMAND: &str = "cargo run --release -p fastmpc-codegen --features clarabel --example budgets -- --masses 4,6,8 --kernels always,auto,never --no-rust";
 /// f32 at small kappa on 500-step closed loops (`FASTMPC_FULL_TESTS=1`).
 pub const F32_SMALL_KAPPA_COMMAND: &str = "FASTMPC_FULL_TESTS=1 cargo test --release -p fastmpc-tests --test f32_accuracy -- --ignored f32_at_small_kappa";
 /// The same on 100-step loops (`--quick`).
@@ -33,7 +34,7 @@ pub const FLOPS_BY_SECTION_COMMAND: &str =
 /// over Clarabel's solve-only time.
 const GENERATE_SECONDS: f64 = 5.0;
 const GCC_SECONDS: f64 = 30.0;
-const GCC_MEGABYTES: f64 = 1000.0;
+const GCC_GIGABYTES: f64 = 1.0;
 const TEXT_KILOBYTES: f64 = 400.0;
 const CLARABEL_RATIO: f64 = 10.0;
 
@@ -126,7 +127,7 @@ pub fn budgets(v: &Value) -> Result<String, String> {
     ]);
     let mut outside = Vec::new();
     for r in rows {
-        let name = format!("{} ({})", text(r, "model")?, text(r, "kernels")?);
+        let name = format!("`{}` ({})", text(r, "model")?, text(r, "kernels")?);
         let clarabel = num(r, "clarabel_micros_per_solve")?;
         let c = num(r, "c_micros_per_solve")?;
         let rust = field(r, "rust_micros_per_solve")?.as_f64();
@@ -137,24 +138,27 @@ pub fn budgets(v: &Value) -> Result<String, String> {
             num(r, "gcc_o2_peak_mb")?,
         );
         let text_kb = num(r, "m4f_text_bytes")? / 1e3;
-        let mut over = |what: String| outside.push(format!("`{name}` {what}"));
+        let mut over = Vec::new();
         if generate > GENERATE_SECONDS {
-            over(format!("generates in {generate:.2} s"));
+            over.push(format!("generate {generate:.2} s"));
         }
         if gcc > GCC_SECONDS {
-            over(format!("compiles in {gcc:.1} s"));
+            over.push(format!("gcc -O2 {gcc:.1} s"));
         }
-        if peak > GCC_MEGABYTES {
-            over(format!("compiles in {peak:.0} MB"));
+        if peak > 1e3 * GCC_GIGABYTES {
+            over.push(format!("gcc -O2 {peak:.0} MB"));
         }
         if text_kb > TEXT_KILOBYTES {
-            over(format!("has {text_kb:.0} KB of .text"));
+            over.push(format!(".text {text_kb:.0} KB"));
         }
         if clarabel / c < CLARABEL_RATIO {
-            over(format!("runs the C at {:.1}x Clarabel", clarabel / c));
+            over.push(format!("C {:.1}x Clarabel", clarabel / c));
         }
         if let Some(rust) = rust.filter(|&x| clarabel / x < CLARABEL_RATIO) {
-            over(format!("runs the Rust at {:.1}x Clarabel", clarabel / rust));
+            over.push(format!("Rust {:.1}x Clarabel", clarabel / rust));
+        }
+        if !over.is_empty() {
+            outside.push(format!("{name}: {}", over.join(", ")));
         }
         t.push(vec![
             format!("`{}`", text(r, "model")?),
@@ -186,7 +190,7 @@ pub fn budgets(v: &Value) -> Result<String, String> {
         format!("Outside the budgets: {}.", outside.join("; "))
     };
     Ok(format!(
-        "Each solve a cold start (`reset`, `solve`) on the default parameters, the fastest of {} batches of about {} s; host C `{}`, Cortex-M4F `{}`.\n\n{}\nBudgets: generate <= {GENERATE_SECONDS} s, gcc -O2 <= {GCC_SECONDS} s and {GCC_MEGABYTES} MB, M4F .text <= {TEXT_KILOBYTES} KB, >= {CLARABEL_RATIO}x Clarabel solve-only. {verdict}\n",
+        "Each solve a cold start (`reset`, `solve`) on the default parameters, the fastest of {} batches of about {} s; host C `{}`, Cortex-M4F `{}`.\n\n{}\nBudgets: generate <= {GENERATE_SECONDS} s, gcc -O2 <= {GCC_SECONDS} s and {GCC_GIGABYTES} GB, M4F .text <= {TEXT_KILOBYTES} KB, >= {CLARABEL_RATIO}x Clarabel solve-only. {verdict}\n",
         count(v, "batches")?,
         num(v, "batch_seconds")?,
         text(v, "host_compiler")?,
@@ -382,7 +386,17 @@ mod tests {
             "{table}"
         );
         assert!(
-            table.contains("Outside the budgets: `masses8 (auto)` compiles in 97.7 s; `masses6 (auto)` runs the Rust at 7.5x Clarabel."),
+            table.contains("Outside the budgets: `masses8` (auto): gcc -O2 97.7 s; `masses6` (auto): Rust 7.5x Clarabel."),
+            "{table}"
+        );
+        let mut big = budgets_row("masses6", 10.3, Value::Null);
+        big["kernels"] = json!("never");
+        big["gcc_o2_peak_mb"] = json!(1200.0);
+        big["m4f_text_bytes"] = json!(411_000);
+        big["c_micros_per_solve"] = json!(550.0);
+        let table = budgets(&budgets_json(json!([big]))).unwrap();
+        assert!(
+            table.contains("Outside the budgets: `masses6` (never): gcc -O2 1200 MB, .text 411 KB, C 5.5x Clarabel."),
             "{table}"
         );
         assert!(budgets(&budgets_json(json!([]))).is_err());
