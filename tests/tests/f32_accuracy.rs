@@ -513,7 +513,7 @@ fn round_kept_state(machine: &mut Machine<f64>) {
 /// solve (a perturbation of 6e-8 of each kept value, no f32 arithmetic at
 /// all) against f64, and (b) each of f32 and f64 at K against the optimum
 /// (f64 at 60 iterations, residual below 1e-6 on every solve checked).
-/// Measured (docs/measurements.md, "F32 at small kappa"): where f32 parts from f64 by more
+/// Measured (docs/measurements.md, "f32 at small kappa"): where f32 parts from f64 by more
 /// than its rounding, f64 itself has not converged, and f32 at K is as far
 /// from the optimum as f64 at K; the rounded warm start alone moves f64
 /// much less, so the parting comes from the rounding of the unconverged
