@@ -18,8 +18,10 @@
 //! Clarabel's solve-only time on the same QP (one solver set up once, then
 //! solved again; Clarabel's defaults, presolve off, as in the bench)
 //! measured in the same run, as a ratio to each.
-//! `--kernels auto,never` adds the unrolled (`never`) solver of each model
-//! beside the default one, which is how the kernel threshold was measured.
+//! `--kernels always,auto,never` puts the solver with every block on loop
+//! kernels (`always`) and the unrolled one (`never`) of each model beside the
+//! default one, which is how the kernel thresholds are measured
+//! (`fastmpc-measure budgets` runs it at `--masses 4,6,8 --no-rust`).
 //! Work files go to `target/budgets/`, the Rust crates to the system's
 //! temporary folder (`fastmpc-budgets/`, outside this workspace).
 //!
