@@ -42,7 +42,7 @@ use fastmpc_codegen::instance::params_file::default_params;
 use fastmpc_codegen::pipeline::{self, write_files};
 use fastmpc_codegen::spec::problem::Factorization;
 
-/// The Cortex-M4F flags of the size table (`tests/tests/c_cross.rs`).
+/// The Cortex-M4F flags of the size table (`tests/tests/suite/c_cross.rs`).
 const CORTEX_M4F: [&str; 6] = [
     "-mcpu=cortex-m4",
     "-mthumb",

@@ -41,7 +41,7 @@ pub const PIVOT_CANCELLATION: f64 = 1e-10;
 /// row's sum rounds once per term, and the Newton step that produced the
 /// point was itself solved in rounded arithmetic, so the floor grows with
 /// the Newton system's conditioning. Measured on the f32 closed loops of the
-/// shipped models (tests/tests/f32_accuracy.rs, 500 solves each), the f32
+/// shipped models (tests/tests/suite/f32_accuracy.rs, 500 solves each), the f32
 /// status differs from the f64 one on at most 94 solves at 64 (the run-time
 /// model `crazyflie_ltv`), 2 at 128, 1 at 256 and none at 1024; 256 keeps the
 /// floor within 1.5e-5 per unit of scale in f32 and 3e-14 in f64.

@@ -33,7 +33,7 @@ pub mod f32 {
 
 /// `(spec, text)` of each f64 module, as the build script generated and
 /// this crate compiled it, so a test can check the text is what the
-/// generator prints now (tests/tests/rust_snapshot.rs). Constants only:
+/// generator prints now (tests/tests/suite/rust_snapshot.rs). Constants only:
 /// nothing of it is in a binary that does not read it.
 #[doc(hidden)]
 pub mod sources {

@@ -14,6 +14,7 @@
 //!   as specs in `OUT_DIR/bench-models/` and Rust modules in OUT_DIR (what
 //!   `fastmpc_codegen::Builder` writes: `pipeline::load` and `rust_module`);
 //! - the emitted C of every bench problem, compiled with gcc -O2 and -O3
+//!   (as many at once as cargo gives the script jobs)
 //!   (in a release build; -O0 in the dev profile, see `gcc_opt_level`)
 //!   (the factorisation variants at -O2 only), all with -ffp-contract=off,
 //!   into static libraries whose symbols carry the prefixes `<name>_o2` and
@@ -56,6 +57,7 @@ fn run() -> Result<(), String> {
     println!("cargo:rerun-if-changed=build.rs");
     let spec_dir = out.join("bench-models");
     std::fs::create_dir_all(&spec_dir).map_err(|e| format!("{}: {e}", spec_dir.display()))?;
+    let mut compiles = Compiles::new();
 
     for name in SHIPPED {
         let spec = models.join(format!("{name}.toml"));
@@ -63,7 +65,7 @@ fn run() -> Result<(), String> {
         // The shipped modules are `fastmpc_generated`'s; only their C is built here.
         let model = load(&spec)?;
         for opt in C_OPT_LEVELS {
-            compile_c(&model, &spec, opt, &out)?;
+            compile_c(&model, &spec, opt, &out, &mut compiles)?;
         }
         let single = pipeline::load(
             &spec,
@@ -73,7 +75,14 @@ fn run() -> Result<(), String> {
             },
         )
         .map_err(|e| e.to_string())?;
-        compile_c_as(&single, &spec, &format!("{name}_f32_o2"), 2, &out)?;
+        compile_c_as(
+            &single,
+            &spec,
+            &format!("{name}_f32_o2"),
+            2,
+            &out,
+            &mut compiles,
+        )?;
         for factorization in FACTORIZATIONS {
             let variant = format!("{name}_{factorization}");
             let path = spec_dir.join(format!("{variant}.toml"));
@@ -83,7 +92,7 @@ fn run() -> Result<(), String> {
                 solver_table(table)?.insert("factorization".into(), factorization.into());
                 Ok(())
             })?;
-            generate(&path, &VARIANT_C_OPT_LEVELS, &out)?;
+            generate(&path, &VARIANT_C_OPT_LEVELS, &out, &mut compiles)?;
         }
     }
 
@@ -95,9 +104,9 @@ fn run() -> Result<(), String> {
             table.insert("horizon".into(), (horizon as i64).into());
             Ok(())
         })?;
-        generate(&path, &C_OPT_LEVELS, &out)?;
+        generate(&path, &C_OPT_LEVELS, &out, &mut compiles)?;
     }
-    Ok(())
+    compile_all(compiles)
 }
 
 /// Validate and describe `spec` (the message names the file and field).
@@ -106,7 +115,12 @@ fn load(spec: &Path) -> Result<Accepted, String> {
 }
 
 /// The Rust module `OUT_DIR/<name>.rs` of the derived `spec` and its C at `levels`.
-fn generate(spec: &Path, levels: &[u32], out: &Path) -> Result<(), String> {
+fn generate(
+    spec: &Path,
+    levels: &[u32],
+    out: &Path,
+    compiles: &mut Compiles,
+) -> Result<(), String> {
     println!("cargo:rerun-if-changed={}", spec.display());
     let model = load(spec)?;
     let module = model
@@ -115,7 +129,7 @@ fn generate(spec: &Path, levels: &[u32], out: &Path) -> Result<(), String> {
     let path = out.join(format!("{}.rs", model.problem.name));
     std::fs::write(&path, module).map_err(|e| format!("{}: {e}", path.display()))?;
     for &opt in levels {
-        compile_c(&model, spec, opt, out)?;
+        compile_c(&model, spec, opt, out, compiles)?;
     }
     Ok(())
 }
@@ -155,23 +169,32 @@ fn write_derived(
     std::fs::write(path, derived).map_err(|e| format!("{}: {e}", path.display()))
 }
 /// Emit the C of `model` with the prefix `<name>_o<opt>` and compile it at `-O<opt>`.
-fn compile_c(model: &Accepted, spec: &Path, opt: u32, out: &Path) -> Result<(), String> {
+fn compile_c(
+    model: &Accepted,
+    spec: &Path,
+    opt: u32,
+    out: &Path,
+    compiles: &mut Compiles,
+) -> Result<(), String> {
     compile_c_as(
         model,
         spec,
         &format!("{}_o{opt}", model.problem.name),
         opt,
         out,
+        compiles,
     )
 }
 
-/// Emit the C of `model` with `prefix` and compile it at `-O<opt>`.
+/// Emit the C of `model` with `prefix`, to be compiled at `-O<opt>` by
+/// [`compile_all`].
 fn compile_c_as(
     model: &Accepted,
     spec: &Path,
     prefix: &str,
     opt: u32,
     out: &Path,
+    compiles: &mut Compiles,
 ) -> Result<(), String> {
     let folder = out.join("c").join(prefix);
     let config = c::Config::new(spec.display().to_string()).with_prefix(prefix);
@@ -189,16 +212,63 @@ fn compile_c_as(
          unsigned long {prefix}_workspace_bytes(void) {{ return sizeof({prefix}_workspace); }}\n"
     );
     std::fs::write(&layout, layout_c).map_err(|e| format!("{}: {e}", layout.display()))?;
-    cc::Build::new()
+    let mut build = cc::Build::new();
+    build
         .file(folder.join(format!("{prefix}.c")))
         .file(&layout)
         .include(&folder)
         .opt_level(gcc_opt_level(opt))
         .debug(false)
         .flag("-std=c99")
-        .flag("-ffp-contract=off")
-        .try_compile(prefix)
-        .map_err(|e| format!("compiling the emitted C of {prefix}: {e}"))
+        .flag("-ffp-contract=off");
+    compiles.push((prefix.to_string(), build));
+    Ok(())
+}
+
+/// The C libraries emitted so far (prefix and its build), compiled by
+/// [`compile_all`] once all are written.
+type Compiles = Vec<(String, cc::Build)>;
+
+/// Compile the emitted C libraries, as many at a time as cargo gives this
+/// script jobs (`NUM_JOBS`): 31 gcc runs of unrolled solvers, the longest
+/// step of a fresh build when run one after another.
+fn compile_all(jobs: Compiles) -> Result<(), String> {
+    let threads = std::env::var("NUM_JOBS")
+        .ok()
+        .and_then(|n| n.parse::<usize>().ok())
+        .unwrap_or(1)
+        .clamp(1, jobs.len().max(1));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let failures: Vec<String> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut failed = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some((prefix, build)) = jobs.get(i) else {
+                            return failed;
+                        };
+                        if let Err(e) = build.try_compile(prefix) {
+                            failed.push(format!("compiling the emitted C of {prefix}: {e}"));
+                        }
+                    }
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|w| {
+                w.join()
+                    .unwrap_or_else(|_| vec!["a compile thread panicked".into()])
+            })
+            .collect()
+    });
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(failures.join("\n"))
+    }
 }
 
 /// gcc's optimisation level for the rows named `-O<opt>`: that level in a

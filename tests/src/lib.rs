@@ -1,4 +1,4 @@
-//! Cross-crate tests live in `tests/tests/`; this library holds their shared
+//! Cross-crate tests live in `tests/tests/suite/` (one test binary); this library holds their shared
 //! helpers: the shipped models, seeded random instances, Clarabel on the flat
 //! QP, a dense Newton step to check the structured one against, and seeded
 //! random specs ([`random_spec`]).

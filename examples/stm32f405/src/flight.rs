@@ -3,7 +3,7 @@
 //! Nothing here touches the hardware, so a host program can fly the same
 //! flight (the fastmpc repository's test does, and compares).
 
-use crate::mpc::{self, A, B, NU, NX, NY, Params, Solver, Status};
+use super::mpc::{self, A, B, NU, NX, NY, Params, Solver, Status};
 
 /// Control periods flown: 10 s at 20 Hz.
 pub const STEPS: u32 = 200;

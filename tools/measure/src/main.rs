@@ -201,7 +201,7 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
             )])
         }
         Source::M4f => {
-            let dir = Path::new("target/measurements");
+            let dir = studies::measurements_dir();
             let files: Vec<PathBuf> = ["c-f64", "rust-f64", "c-f32", "rust-f32"]
                 .iter()
                 .map(|build| dir.join(format!("m4f-{build}.json")))
@@ -231,7 +231,7 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
             )])
         }
         Source::HardRows => {
-            let dir = Path::new("target/measurements");
+            let dir = studies::measurements_dir();
             let files: Vec<PathBuf> = HARD_ROW_SEEDS
                 .iter()
                 .map(|seed| dir.join(format!("hard-rows-{seed}.json")))
@@ -243,7 +243,7 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
             )])
         }
         Source::M4fSizes => {
-            let file = PathBuf::from("target/measurements/m4f-sizes.json");
+            let file = studies::measurements_dir().join("m4f-sizes.json");
             let v = run_for_json(&mut p, M4F_SIZES_COMMAND, &[file])?.remove(0);
             Ok(vec![(
                 "m4f-sizes",
@@ -251,7 +251,7 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
             )])
         }
         Source::F32Accuracy => {
-            let file = PathBuf::from("target/measurements/f32-accuracy.json");
+            let file = studies::measurements_dir().join("f32-accuracy.json");
             let v = run_for_json(&mut p, F32_ACCURACY_COMMAND, &[file])?.remove(0);
             Ok(vec![(
                 "f32-accuracy",
@@ -328,18 +328,18 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
 /// depend on the load, the emulator's wall time does). `CI=true` makes a
 /// missing tool fail instead of skipping.
 const M4F_COMMAND: &str =
-    "CI=true cargo test --release -p fastmpc-tests --test m4f -- --test-threads=1 is_counted";
+    "CI=true cargo test --release -p fastmpc-tests --test suite -- --test-threads=1 is_counted";
 
 /// The Cortex-M4F size test of `c_cross` (`CI=true`: a missing tool fails).
-const M4F_SIZES_COMMAND: &str = "CI=true cargo test --release -p fastmpc-tests --test c_cross -- cortex_m4f_build_is_warning_free_and_sized";
+const M4F_SIZES_COMMAND: &str = "CI=true cargo test --release -p fastmpc-tests --test suite -- cortex_m4f_build_is_warning_free_and_sized";
 
 /// The closed-loop study of `f32_accuracy`, in full (500 steps per model).
-const F32_ACCURACY_COMMAND: &str = "FASTMPC_FULL_TESTS=1 cargo test --release -p fastmpc-tests --test f32_accuracy -- f32_against_f64_on_the_closed_loop";
+const F32_ACCURACY_COMMAND: &str = "FASTMPC_FULL_TESTS=1 cargo test --release -p fastmpc-tests --test suite -- f32_against_f64_on_the_closed_loop";
 
 /// The hard-row test's two family tests (seeds [`HARD_ROW_SEEDS`]).
 const HARD_ROWS_COMMAND: &str =
-    "cargo test --release -p fastmpc-tests --test hard_rows -- ok_only_when_true";
-/// The seeds of `tests/tests/hard_rows.rs`'s families, in the table's order.
+    "cargo test --release -p fastmpc-tests --test suite -- ok_only_when_true";
+/// The seeds of `tests/tests/suite/hard_rows.rs`'s families, in the table's order.
 const HARD_ROW_SEEDS: [u64; 2] = [17, 1717];
 
 /// Runs `command` (leading `KEY=value` words are its environment) for the

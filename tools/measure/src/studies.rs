@@ -1,7 +1,7 @@
 //! The studies that once printed only text: the generator's budgets
 //! (`codegen/examples/budgets.rs`), f32 at small kappa
 //! (`f32_at_small_kappa_is_as_close_to_the_optimum_as_f64` of
-//! `tests/tests/f32_accuracy.rs`) and the flops of one Newton iteration by
+//! `tests/tests/suite/f32_accuracy.rs`) and the flops of one Newton iteration by
 //! section (`codegen/examples/describe_stats.rs`). Each writes
 //! `measurements/<name>.json` into cargo's target folder beside its text;
 //! the sources here run it, read the file and render its tables.
@@ -21,10 +21,10 @@ pub const BUDGETS_COMMAND: &str =
 /// as `auto` decides and unrolled, C only.
 pub const BUDGETS_KERNELS_COMMAND: &str = "cargo run --release -p fastmpc-codegen --features clarabel --example budgets -- --masses 4,6,8 --kernels always,auto,never --no-rust";
 /// f32 at small kappa on 500-step closed loops (`FASTMPC_FULL_TESTS=1`).
-pub const F32_SMALL_KAPPA_COMMAND: &str = "FASTMPC_FULL_TESTS=1 cargo test --release -p fastmpc-tests --test f32_accuracy -- --ignored f32_at_small_kappa";
+pub const F32_SMALL_KAPPA_COMMAND: &str = "FASTMPC_FULL_TESTS=1 cargo test --release -p fastmpc-tests --test suite -- --ignored f32_at_small_kappa";
 /// The same on 100-step loops (`--quick`).
 pub const F32_SMALL_KAPPA_QUICK_COMMAND: &str =
-    "cargo test --release -p fastmpc-tests --test f32_accuracy -- --ignored f32_at_small_kappa";
+    "cargo test --release -p fastmpc-tests --test suite -- --ignored f32_at_small_kappa";
 /// The flops of one iteration by section, for the shipped models with both factorisations.
 pub const FLOPS_BY_SECTION_COMMAND: &str =
     "cargo run --release -p fastmpc-codegen --example describe_stats -- --sections";

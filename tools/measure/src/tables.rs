@@ -525,7 +525,7 @@ pub fn m4f_sizes(v: &Value) -> Result<String, String> {
     ))
 }
 
-/// The hard-row families (`hard-rows-<seed>.json` of `tests/tests/hard_rows.rs`).
+/// The hard-row families (`hard-rows-<seed>.json` of `tests/tests/suite/hard_rows.rs`).
 pub fn hard_rows(runs: &[Value]) -> Result<String, String> {
     if runs.is_empty() {
         return Err("no hard-rows-<seed>.json among the files".into());
@@ -601,7 +601,7 @@ pub fn runtime_cost(v: &Value) -> Result<String, String> {
     Ok(t.render())
 }
 
-/// The Cortex-M4F counts of `tests/tests/m4f.rs` (its `m4f-<language>-<precision>.json`
+/// The Cortex-M4F counts of `tests/tests/suite/m4f.rs` (its `m4f-<language>-<precision>.json`
 /// files): one row per solver, one column pair per build (C and Rust, f64
 /// and f32) with the mean and largest instructions per warm-started solve,
 /// and the 168 MHz estimate of each f32 build.

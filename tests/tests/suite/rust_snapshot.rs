@@ -1,7 +1,7 @@
 //! The checked-in snapshot of the generated Rust for `ardrone_axis`
 //! (generated/snapshot/ardrone_axis.rs) is what the generator writes now, so
 //! a reviewer reads the real thing. Refresh it with
-//! `FASTMPC_BLESS=1 cargo test --release -p fastmpc-tests --test rust_snapshot`.
+//! `FASTMPC_BLESS=1 cargo test --release -p fastmpc-tests --test suite -- rust_snapshot::`.
 
 use std::path::PathBuf;
 
@@ -27,7 +27,7 @@ fn axis_snapshot_is_fresh() {
     let checked_in = std::fs::read_to_string(&path).unwrap_or_default();
     assert!(
         checked_in == now,
-        "{} is stale: refresh it with `FASTMPC_BLESS=1 cargo test --release -p fastmpc-tests --test rust_snapshot` and review the diff",
+        "{} is stale: refresh it with `FASTMPC_BLESS=1 cargo test --release -p fastmpc-tests --test suite -- rust_snapshot::` and review the diff",
         path.display()
     );
 }

@@ -11,7 +11,7 @@
 //! A third run, f64 arithmetic on the data rounded to f32, tells the part of
 //! the error the rounded data alone make.
 //!
-//! `cargo test --release -p fastmpc-tests --test f32_accuracy -- --include-ignored --nocapture`
+//! `cargo test --release -p fastmpc-tests --test suite -- --include-ignored --nocapture f32_accuracy::`
 //! prints the accuracy tables (docs/measurements.md), the study across kappa, the iteration count
 //! and the horizon included (minutes).
 

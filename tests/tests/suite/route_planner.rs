@@ -368,7 +368,7 @@ fn narrow_passages_are_found_and_closed_ones_refused() {
 /// the passage that exists (17-21 stalls, 111-114 plans in 90 s).
 #[test]
 fn the_dense_field_that_stalled_both_convexifiers_is_reached() {
-    let text = include_str!("../../runtime/scenarios/dense_field025.toml");
+    let text = include_str!("../../../runtime/scenarios/dense_field025.toml");
     let scenario =
         Scenario::parse(text, "runtime/scenarios/dense_field025.toml").expect("a valid scenario");
     for convexifier in [Convexifier::Orthogonal, Convexifier::Polygon] {

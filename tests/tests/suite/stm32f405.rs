@@ -45,7 +45,7 @@ mod mpc {
 }
 
 /// The example's flight: plant, setpoints and controller, as on the chip.
-#[path = "../../examples/stm32f405/src/flight.rs"]
+#[path = "../../../examples/stm32f405/src/flight.rs"]
 mod flight;
 
 const RUST_TARGET: &str = "thumbv7em-none-eabihf";

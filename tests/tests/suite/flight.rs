@@ -173,7 +173,7 @@ fn inside_convex(vertices: &[fastmpc_control::Vec2], p: fastmpc_control::Vec2) -
 
 #[test]
 fn polygon_scenario_is_flown_without_collision_by_both_convexifiers() {
-    let text = include_str!("../../runtime/scenarios/polygons.toml");
+    let text = include_str!("../../../runtime/scenarios/polygons.toml");
     let scenario = Scenario::parse(text, "runtime/scenarios/polygons.toml")
         .expect("the shipped scenario is valid");
     assert!(scenario.obstacles.iter().any(|o| !o.rectangle));

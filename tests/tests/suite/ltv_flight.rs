@@ -191,7 +191,7 @@ fn figure_eight_ltv_tracks_within_its_bound() {
 /// Bad quadrotor scenarios are refused with the file and the field.
 #[test]
 fn bad_quadrotor_scenarios_name_the_field() {
-    let good = include_str!("../../runtime/scenarios/quadrotor_figure_eight.toml");
+    let good = include_str!("../../../runtime/scenarios/quadrotor_figure_eight.toml");
     let cases = [
         (
             "manoeuvre = \"figure_eight\"",
