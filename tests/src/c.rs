@@ -338,6 +338,25 @@ pub fn target_dir(target_tmpdir: &str) -> PathBuf {
         .to_path_buf()
 }
 
+/// Held by every test that runs a nested `cargo build` into the shared
+/// target folder (the firmware builds) until it has copied what it reads
+/// out of it: the tests share one process, and one test's build must not
+/// rewrite an artifact another is reading.
+pub fn nested_cargo() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// A private copy of `artifact` under the test's scratch folder `dir`
+/// (named `name`), taken while [`nested_cargo`] is held.
+pub fn private_copy(artifact: &Path, dir: &Path, name: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    let copy = dir.join(name);
+    std::fs::copy(artifact, &copy)
+        .unwrap_or_else(|e| panic!("copy {} to {}: {e}", artifact.display(), copy.display()));
+    copy
+}
+
 /// Whether rustc has the standard library of `target` (rustup adds it;
 /// `.ci/run` does). Says so when not (skipping `what`), and fails under
 /// CI=true.

@@ -50,6 +50,22 @@ pub fn full_tests(what: &str, instead: &str) -> bool {
     full
 }
 
+/// Whether the firmware studies run (with [`FULL_TESTS`]=1; said once): the
+/// Cortex-M4F and STM32F405 builds and their runs under qemu-system-arm
+/// (`m4f`, `stm32f405`, `c_cross`'s Cortex-M4F build). They build every
+/// generated solver for the chip and emulate it: on a fresh 2-core machine
+/// about four of the test command's minutes, so the command leaves them to
+/// CI, which sets the variable.
+pub fn firmware_studies() -> bool {
+    static FULL: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *FULL.get_or_init(|| {
+        full_tests(
+            "m4f, stm32f405 and c_cross's Cortex-M4F build",
+            "skipped (the firmware builds and their emulated runs)",
+        )
+    })
+}
+
 /// The models shipped in `generated/models/` (`shipped_models` checks the list).
 pub const MODELS: [&str; 7] = [
     "ardrone_axis",

@@ -173,6 +173,9 @@ fn arm_none_eabi(args: &[&str], source: &Path, object: &Path) {
 /// be the generated Rust's WORKSPACE_BYTES.
 #[test]
 fn cortex_m4f_build_is_warning_free_and_sized() {
+    if !fastmpc_tests::firmware_studies() {
+        return;
+    }
     let what = "the Cortex-M4F build";
     if !require("arm-none-eabi-gcc", what) || !require("arm-none-eabi-size", what) {
         return;

@@ -304,7 +304,10 @@ fn study(problem: &Problem, loop_params: &[Params], iterations: usize) -> Study 
             far.1 += usize::from(r_double > 1.0);
         }
         if r_double <= 1.0 {
-            converged_worst = (converged_worst.0.max(e_first), converged_worst.1.max(e_plan));
+            converged_worst = (
+                converged_worst.0.max(e_first),
+                converged_worst.1.max(e_plan),
+            );
         }
     }
     Study {
@@ -417,7 +420,10 @@ fn f32_against_f64_on_the_closed_loop() {
         let st = study(&problem, &shipped_loop(&problem), iterations);
         rows.push(row(&problem, iterations, &st));
         let (first, plan) = st.converged_worst;
-        assert!(first <= 1e-4, "{name}: first input {first:.1e} where f64 converged");
+        assert!(
+            first <= 1e-4,
+            "{name}: first input {first:.1e} where f64 converged"
+        );
         assert!(plan <= 1e-3, "{name}: plan {plan:.1e} where f64 converged");
         assert!(st.status_differs * 100 <= st.solves, "{name}: statuses");
         assert!(

@@ -15,6 +15,8 @@
 //!
 //! A missing tool is reported in one line and skips the test, except under
 //! CI=true, where it fails (`.ci/run` installs them).
+//! They run with FASTMPC_FULL_TESTS=1 (as `.ci/run` does) and are skipped,
+//! in one line, without it ([`fastmpc_tests::firmware_studies`]).
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -360,11 +362,17 @@ fn c_on_cortex_m4f(precision: Precision) {
 
 #[test]
 fn c_on_cortex_m4f_equals_the_host_and_is_counted() {
+    if !fastmpc_tests::firmware_studies() {
+        return;
+    }
     c_on_cortex_m4f(Precision::F64);
 }
 
 #[test]
 fn f32_c_on_cortex_m4f_equals_the_host_and_is_counted() {
+    if !fastmpc_tests::firmware_studies() {
+        return;
+    }
     c_on_cortex_m4f(Precision::F32);
 }
 
@@ -439,9 +447,11 @@ const RUST_TARGET: &str = "thumbv7em-none-eabihf";
 
 /// `cargo build --release -p fastmpc-m4f --target thumbv7em-none-eabihf`:
 /// the firmware with every shipped model's generated Rust module. Returns
-/// the ELF and the `fastmpc-generated` library it was linked with (cargo's
-/// own report of its artifacts, fresh or built).
-fn build_rust_firmware() -> (PathBuf, PathBuf) {
+/// private copies (under `scratch`, named by `who`) of the ELF and of the
+/// `fastmpc-generated` library it was linked with (cargo's own report of its
+/// artifacts, fresh or built).
+fn build_rust_firmware(who: &str) -> (PathBuf, PathBuf) {
+    let _cargo = nested_cargo();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let target = target_dir(env!("CARGO_TARGET_TMPDIR"));
     let output = Command::new(cargo)
@@ -482,9 +492,14 @@ fn build_rust_firmware() -> (PathBuf, PathBuf) {
         })
         .find(|f| f.extension().is_some_and(|x| x == "rlib"))
         .expect("cargo reports the fastmpc-generated library it linked");
+    let dir = scratch(env!("CARGO_TARGET_TMPDIR"), &format!("m4f-rust-{who}"));
     (
-        target.join(RUST_TARGET).join("release/fastmpc-m4f"),
-        library,
+        private_copy(
+            &target.join(RUST_TARGET).join("release/fastmpc-m4f"),
+            &dir,
+            "fastmpc-m4f",
+        ),
+        private_copy(&library, &dir, "libfastmpc_generated.rlib"),
     )
 }
 
@@ -502,7 +517,7 @@ fn rust_on_cortex_m4f(precision: Precision) {
         env!("CARGO_TARGET_TMPDIR"),
         &format!("m4f-rust-{}", precision.name()),
     );
-    let (elf, _) = build_rust_firmware();
+    let (elf, _) = build_rust_firmware(&format!("{precision:?}"));
     let firmware = Firmware::Rust(&elf, precision);
     print_table_head(precision);
     let mut rows = Vec::new();
@@ -528,11 +543,17 @@ fn rust_on_cortex_m4f(precision: Precision) {
 
 #[test]
 fn rust_on_cortex_m4f_equals_the_host_and_is_counted() {
+    if !fastmpc_tests::firmware_studies() {
+        return;
+    }
     rust_on_cortex_m4f(Precision::F64);
 }
 
 #[test]
 fn f32_rust_on_cortex_m4f_equals_the_host_and_is_counted() {
+    if !fastmpc_tests::firmware_studies() {
+        return;
+    }
     rust_on_cortex_m4f(Precision::F32);
 }
 
@@ -545,13 +566,16 @@ fn f32_rust_on_cortex_m4f_equals_the_host_and_is_counted() {
 /// this FPU), which shows the disassembly is read right.
 #[test]
 fn f32_rust_for_cortex_m4f_calls_no_soft_double() {
+    if !fastmpc_tests::firmware_studies() {
+        return;
+    }
     const OBJDUMP: &str = "arm-none-eabi-objdump";
     if !(require(OBJDUMP, "the soft-double check of the f32 Rust")
         && rust_target_installed(RUST_TARGET, "the Rust firmware"))
     {
         return;
     }
-    let (_, library) = build_rust_firmware();
+    let (_, library) = build_rust_firmware("soft-double");
     let output = Command::new(OBJDUMP)
         .args(["-d", "-r", "-C"])
         .arg(&library)

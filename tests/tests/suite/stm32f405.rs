@@ -29,6 +29,8 @@
 //!
 //! A missing qemu-system-arm or Rust target is said in one line and skips
 //! the test, except under CI=true, where it fails (`.ci/run` installs them).
+//! Both run with FASTMPC_FULL_TESTS=1 (as `.ci/run` does) and are skipped,
+//! in one line, without it ([`fastmpc_tests::firmware_studies`]).
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -36,7 +38,9 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use fastmpc_codegen::describe::interp::Machine;
-use fastmpc_tests::c::{require, rust_target_installed, target_dir};
+use fastmpc_tests::c::{
+    nested_cargo, private_copy, require, rust_target_installed, scratch, target_dir,
+};
 
 /// The example's solver, as the host builds it: the example's build.rs
 /// generates the same module from the same spec.
@@ -70,6 +74,7 @@ fn example_dir() -> PathBuf {
 /// `cargo build --release [--features emulator]` in the example's folder,
 /// as its README says; the ELF.
 fn build_example(emulator: bool) -> PathBuf {
+    let _cargo = nested_cargo();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let target = target_dir(env!("CARGO_TARGET_TMPDIR"));
     let mut command = Command::new(cargo);
@@ -89,7 +94,12 @@ fn build_example(emulator: bool) -> PathBuf {
         output.status,
         String::from_utf8_lossy(&output.stderr)
     );
-    target.join(RUST_TARGET).join("release/fastmpc-stm32f405")
+    let variant = if emulator { "emulator" } else { "board" };
+    private_copy(
+        &target.join(RUST_TARGET).join("release/fastmpc-stm32f405"),
+        &scratch(env!("CARGO_TARGET_TMPDIR"), &format!("stm32f405-{variant}")),
+        "fastmpc-stm32f405",
+    )
 }
 
 /// The runner of the example's `.cargo/config.toml`, split into words.
@@ -252,6 +262,9 @@ fn host_flight() -> Vec<(u8, u32, [f32; 3], u64)> {
 
 #[test]
 fn stm32f405_example_tracks_its_setpoints_and_every_solve_fits_the_period() {
+    if !fastmpc_tests::firmware_studies() {
+        return;
+    }
     if !(require("qemu-system-arm", "the STM32F405 example under qemu")
         && rust_target_installed(RUST_TARGET, "the STM32F405 example"))
     {
@@ -368,6 +381,9 @@ const RAM: std::ops::Range<u64> = 0x2000_0000..0x2002_0000;
 /// and whose data and stack lie in its 128 KB of SRAM.
 #[test]
 fn stm32f405_board_build_fits_the_chips_memory_map() {
+    if !fastmpc_tests::firmware_studies() {
+        return;
+    }
     if !rust_target_installed(RUST_TARGET, "the STM32F405 example") {
         return;
     }
