@@ -327,11 +327,10 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
 /// The Cortex-M4F test's counted runs, one at a time (the counts do not
 /// depend on the load, the emulator's wall time does). `CI=true` makes a
 /// missing tool fail instead of skipping.
-const M4F_COMMAND: &str =
-    "CI=true cargo test --release -p fastmpc-tests --test suite -- --test-threads=1 is_counted";
+const M4F_COMMAND: &str = "FASTMPC_FULL_TESTS=1 CI=true cargo test --release -p fastmpc-tests --test suite -- --test-threads=1 is_counted";
 
 /// The Cortex-M4F size test of `c_cross` (`CI=true`: a missing tool fails).
-const M4F_SIZES_COMMAND: &str = "CI=true cargo test --release -p fastmpc-tests --test suite -- cortex_m4f_build_is_warning_free_and_sized";
+const M4F_SIZES_COMMAND: &str = "FASTMPC_FULL_TESTS=1 CI=true cargo test --release -p fastmpc-tests --test suite -- cortex_m4f_build_is_warning_free_and_sized";
 
 /// The closed-loop study of `f32_accuracy`, in full (500 steps per model).
 const F32_ACCURACY_COMMAND: &str = "FASTMPC_FULL_TESTS=1 cargo test --release -p fastmpc-tests --test suite -- f32_against_f64_on_the_closed_loop";
