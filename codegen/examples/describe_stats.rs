@@ -15,7 +15,7 @@
 
 use std::path::PathBuf;
 
-use fastmpc_codegen::describe::ir::{Count, LoopId, Op, Program, Stmt};
+use fastmpc_codegen::describe::ir::{Operation, Tally};
 use fastmpc_codegen::describe::{self, interp::Machine};
 use fastmpc_codegen::spec::problem::Factorization;
 
@@ -24,7 +24,7 @@ use fastmpc_codegen::spec::problem::Factorization;
 struct Sections(Vec<(String, usize, usize)>);
 
 impl Sections {
-    fn add(&mut self, section: &str, flops: usize, divisions: usize) {
+    fn add_section(&mut self, section: &str, flops: usize, divisions: usize) {
         match self.0.iter_mut().find(|(s, _, _)| s == section) {
             Some((_, f, d)) => {
                 *f += flops;
@@ -34,102 +34,30 @@ impl Sections {
         }
     }
 
+    fn divisions(&self) -> usize {
+        self.0.iter().map(|s| s.2).sum()
+    }
+}
+
+/// Flops and divisions by section: the description's own counting walk
+/// ([`Program::tally`]), so the sections add up to `Program::flops`.
+impl Tally for Sections {
+    fn add(&mut self, section: &str, what: Operation, times: usize) {
+        if what.is_flop() {
+            let divisions = usize::from(what == Operation::Division);
+            self.add_section(section, times * what.flops(), times * divisions);
+        }
+    }
+
     fn merge(&mut self, other: &Sections) {
         for (s, f, d) in &other.0 {
-            self.add(s, *f, *d);
+            self.add_section(s, *f, *d);
         }
     }
 
     fn flops(&self) -> usize {
         self.0.iter().map(|s| s.1).sum()
     }
-
-    fn divisions(&self) -> usize {
-        self.0.iter().map(|s| s.2).sum()
-    }
-}
-
-/// Flops and divisions of `body` by section, loops multiplied out (`env`:
-/// the values of the enclosing element loops, which kernel bounds read).
-fn tally(
-    prog: &Program,
-    body: &[Stmt],
-    times: usize,
-    section: &str,
-    env: &mut Vec<(LoopId, usize)>,
-    out: &mut Sections,
-) {
-    let mut section = section.to_string();
-    for s in body {
-        match s {
-            Stmt::Comment(c) => section = heading(c),
-            Stmt::Let(_, op) => out.add(
-                &section,
-                times * op.flops(),
-                times * usize::from(matches!(op, Op::Div(..))),
-            ),
-            Stmt::Accumulate { .. } => out.add(&section, times, 0),
-            Stmt::For {
-                start, end, body, ..
-            } => tally(prog, body, times * (end - start), &section, env, out),
-            Stmt::Loop {
-                var,
-                start,
-                end,
-                body,
-                ..
-            } => {
-                let value = |env: &Vec<(LoopId, usize)>, v: LoopId| {
-                    env.iter()
-                        .rev()
-                        .find(|(w, _)| *w == v)
-                        .map_or(0, |&(_, x)| x)
-                };
-                let (a, b) = (start.eval(|v| value(env, v)), end.eval(|v| value(env, v)));
-                for x in a..b {
-                    env.push((*var, x));
-                    tally(prog, body, times, &section, env, out);
-                    env.pop();
-                }
-            }
-            Stmt::Repeat { count, body } => {
-                let n = match count {
-                    Count::Fixed(_) => 1,
-                    Count::Iterations { .. } => prog.iterations,
-                };
-                tally(prog, body, times * n, &section, env, out)
-            }
-            Stmt::If {
-                then, otherwise, ..
-            } => {
-                // The longer branch, as `Program::flops` counts.
-                let (mut a, mut b) = (Sections::default(), Sections::default());
-                tally(prog, then, times, &section, env, &mut a);
-                tally(prog, otherwise, times, &section, env, &mut b);
-                out.merge(if b.flops() > a.flops() { &b } else { &a });
-            }
-            Stmt::Call(f) => tally(
-                prog,
-                &prog.function(*f).body,
-                times,
-                &section,
-                &mut Vec::new(),
-                out,
-            ),
-            Stmt::Block { comment, body } => tally(prog, body, times, &heading(comment), env, out),
-            _ => {}
-        }
-    }
-}
-
-/// A section's name: the first line of its heading comment.
-fn heading(comment: &str) -> String {
-    comment
-        .lines()
-        .next()
-        .unwrap_or_default()
-        .trim()
-        .to_string()
 }
 
 /// `target/measurements/` of the target folder this example was built in
@@ -166,12 +94,8 @@ fn run() -> Result<(), String> {
         let t0 = std::time::Instant::now();
         let prog = describe::describe(&p, Default::default()).map_err(|e| format!("{f}: {e}"))?;
         let el = t0.elapsed();
-        let mut per_solve = Sections::default();
-        let solve = &prog.function(prog.layout.solve).body;
-        tally(&prog, solve, 1, "", &mut Vec::new(), &mut per_solve);
-        let mut per_iteration = Sections::default();
-        let iterate = &prog.function(prog.layout.iterate).body;
-        tally(&prog, iterate, 1, "", &mut Vec::new(), &mut per_iteration);
+        let per_solve: Sections = prog.tally(prog.layout.solve);
+        let per_iteration: Sections = prog.tally(prog.layout.iterate);
         let flops_per_iteration = prog.flops(prog.layout.iterate);
         if per_iteration.flops() != flops_per_iteration {
             return Err(format!(

@@ -57,6 +57,13 @@ impl Builder {
         self
     }
 
+    /// Fused multiply-adds (one rounding each) whatever the specs'
+    /// `solver.fma` says.
+    pub fn fma(mut self, on: bool) -> Builder {
+        self.options.fma = Some(on);
+        self
+    }
+
     /// Where dense blocks run as loop kernels ([`Kernels`]; `Auto` unless set).
     pub fn kernels(mut self, kernels: Kernels) -> Builder {
         self.options.kernels = kernels;

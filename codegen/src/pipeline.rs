@@ -84,6 +84,7 @@ impl Accepted {
     fn new(mut problem: Problem, program: Program) -> Accepted {
         problem.settings.factorization = program.factorization;
         problem.settings.precision = program.precision;
+        problem.settings.fma = program.fma;
         Accepted { problem, program }
     }
 

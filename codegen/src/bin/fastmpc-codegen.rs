@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 
+use fastmpc_codegen::describe::ir::Counts;
 use fastmpc_codegen::describe::{Kernels, Options, describe_with, riccati_on_kernels};
 use fastmpc_codegen::emit::c;
 use fastmpc_codegen::instance::export::export_qp;
@@ -88,6 +89,10 @@ enum Command {
         /// The solver's floating-point type, overriding `solver.precision`.
         #[arg(long, value_enum)]
         precision: Option<PrecisionArg>,
+        /// Fused multiply-adds (`fma`/`fmaf`, one rounding), overriding
+        /// `solver.fma`: `--fma true` or `--fma false`.
+        #[arg(long)]
+        fma: Option<bool>,
         /// Unroll the horizon too: straight-line code for every stage.
         #[arg(long)]
         unroll_horizon: bool,
@@ -252,6 +257,7 @@ fn run(command: &Command) -> Result<Value, String> {
             out,
             prefix,
             precision,
+            fma,
             unroll_horizon,
             kernels,
         } => generate(
@@ -262,6 +268,7 @@ fn run(command: &Command) -> Result<Value, String> {
             Options {
                 unroll_horizon: *unroll_horizon,
                 precision: precision.map(PrecisionArg::precision),
+                fma: *fma,
                 kernels: (*kernels).into(),
             },
         ),
@@ -332,6 +339,7 @@ fn factorizations(problem: &Problem, kernels: Kernels) -> Value {
     let one = |f: Factorization| match describe_with(problem, options, f) {
         Ok(program) => json!({
             "flops_per_iteration": program.flops(program.layout.iterate),
+            "counts_per_iteration": counts_json(program.counts(program.layout.iterate)),
             "flops_start": program.flops(program.layout.start),
             "flops_finish": program.flops(program.layout.finish),
             "workspace_bytes": program.workspace_bytes(),
@@ -343,6 +351,18 @@ fn factorizations(problem: &Problem, kernels: Kernels) -> Value {
     json!({
         "schur": one(Factorization::Schur),
         "riccati": one(Factorization::Riccati),
+    })
+}
+
+/// What one Newton iteration executes, by kind (the cost model's inputs).
+fn counts_json(c: Counts) -> Value {
+    json!({
+        "flops": c.flops,
+        "fused": c.fused,
+        "divisions": c.divisions,
+        "square_roots": c.square_roots,
+        "loads": c.loads,
+        "stores": c.stores,
     })
 }
 

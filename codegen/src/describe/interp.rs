@@ -34,6 +34,8 @@ pub trait Float:
     /// Exact: every value of the type is an f64.
     fn to_f64(self) -> f64;
     fn sqrt(self) -> Self;
+    /// `self * b + c` rounded once (IEEE 754 fusedMultiplyAdd).
+    fn mul_add(self, b: Self, c: Self) -> Self;
 }
 
 impl Float for f64 {
@@ -47,6 +49,9 @@ impl Float for f64 {
     fn sqrt(self) -> f64 {
         f64::sqrt(self)
     }
+    fn mul_add(self, b: f64, c: f64) -> f64 {
+        f64::mul_add(self, b, c)
+    }
 }
 
 impl Float for f32 {
@@ -59,6 +64,9 @@ impl Float for f32 {
     }
     fn sqrt(self) -> f32 {
         f32::sqrt(self)
+    }
+    fn mul_add(self, b: f32, c: f32) -> f32 {
+        f32::mul_add(self, b, c)
     }
 }
 
@@ -177,7 +185,12 @@ impl<F: Float> Machine<F> {
                     }
                     run.accs[acc.0] = atom(*a, temps);
                 }
-                Stmt::Accumulate { acc, sub, value } => {
+                Stmt::Accumulate {
+                    acc,
+                    sub,
+                    value,
+                    times: None,
+                } => {
                     let (x, y) = (run.accs[acc.0], atom(*value, temps));
                     // The observer sees it as the `Add`/`Sub` it is, on (acc, value).
                     let (mut v, op) = if *sub {
@@ -188,6 +201,33 @@ impl<F: Float> Machine<F> {
                     self.executed.count(&op);
                     if let Some(observer) = run.observer.as_deref_mut() {
                         v = observer.op(&run.blocks, &op, &[x, y], v);
+                    }
+                    run.accs[acc.0] = v;
+                }
+                Stmt::Accumulate {
+                    acc,
+                    sub,
+                    value,
+                    times: Some(times),
+                } => {
+                    let x = run.accs[acc.0];
+                    let (y, z) = (atom(*value, temps), atom(*times, temps));
+                    // The observer sees the fused `MulAdd` it is, on (value, times, acc).
+                    let op = Op::MulAdd {
+                        a: *value,
+                        b: *times,
+                        c: Atom::Num(0.0),
+                        negate_product: *sub,
+                        negate_addend: false,
+                    };
+                    let mut v = if *sub {
+                        (-y).mul_add(z, x)
+                    } else {
+                        y.mul_add(z, x)
+                    };
+                    self.executed.count(&op);
+                    if let Some(observer) = run.observer.as_deref_mut() {
+                        v = observer.op(&run.blocks, &op, &[y, z, x], v);
                     }
                     run.accs[acc.0] = v;
                 }
@@ -299,6 +339,18 @@ impl<F: Float> Machine<F> {
             Op::Min(x, y) => min(a(x), a(y)),
             Op::Max(x, y) => max(a(x), a(y)),
             Op::Sqrt(x) => a(x).sqrt(),
+            Op::MulAdd {
+                a: x,
+                b: y,
+                c: z,
+                negate_product,
+                negate_addend,
+            } => {
+                let (x, z) = (a(x), a(z));
+                let x = if *negate_product { -x } else { x };
+                let z = if *negate_addend { -z } else { z };
+                x.mul_add(a(y), z)
+            }
             Op::Load(pl) => self.arrays[pl.array.0][stage(pl.stage, loops)][col(pl.col, loops)],
             Op::LoadConst {
                 matrix,

@@ -199,6 +199,16 @@ pub enum Op {
     Min(Atom, Atom),
     Max(Atom, Atom),
     Sqrt(Atom),
+    /// `(±a) b + (±c)` rounded once (IEEE 754 fusedMultiplyAdd: C99 `fma`,
+    /// Rust's `mul_add`): what [`super::fuse`] makes of a product used once
+    /// by an addition or subtraction under `[solver] fma = true`.
+    MulAdd {
+        a: Atom,
+        b: Atom,
+        c: Atom,
+        negate_product: bool,
+        negate_addend: bool,
+    },
     Load(Place),
     LoadParam(ParamPlace),
     LoadScalar(ScalarId),
@@ -213,16 +223,10 @@ pub enum Op {
 }
 
 impl Op {
-    /// Floating-point operations this op costs (loads and moves are free).
+    /// Floating-point operations this op costs (loads and moves are free;
+    /// a fused multiply-add is the two it replaces).
     pub fn flops(&self) -> usize {
-        match self {
-            Op::Load(_)
-            | Op::LoadParam(_)
-            | Op::LoadScalar(_)
-            | Op::LoadAcc(_)
-            | Op::LoadConst { .. } => 0,
-            _ => 1,
-        }
+        Operation::of(self).flops()
     }
 }
 
@@ -256,10 +260,13 @@ pub enum Stmt {
     /// updatable in the rest of the enclosing body (nested bodies included).
     Acc(AccId, Atom),
     /// `acc += value` (`acc -= value` when `sub`): one rounded operation.
+    /// With `times`, `acc ± value * times` rounded once (a fused
+    /// multiply-add, [`super::fuse`]).
     Accumulate {
         acc: AccId,
         sub: bool,
         value: Atom,
+        times: Option<Atom>,
     },
     /// `for var in start..end` (or reversed), over stages.
     For {
@@ -422,6 +429,8 @@ pub struct Program {
     /// The floating-point type the emitters print (constants stay f64 here
     /// and are rounded once when printed).
     pub precision: crate::spec::problem::Precision,
+    /// Whether products used once by an addition are fused ([`Op::MulAdd`]).
+    pub fma: bool,
     pub arrays: Vec<Array>,
     pub scalars: Vec<Scalar>,
     pub params: Vec<Param>,
@@ -477,22 +486,49 @@ impl Program {
     /// Floating-point operations of one run of `id` (loops multiplied out; a
     /// backtracking loop counts once, i.e. the full step accepted).
     pub fn flops(&self, id: FunctionId) -> usize {
-        self.flops_of(&self.function(id).body, self.iterations)
+        self.counts(id).flops
     }
 
-    fn flops_of(&self, body: &[Stmt], iterations: usize) -> usize {
-        self.flops_in(body, iterations, &mut Vec::new())
+    /// What one run of `id` executes, counted as [`Program::flops`] counts.
+    pub fn counts(&self, id: FunctionId) -> Counts {
+        self.tally(id)
     }
 
-    /// `flops_of` with the values of the enclosing element loops.
-    fn flops_in(&self, body: &[Stmt], iterations: usize, env: &mut Vec<(LoopId, usize)>) -> usize {
-        body.iter()
-            .map(|s| match s {
-                Stmt::Let(_, op) => op.flops(),
-                Stmt::Accumulate { .. } => 1,
+    /// The counting walk every count of a description shares: one run of
+    /// `id` with element loops multiplied out (their bounds evaluated with
+    /// the enclosing loops' values), a [`Stmt::Repeat`] of Newton iterations
+    /// `iterations` times and a backtracking loop once (the full step
+    /// accepted), and of a test the branch with more flops. `T` says what is
+    /// added up: a total ([`Counts`]), or one by section.
+    pub fn tally<T: Tally>(&self, id: FunctionId) -> T {
+        let mut out = T::default();
+        self.tally_in(&self.function(id).body, 1, "", &mut Vec::new(), &mut out);
+        out
+    }
+
+    fn tally_in<T: Tally>(
+        &self,
+        body: &[Stmt],
+        times: usize,
+        section: &str,
+        env: &mut Vec<(LoopId, usize)>,
+        out: &mut T,
+    ) {
+        let mut section = section.to_string();
+        for s in body {
+            match s {
+                Stmt::Comment(c) => section = heading(c),
+                Stmt::Let(_, op) => out.add(&section, Operation::of(op), times),
+                Stmt::Accumulate { times: None, .. } => {
+                    out.add(&section, Operation::Arithmetic, times)
+                }
+                Stmt::Accumulate { times: Some(_), .. } => {
+                    out.add(&section, Operation::Fused, times)
+                }
+                Stmt::Store(..) | Stmt::SetScalar(..) => out.add(&section, Operation::Store, times),
                 Stmt::For {
                     start, end, body, ..
-                } => (end - start) * self.flops_in(body, iterations, env),
+                } => self.tally_in(body, times * (end - start), &section, env, out),
                 Stmt::Loop {
                     var,
                     start,
@@ -508,34 +544,41 @@ impl Program {
                     };
                     let (a, b) = (start.eval(|v| value(env, v)), end.eval(|v| value(env, v)));
                     if !bounds_use(body, *var) {
-                        return b.saturating_sub(a) * self.flops_in(body, iterations, env);
+                        let n = b.saturating_sub(a);
+                        self.tally_in(body, times * n, &section, env, out);
+                        continue;
                     }
-                    (a..b)
-                        .map(|x| {
-                            env.push((*var, x));
-                            let f = self.flops_in(body, iterations, env);
-                            env.pop();
-                            f
-                        })
-                        .sum()
+                    for x in a..b {
+                        env.push((*var, x));
+                        self.tally_in(body, times, &section, env, out);
+                        env.pop();
+                    }
                 }
                 Stmt::Repeat { count, body } => {
                     let n = match count {
                         Count::Fixed(_) => 1,
-                        Count::Iterations { .. } => iterations,
+                        Count::Iterations { .. } => self.iterations,
                     };
-                    n * self.flops_in(body, iterations, env)
+                    self.tally_in(body, times * n, &section, env, out)
                 }
                 Stmt::If {
                     then, otherwise, ..
-                } => self
-                    .flops_in(then, iterations, env)
-                    .max(self.flops_in(otherwise, iterations, env)),
-                Stmt::Call(f) => self.flops_of(&self.function(*f).body, iterations),
-                Stmt::Block { body, .. } => self.flops_in(body, iterations, env),
-                _ => 0,
-            })
-            .sum()
+                } => {
+                    let (mut a, mut b) = (T::default(), T::default());
+                    self.tally_in(then, times, &section, env, &mut a);
+                    self.tally_in(otherwise, times, &section, env, &mut b);
+                    out.merge(if b.flops() > a.flops() { &b } else { &a });
+                }
+                Stmt::Call(f) => {
+                    let body = &self.function(*f).body;
+                    self.tally_in(body, times, &section, &mut Vec::new(), out)
+                }
+                Stmt::Block { comment, body } => {
+                    self.tally_in(body, times, &heading(comment), env, out)
+                }
+                Stmt::Acc(..) | Stmt::Break => {}
+            }
+        }
     }
 
     /// Bytes of the workspace (arrays and scalars, f64 each).
@@ -548,6 +591,114 @@ impl Program {
                 .sum::<usize>()
                 + self.scalars.len())
     }
+}
+
+/// What a statement costs, as the counts tell apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Operation {
+    /// An addition, subtraction, multiplication, negation, min or max.
+    Arithmetic,
+    /// A fused multiply-add: two flops, one operation.
+    Fused,
+    Division,
+    SquareRoot,
+    /// A read of the workspace, the parameters or the constants.
+    Load,
+    /// A write of the workspace.
+    Store,
+    /// A read of an accumulator: a register, free.
+    Free,
+}
+
+impl Operation {
+    pub fn of(op: &Op) -> Self {
+        match op {
+            Op::Div(..) => Operation::Division,
+            Op::Sqrt(_) => Operation::SquareRoot,
+            Op::Load(_) | Op::LoadParam(_) | Op::LoadScalar(_) | Op::LoadConst { .. } => {
+                Operation::Load
+            }
+            Op::LoadAcc(_) => Operation::Free,
+            Op::MulAdd { .. } => Operation::Fused,
+            _ => Operation::Arithmetic,
+        }
+    }
+
+    /// The floating-point operations it counts as ([`Op::flops`]).
+    pub fn flops(self) -> usize {
+        match self {
+            Operation::Arithmetic | Operation::Division | Operation::SquareRoot => 1,
+            Operation::Fused => 2,
+            Operation::Load | Operation::Store | Operation::Free => 0,
+        }
+    }
+
+    /// Whether it is a floating-point operation.
+    pub fn is_flop(self) -> bool {
+        self.flops() > 0
+    }
+}
+
+/// What [`Program::tally`] adds up.
+pub trait Tally: Default {
+    /// `times` operations `what` in `section` (the first line of the
+    /// comment heading the enclosing block or loop).
+    fn add(&mut self, section: &str, what: Operation, times: usize);
+    /// Add everything `other` counted.
+    fn merge(&mut self, other: &Self);
+    /// The flops counted so far (which branch of a test is the longer).
+    fn flops(&self) -> usize;
+}
+
+/// The operations of a run, by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// Floating-point operations, divisions and square roots included (a
+    /// fused multiply-add counts two).
+    pub flops: usize,
+    /// Fused multiply-adds (each two of `flops`).
+    pub fused: usize,
+    pub divisions: usize,
+    pub square_roots: usize,
+    pub loads: usize,
+    pub stores: usize,
+}
+
+impl Tally for Counts {
+    fn add(&mut self, _section: &str, what: Operation, times: usize) {
+        self.flops += what.flops() * times;
+        match what {
+            Operation::Fused => self.fused += times,
+            Operation::Division => self.divisions += times,
+            Operation::SquareRoot => self.square_roots += times,
+            Operation::Load => self.loads += times,
+            Operation::Store => self.stores += times,
+            Operation::Arithmetic | Operation::Free => {}
+        }
+    }
+
+    fn merge(&mut self, other: &Self) {
+        self.flops += other.flops;
+        self.fused += other.fused;
+        self.divisions += other.divisions;
+        self.square_roots += other.square_roots;
+        self.loads += other.loads;
+        self.stores += other.stores;
+    }
+
+    fn flops(&self) -> usize {
+        self.flops
+    }
+}
+
+/// A section's name: the first line of its heading comment.
+pub fn heading(comment: &str) -> String {
+    comment
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .trim()
+        .to_string()
 }
 
 /// Whether a loop nested in `body` has a bound that reads `var`.

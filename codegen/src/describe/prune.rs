@@ -60,26 +60,28 @@ fn walk_mut(body: &mut [Stmt], f: &mut dyn FnMut(&mut Stmt)) {
     }
 }
 
-fn atom_use(a: &Atom, used: &mut HashSet<TempId>) {
-    if let Atom::Temp(t) = a {
-        used.insert(*t);
+/// The temporaries a statement reads (not those of nested statements).
+pub fn uses(s: &Stmt, used: &mut HashSet<TempId>) {
+    for a in stmt_atoms(s) {
+        if let Atom::Temp(t) = a {
+            used.insert(t);
+        }
     }
 }
 
-/// The temporaries a statement reads (not those of nested statements).
-pub fn uses(s: &Stmt, used: &mut HashSet<TempId>) {
+/// The operands a statement reads (not those of nested statements).
+pub fn stmt_atoms(s: &Stmt) -> Vec<Atom> {
     match s {
-        Stmt::Let(_, op) => op_atoms(op).iter().for_each(|a| atom_use(a, used)),
-        Stmt::Store(_, a)
-        | Stmt::SetScalar(_, a)
-        | Stmt::Acc(_, a)
-        | Stmt::Accumulate { value: a, .. } => atom_use(a, used),
+        Stmt::Let(_, op) => op_atoms(op),
+        Stmt::Store(_, a) | Stmt::SetScalar(_, a) | Stmt::Acc(_, a) => vec![*a],
+        Stmt::Accumulate { value, times, .. } => {
+            [Some(*value), *times].into_iter().flatten().collect()
+        }
         Stmt::If { cond, .. } => {
             let (Cond::Lt(a, b) | Cond::Le(a, b) | Cond::Gt(a, b)) = cond;
-            atom_use(a, used);
-            atom_use(b, used);
+            vec![*a, *b]
         }
-        _ => {}
+        _ => vec![],
     }
 }
 
@@ -93,6 +95,7 @@ pub fn op_atoms(op: &Op) -> Vec<Atom> {
         | Op::Min(a, b)
         | Op::Max(a, b) => vec![*a, *b],
         Op::Neg(a) | Op::Sqrt(a) => vec![*a],
+        Op::MulAdd { a, b, c, .. } => vec![*a, *b, *c],
         Op::Load(_)
         | Op::LoadParam(_)
         | Op::LoadScalar(_)

@@ -243,6 +243,7 @@ pub struct SolverSpec {
     pub factorization: Spanned<crate::spec::problem::Factorization>,
     pub primal_tolerance: Spanned<f64>,
     pub precision: Spanned<crate::spec::problem::Precision>,
+    pub fma: bool,
 }
 
 impl Default for SolverSpec {
@@ -258,6 +259,7 @@ impl Default for SolverSpec {
             factorization: Spanned::new(0..0, d.factorization),
             primal_tolerance: Spanned::new(0..0, d.primal_tolerance),
             precision: Spanned::new(0..0, d.precision),
+            fma: d.fma,
         }
     }
 }

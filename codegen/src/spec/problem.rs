@@ -35,6 +35,9 @@ pub struct Settings {
     pub primal_tolerance: f64,
     /// The floating-point type the generated solver computes in.
     pub precision: Precision,
+    /// Fuse each product used once by an addition into one fused
+    /// multiply-add, rounded once (`describe/fuse.rs`).
+    pub fma: bool,
 }
 
 impl Default for Settings {
@@ -49,6 +52,7 @@ impl Default for Settings {
             factorization: Factorization::Auto,
             primal_tolerance: 1e-6,
             precision: Precision::F64,
+            fma: false,
         }
     }
 }

@@ -6,7 +6,6 @@
 use std::fmt::Write as _;
 
 use fastmpc_codegen::describe::Program;
-use fastmpc_codegen::describe::ir::{Op, ScalarId, Stmt};
 use fastmpc_codegen::spec::problem::Factorization;
 use serde::Serialize;
 
@@ -77,36 +76,9 @@ fn side(rows: &[Row], problem: ProblemId, f: Factorization) -> Result<Side, Stri
 }
 
 /// Divisions of one Newton iteration, counted as the description counts
-/// its flops ([`Program::flops`]: loops multiplied out, the costlier branch
-/// of an `if`) on a copy in which every other operation is a free load
-/// (of any scalar: the copy is counted, never run) and every accumulation
-/// of a kernel's element loops is gone (each counts one flop, never a
-/// division).
+/// its flops ([`Program::counts`]).
 pub fn divisions_per_iteration(program: &Program) -> usize {
-    fn keep_divisions(body: &mut [Stmt]) {
-        for s in body {
-            match s {
-                Stmt::Let(_, op) if !matches!(op, Op::Div(..)) => *op = Op::LoadScalar(ScalarId(0)),
-                Stmt::Accumulate { .. } => *s = Stmt::Comment(String::new()),
-                Stmt::For { body, .. }
-                | Stmt::Loop { body, .. }
-                | Stmt::Repeat { body, .. }
-                | Stmt::Block { body, .. } => keep_divisions(body),
-                Stmt::If {
-                    then, otherwise, ..
-                } => {
-                    keep_divisions(then);
-                    keep_divisions(otherwise);
-                }
-                _ => {}
-            }
-        }
-    }
-    let mut divisions = program.clone();
-    for function in &mut divisions.functions {
-        keep_divisions(&mut function.body);
-    }
-    divisions.flops(divisions.layout.iterate)
+    program.counts(program.layout.iterate).divisions
 }
 
 /// The table as text.

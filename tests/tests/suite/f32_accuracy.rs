@@ -180,6 +180,9 @@ impl Float for RoundedData {
     fn sqrt(self) -> RoundedData {
         RoundedData(self.0.sqrt())
     }
+    fn mul_add(self, b: RoundedData, c: RoundedData) -> RoundedData {
+        RoundedData(self.0.mul_add(b.0, c.0))
+    }
 }
 
 /// Mixed precision on [`RoundedData`]: every result is rounded to f32

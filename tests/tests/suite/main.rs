@@ -21,6 +21,7 @@ mod f32_accuracy;
 mod f32_solvers;
 mod factorizations;
 mod flight;
+mod fma;
 mod generated_vs_reference;
 mod golden;
 mod hard_rows;

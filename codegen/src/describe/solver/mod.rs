@@ -54,6 +54,8 @@ pub struct Options {
     /// The solver's floating-point type, overriding `solver.precision`
     /// (the Builder's and `generate --precision`'s choice).
     pub precision: Option<crate::spec::problem::Precision>,
+    /// Fused multiply-adds, overriding `solver.fma` (`generate --fma`).
+    pub fma: Option<bool>,
     /// Where dense blocks become loop kernels ([`Kernels`]).
     pub kernels: Kernels,
 }
@@ -176,6 +178,9 @@ pub fn describe_with(
             }
             let mut program = program;
             super::prune::prune(&mut program);
+            if program.fma {
+                super::fuse::fuse(&mut program);
+            }
             return Ok(program);
         }
         known = written;

@@ -74,6 +74,7 @@ impl Desc<'_> {
             primal_tolerance: p.settings.primal_tolerance,
             factorization: self.factorization,
             precision: self.options.precision.unwrap_or(p.settings.precision),
+            fma: self.options.fma.unwrap_or(p.settings.fma),
             arrays: self.t.arrays.clone(),
             scalars: self.t.scalars.clone(),
             params: self.t.params.clone(),

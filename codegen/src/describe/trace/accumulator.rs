@@ -21,6 +21,7 @@ impl Tracer {
             acc,
             sub,
             value: v.atom(),
+            times: None,
         });
     }
 

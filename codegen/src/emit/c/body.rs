@@ -73,6 +73,15 @@ impl Body<'_> {
         }
     }
 
+    /// `a`, or `-a` (exact) when `negate`.
+    fn signed(&self, a: Atom, negate: bool) -> Result<String, Error> {
+        match (a, negate) {
+            (_, false) => self.atom(a),
+            (Atom::Num(x), true) => self.atom(Atom::Num(-x)),
+            (Atom::Temp(t), true) => Ok(format!("-t{t}")),
+        }
+    }
+
     fn stage(&self, s: StageIndex) -> String {
         match s {
             StageIndex::Fixed(k) => k.to_string(),
@@ -134,6 +143,19 @@ impl Body<'_> {
                 format!("{x} > {y} ? {x} : {y}")
             }
             Op::Sqrt(x) => format!("{}({})", CReal::of(self.p.precision).sqrt, a(x)?),
+            Op::MulAdd {
+                a: x,
+                b: y,
+                c: z,
+                negate_product,
+                negate_addend,
+            } => format!(
+                "{}({}, {}, {})",
+                CReal::of(self.p.precision).fma,
+                self.signed(*x, *negate_product)?,
+                a(y)?,
+                self.signed(*z, *negate_addend)?
+            ),
             Op::Load(pl) => self.place(pl),
             Op::LoadParam(pp) => self.param(pp)?,
             Op::LoadScalar(s) => format!("ws->{}", c_name(&self.p.scalars[s.0].name)),
@@ -185,10 +207,25 @@ impl Body<'_> {
                 let text = format!("{ty} {} = {};", acc.name(), self.atom(*a)?);
                 self.line(level, &text);
             }
-            Stmt::Accumulate { acc, sub, value } => {
+            Stmt::Accumulate {
+                acc,
+                sub,
+                value,
+                times: None,
+            } => {
                 let o = if *sub { "-=" } else { "+=" };
                 let text = format!("{} {o} {};", acc.name(), self.atom(*value)?);
                 self.line(level, &text);
+            }
+            Stmt::Accumulate {
+                acc,
+                sub,
+                value,
+                times: Some(times),
+            } => {
+                let (name, fma) = (acc.name(), CReal::of(self.p.precision).fma);
+                let (x, y) = (self.signed(*value, *sub)?, self.atom(*times)?);
+                self.line(level, &format!("{name} = {fma}({x}, {y}, {name});"));
             }
             Stmt::For {
                 var,

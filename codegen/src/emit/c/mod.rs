@@ -148,6 +148,8 @@ pub struct CReal {
     pub suffix: &'static str,
     /// The square root of the type: `sqrt` or `sqrtf`.
     pub sqrt: &'static str,
+    /// Its fused multiply-add (one rounding, C99): `fma` or `fmaf`.
+    pub fma: &'static str,
     /// Its infinity: `HUGE_VAL` or `HUGE_VALF`.
     pub huge: &'static str,
 }
@@ -159,12 +161,14 @@ impl CReal {
                 ty: "double",
                 suffix: "",
                 sqrt: "sqrt",
+                fma: "fma",
                 huge: "HUGE_VAL",
             },
             Precision::F32 => CReal {
                 ty: "float",
                 suffix: "f",
                 sqrt: "sqrtf",
+                fma: "fmaf",
                 huge: "HUGE_VALF",
             },
         }

@@ -158,6 +158,27 @@ impl Ctx<'_> {
         }
     }
 
+    /// `a`, or `-a` (exact) when `negate`.
+    fn signed(&self, a: Atom, negate: bool) -> TokenStream {
+        match (a, negate) {
+            (_, false) => self.atom(a),
+            (Atom::Num(x), true) => self.atom(Atom::Num(-x)),
+            (Atom::Temp(t), true) => {
+                let i = self.temp(t);
+                quote!(-#i)
+            }
+        }
+    }
+
+    /// libm's fused multiply-add of the precision (one rounding; core has
+    /// none in no_std).
+    fn fma(&self) -> TokenStream {
+        match self.p.precision {
+            Precision::F64 => quote!(libm::fma),
+            Precision::F32 => quote!(libm::fmaf),
+        }
+    }
+
     fn stage(&self, s: StageIndex) -> TokenStream {
         match s {
             StageIndex::Fixed(k) => {
@@ -247,6 +268,17 @@ impl Ctx<'_> {
                     Precision::F32 => quote!(libm::sqrtf(#x)),
                 }
             }
+            Op::MulAdd {
+                a: x,
+                b: y,
+                c: z,
+                negate_product,
+                negate_addend,
+            } => {
+                let (x, y) = (self.signed(*x, *negate_product), a(y));
+                let (z, fma) = (self.signed(*z, *negate_addend), self.fma());
+                quote!(#fma(#x, #y, #z))
+            }
             Op::Load(pl) => self.place(pl),
             Op::LoadParam(pp) => self.param(pp),
             Op::LoadScalar(s) => {
@@ -321,13 +353,28 @@ impl Ctx<'_> {
                 let real = real_type(self.p.precision);
                 quote!(let mut #v: #real = #a;)
             }
-            Stmt::Accumulate { acc, sub, value } => {
+            Stmt::Accumulate {
+                acc,
+                sub,
+                value,
+                times: None,
+            } => {
                 let (v, x) = (format_ident!("{}", acc.name()), self.atom(*value));
                 if *sub {
                     quote!(#v -= #x;)
                 } else {
                     quote!(#v += #x;)
                 }
+            }
+            Stmt::Accumulate {
+                acc,
+                sub,
+                value,
+                times: Some(times),
+            } => {
+                let v = format_ident!("{}", acc.name());
+                let (x, y, fma) = (self.signed(*value, *sub), self.atom(*times), self.fma());
+                quote!(#v = #fma(#x, #y, #v);)
             }
             Stmt::For {
                 start,

@@ -23,6 +23,7 @@ impl Source<'_> {
             factorization: *s.factorization.get_ref(),
             primal_tolerance: *s.primal_tolerance.get_ref(),
             precision: *s.precision.get_ref(),
+            fma: s.fma,
         };
         let checks = [
             (

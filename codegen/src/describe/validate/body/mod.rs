@@ -98,8 +98,13 @@ impl<'a> BodyCheck<'a> {
                 self.atom(*a)?;
                 self.declare_acc(*acc)?;
             }
-            Stmt::Accumulate { acc, value, .. } => {
+            Stmt::Accumulate {
+                acc, value, times, ..
+            } => {
                 self.atom(*value)?;
+                if let Some(times) = times {
+                    self.atom(*times)?;
+                }
                 self.acc_in_scope(*acc)?;
             }
             Stmt::Store(pl, a) => {
