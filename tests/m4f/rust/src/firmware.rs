@@ -40,7 +40,7 @@ fn panic(info: &core::panic::PanicInfo) -> ! {
     }
 }
 
-type Result<T> = core::result::Result<T, &'static str>;
+pub(crate) type Result<T> = core::result::Result<T, &'static str>;
 
 fn run() -> Result<()> {
     let line = CommandLine::get()?;
@@ -94,7 +94,7 @@ impl Clock {
         Clock { syst }
     }
 
-    fn ticks(&self) -> u64 {
+    pub(crate) fn ticks(&self) -> u64 {
         let _ = &self.syst;
         loop {
             let before = WRAPS.load(Ordering::SeqCst);
@@ -108,7 +108,7 @@ impl Clock {
 }
 
 /// `subs; bne` n times: 2 n instructions.
-fn two_instruction_loop(n: u32) {
+pub(crate) fn two_instruction_loop(n: u32) {
     // SAFETY: a register-only loop.
     unsafe {
         core::arch::asm!("1:", "subs {0}, {0}, #1", "bne 1b", inout(reg) n => _);
@@ -117,7 +117,7 @@ fn two_instruction_loop(n: u32) {
 
 // ---- the protocol ---------------------------------------------------------------
 
-fn word<'a>(input: &mut Input, buffer: &'a mut [u8; MAX_WORD]) -> Result<&'a str> {
+pub(crate) fn word<'a>(input: &mut Input, buffer: &'a mut [u8; MAX_WORD]) -> Result<&'a str> {
     input.word(buffer).ok_or("the input ended inside a command")
 }
 
@@ -128,7 +128,7 @@ fn number(input: &mut Input) -> Result<u32> {
         .map_err(|_| "expected a decimal number")
 }
 
-fn double(input: &mut Input) -> Result<f64> {
+pub(crate) fn double(input: &mut Input) -> Result<f64> {
     let mut buffer = [0; MAX_WORD];
     let bits = u64::from_str_radix(word(input, &mut buffer)?, 16)
         .map_err(|_| "expected the 16 hex digits of a double")?;
@@ -327,6 +327,7 @@ macro_rules! models {
             count: bool,
         ) -> Result<()> {
             match model {
+                "tinympc" => crate::tinympc::serve(input, out, clock),
                 $(
                     stringify!($name) => $name::serve(input, out, clock, count),
                     stringify!($f32) => $f32::serve(input, out, clock, count),

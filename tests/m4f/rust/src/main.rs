@@ -23,6 +23,8 @@
 mod firmware;
 #[cfg(target_os = "none")]
 mod semihosting;
+#[cfg(target_os = "none")]
+mod tinympc;
 
 #[cfg(not(target_os = "none"))]
 fn main() {
