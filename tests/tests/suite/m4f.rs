@@ -11,7 +11,10 @@
 //! f32 (the C with the harness's -DREAL=float, the Rust firmware's
 //! `<name>_f32` models), whose estimate at 168 MHz adds the 13 extra cycles
 //! of each VDIV.F32 and VSQRT.F32 (14 each; the interpreter counts them on
-//! the same solves) to one cycle per instruction.
+//! the same solves) to one cycle per instruction. And tinympc-rs 0.2 in the
+//! same Rust firmware on the Crazyflie, counted beside our f32 solver of it
+//! on the same closed loop, with each plan's hard-row violation
+//! (`target/measurements/m4f-tinympc.json`).
 //!
 //! A missing tool is reported in one line and skips the test, except under
 //! CI=true, where it fails (`.ci/run` installs them).

@@ -67,7 +67,8 @@ enum Source {
     Sweeps,
     /// `fastmpc-bench --json`: the timing, Schur-against-Riccati and closed-loop tables.
     Bench,
-    /// The Cortex-M4F test under qemu: instructions per solve, C and Rust, f64 and f32 (minutes).
+    /// The Cortex-M4F test under qemu: instructions per solve, C and Rust, f64 and f32,
+    /// and tinympc-rs beside our f32 Crazyflie solver (minutes).
     M4f,
     /// `runtime_cost --json`: the axis and Crazyflie solvers folded and with
     /// A and B at run time (per solve, per stage); callgrind counts when valgrind runs.
@@ -202,7 +203,7 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
         }
         Source::M4f => {
             let dir = studies::measurements_dir();
-            let files: Vec<PathBuf> = ["c-f64", "rust-f64", "c-f32", "rust-f32"]
+            let files: Vec<PathBuf> = ["c-f64", "rust-f64", "c-f32", "rust-f32", "tinympc"]
                 .iter()
                 .map(|build| dir.join(format!("m4f-{build}.json")))
                 .collect();

@@ -672,7 +672,68 @@ pub fn m4f(runs: &[Value]) -> Result<String, String> {
         }
         t.push(row);
     }
-    Ok(t.render())
+    let mut out = t.render();
+    if let Some(v) = runs
+        .iter()
+        .find(|v| v.get("comparison").and_then(Value::as_str) == Some("tinympc-rs"))
+    {
+        out.push('\n');
+        out.push_str(&m4f_tinympc(v)?);
+    }
+    Ok(out)
+}
+
+/// tinympc-rs beside our f32 Rust solver of the same problem
+/// (`m4f-tinympc.json`): the same firmware build, the same closed loop and
+/// the same counting; each setting's iterations, instructions, their ratio
+/// to ours, and its plans' largest violation of the spec's hard rows.
+fn m4f_tinympc(v: &Value) -> Result<String, String> {
+    let mut t = Table::new(&[
+        ("solver", false),
+        ("iterations per solve, mean and max", true),
+        ("instructions per solve, mean and max", true),
+        ("over ours", true),
+        ("largest hard-row violation", true),
+    ]);
+    let ours = field(v, "ours")?;
+    let base = num(ours, "mean_instructions")?;
+    let iterations = grouped(num(ours, "iterations")?);
+    t.push(vec![
+        format!("`{}` (ours, Rust f32)", text(ours, "solver")?),
+        format!("{iterations}, {iterations}"),
+        format!(
+            "{}, {}",
+            grouped(base),
+            grouped(num(ours, "max_instructions")?)
+        ),
+        "1.00".into(),
+        small(num(ours, "max_hard_row_violation")?),
+    ]);
+    for r in list(v, "rows")? {
+        t.push(vec![
+            text(r, "solver")?,
+            format!(
+                "{:.1}, {}",
+                num(r, "mean_iterations")?,
+                grouped(num(r, "max_iterations_run")?)
+            ),
+            format!(
+                "{}, {}",
+                grouped(num(r, "mean_instructions")?),
+                grouped(num(r, "max_instructions")?)
+            ),
+            format!("{:.2}", num(r, "mean_instructions")? / base),
+            small(num(r, "max_hard_row_violation")?),
+        ]);
+    }
+    Ok(format!(
+        "tinympc-rs 0.2 on `{}` in the same firmware (`{}`), on the same loop, counted the same way: rho = {}, its Riccati cache computed on the device at boot ({} instructions, not counted).\n\n{}",
+        text(v, "model")?,
+        text(v, "options")?,
+        num(v, "rho")?,
+        grouped(num(v, "riccati_cache_instructions")?),
+        t.render()
+    ))
 }
 
 #[cfg(test)]
@@ -839,6 +900,59 @@ mod tests {
             "| `axis` | 4 000 000, 4 000 001 | 146 000, 146 001 | 0.87 |"
         );
         assert_eq!(lines[3], "| `masses` | 9 000 000, 9 000 001 | not run |  |");
+        assert!(!table.contains("tinympc-rs"), "{table}");
         assert!(m4f(&[]).is_err());
+    }
+
+    #[test]
+    fn m4f_tinympc_rows_follow_ours_with_the_ratio() {
+        let tiny = serde_json::json!({
+            "comparison": "tinympc-rs", "model": "crazyflie", "precision": "f32",
+            "options": "cargo build --release (opt-level 3)", "rho": 100.0,
+            "riccati_cache_instructions": 28_479_440,
+            "ours": {
+                "solver": "crazyflie_f32", "iterations": 5, "mean_instructions": 400000.0,
+                "max_instructions": 410000, "max_hard_row_violation": 0.0,
+            },
+            "rows": [{
+                "solver": "tinympc-rs 0.2 (defaults)", "mean_iterations": 50.0,
+                "max_iterations_run": 50, "mean_instructions": 1_300_000.0,
+                "max_instructions": 1_300_100, "max_hard_row_violation": 0.061,
+            }],
+        });
+        let build = serde_json::json!({
+            "language": "rust", "precision": "f32", "options": "-O3",
+            "rows": [{
+                "solver": "crazyflie", "mean_instructions": 400000.0,
+                "max_instructions": 410000, "estimate_ms_at_168_mhz": 2.5,
+            }],
+        });
+        // The comparison's file is not a build: the build's table is unchanged.
+        let table = m4f(&[tiny.clone(), build.clone()]).unwrap();
+        let lines: Vec<&str> = table.lines().collect();
+        assert!(
+            lines[0].starts_with("| solver | Rust f32 (`-O3`)"),
+            "{table}"
+        );
+        assert_eq!(lines[2], "| `crazyflie` | 400 000, 410 000 | 2.50 |");
+        assert!(
+            table.contains("its Riccati cache computed on the device at boot (28 479 440 instructions, not counted)"),
+            "{table}"
+        );
+        assert!(
+            table.contains(
+                "| `crazyflie_f32` (ours, Rust f32) | 5, 5 | 400 000, 410 000 | 1.00 | 0 |"
+            ),
+            "{table}"
+        );
+        assert!(
+            table.contains(
+                "| tinympc-rs 0.2 (defaults) | 50.0, 50 | 1 300 000, 1 300 100 | 3.25 | 6.1e-2 |"
+            ),
+            "{table}"
+        );
+        let mut broken = tiny;
+        broken["ours"] = serde_json::Value::Null;
+        assert!(m4f(&[broken, build]).is_err());
     }
 }

@@ -16,6 +16,10 @@
 //! alone) and `K` answers the ticks of a loop of exactly 2 000 000
 //! instructions, the calibration (tests/m4f/startup.c says why one tick is
 //! 40 instructions under `-icount shift=0`).
+//!
+//! MODEL `tinympc` is tinympc-rs 0.2 on the Crazyflie instead, counted the
+//! same way beside our solvers (src/tinympc.rs has its commands; it always
+//! counts).
 
 #![cfg_attr(target_os = "none", no_std, no_main)]
 
