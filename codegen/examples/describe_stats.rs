@@ -15,7 +15,7 @@
 
 use std::path::PathBuf;
 
-use fastmpc_codegen::describe::ir::{Operation, Tally};
+use fastmpc_codegen::describe::ir::{Operation, Site, Tally};
 use fastmpc_codegen::describe::{self, interp::Machine};
 use fastmpc_codegen::spec::problem::Factorization;
 
@@ -42,10 +42,10 @@ impl Sections {
 /// Flops and divisions by section: the description's own counting walk
 /// ([`Program::tally`]), so the sections add up to `Program::flops`.
 impl Tally for Sections {
-    fn add(&mut self, section: &str, what: Operation, times: usize) {
+    fn add(&mut self, site: &Site, what: Operation, times: usize) {
         if what.is_flop() {
             let divisions = usize::from(what == Operation::Division);
-            self.add_section(section, times * what.flops(), times * divisions);
+            self.add_section(&site.section, times * what.flops(), times * divisions);
         }
     }
 

@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 
+use fastmpc_codegen::describe::cost;
 use fastmpc_codegen::describe::ir::Counts;
 use fastmpc_codegen::describe::{Kernels, Options, describe_with, riccati_on_kernels};
 use fastmpc_codegen::emit::c;
@@ -330,7 +331,7 @@ fn read_params(problem: &Problem, file: Option<&Path>) -> Result<Params, String>
 /// iteration, or why the factorisation does not apply, and whether it runs
 /// on dense loop kernels; `settings.factorization` is the one the generated
 /// solver uses (auto resolved: Riccati where it runs on kernels, else the
-/// one with fewer flops).
+/// one the host cost model predicts faster, `describe::cost`).
 fn factorizations(problem: &Problem, kernels: Kernels) -> Value {
     let options = Options {
         kernels,
@@ -340,6 +341,11 @@ fn factorizations(problem: &Problem, kernels: Kernels) -> Value {
         Ok(program) => json!({
             "flops_per_iteration": program.flops(program.layout.iterate),
             "counts_per_iteration": counts_json(program.counts(program.layout.iterate)),
+            "counts_per_solve": counts_json(program.counts(program.layout.solve)),
+            "predicted_solve": {
+                "host_ns": cost::HOST.predict(&program, program.layout.solve),
+                "cortex_m4f_instructions": cost::CORTEX_M4F.predict(&program, program.layout.solve),
+            },
             "flops_start": program.flops(program.layout.start),
             "flops_finish": program.flops(program.layout.finish),
             "workspace_bytes": program.workspace_bytes(),
@@ -359,6 +365,7 @@ fn counts_json(c: Counts) -> Value {
     json!({
         "flops": c.flops,
         "fused": c.fused,
+        "kernel_flops": c.kernel_flops,
         "divisions": c.divisions,
         "square_roots": c.square_roots,
         "loads": c.loads,

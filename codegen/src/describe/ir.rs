@@ -502,7 +502,8 @@ impl Program {
     /// added up: a total ([`Counts`]), or one by section.
     pub fn tally<T: Tally>(&self, id: FunctionId) -> T {
         let mut out = T::default();
-        self.tally_in(&self.function(id).body, 1, "", &mut Vec::new(), &mut out);
+        let body = &self.function(id).body;
+        self.tally_in(body, 1, &Site::default(), &mut Vec::new(), &mut out);
         out
     }
 
@@ -510,25 +511,24 @@ impl Program {
         &self,
         body: &[Stmt],
         times: usize,
-        section: &str,
+        site: &Site,
         env: &mut Vec<(LoopId, usize)>,
         out: &mut T,
     ) {
-        let mut section = section.to_string();
+        // A comment names the section of what follows it in this body.
+        let mut here = site.clone();
         for s in body {
             match s {
-                Stmt::Comment(c) => section = heading(c),
-                Stmt::Let(_, op) => out.add(&section, Operation::of(op), times),
+                Stmt::Comment(c) => here.section = heading(c),
+                Stmt::Let(_, op) => out.add(&here, Operation::of(op), times),
                 Stmt::Accumulate { times: None, .. } => {
-                    out.add(&section, Operation::Arithmetic, times)
+                    out.add(&here, Operation::Arithmetic, times)
                 }
-                Stmt::Accumulate { times: Some(_), .. } => {
-                    out.add(&section, Operation::Fused, times)
-                }
-                Stmt::Store(..) | Stmt::SetScalar(..) => out.add(&section, Operation::Store, times),
+                Stmt::Accumulate { times: Some(_), .. } => out.add(&here, Operation::Fused, times),
+                Stmt::Store(..) | Stmt::SetScalar(..) => out.add(&here, Operation::Store, times),
                 Stmt::For {
                     start, end, body, ..
-                } => self.tally_in(body, times * (end - start), &section, env, out),
+                } => self.tally_in(body, times * (end - start), &here, env, out),
                 Stmt::Loop {
                     var,
                     start,
@@ -543,14 +543,18 @@ impl Program {
                             .map_or(0, |&(_, x)| x)
                     };
                     let (a, b) = (start.eval(|v| value(env, v)), end.eval(|v| value(env, v)));
+                    let kernel = Site {
+                        kernel: true,
+                        ..here.clone()
+                    };
                     if !bounds_use(body, *var) {
                         let n = b.saturating_sub(a);
-                        self.tally_in(body, times * n, &section, env, out);
+                        self.tally_in(body, times * n, &kernel, env, out);
                         continue;
                     }
                     for x in a..b {
                         env.push((*var, x));
-                        self.tally_in(body, times, &section, env, out);
+                        self.tally_in(body, times, &kernel, env, out);
                         env.pop();
                     }
                 }
@@ -559,22 +563,26 @@ impl Program {
                         Count::Fixed(_) => 1,
                         Count::Iterations { .. } => self.iterations,
                     };
-                    self.tally_in(body, times * n, &section, env, out)
+                    self.tally_in(body, times * n, &here, env, out)
                 }
                 Stmt::If {
                     then, otherwise, ..
                 } => {
                     let (mut a, mut b) = (T::default(), T::default());
-                    self.tally_in(then, times, &section, env, &mut a);
-                    self.tally_in(otherwise, times, &section, env, &mut b);
+                    self.tally_in(then, times, &here, env, &mut a);
+                    self.tally_in(otherwise, times, &here, env, &mut b);
                     out.merge(if b.flops() > a.flops() { &b } else { &a });
                 }
                 Stmt::Call(f) => {
                     let body = &self.function(*f).body;
-                    self.tally_in(body, times, &section, &mut Vec::new(), out)
+                    self.tally_in(body, times, &here, &mut Vec::new(), out)
                 }
                 Stmt::Block { comment, body } => {
-                    self.tally_in(body, times, &heading(comment), env, out)
+                    let block = Site {
+                        section: heading(comment),
+                        ..here.clone()
+                    };
+                    self.tally_in(body, times, &block, env, out)
                 }
                 Stmt::Acc(..) | Stmt::Break => {}
             }
@@ -639,11 +647,20 @@ impl Operation {
     }
 }
 
+/// Where an operation of [`Program::tally`] is.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Site {
+    /// The first line of the comment heading the enclosing block or loop.
+    pub section: String,
+    /// Inside an element loop (a dense kernel, `describe/kernel.rs`), not
+    /// unrolled code.
+    pub kernel: bool,
+}
+
 /// What [`Program::tally`] adds up.
 pub trait Tally: Default {
-    /// `times` operations `what` in `section` (the first line of the
-    /// comment heading the enclosing block or loop).
-    fn add(&mut self, section: &str, what: Operation, times: usize);
+    /// `times` operations `what` at `site`.
+    fn add(&mut self, site: &Site, what: Operation, times: usize);
     /// Add everything `other` counted.
     fn merge(&mut self, other: &Self);
     /// The flops counted so far (which branch of a test is the longer).
@@ -658,6 +675,8 @@ pub struct Counts {
     pub flops: usize,
     /// Fused multiply-adds (each two of `flops`).
     pub fused: usize,
+    /// The flops inside dense kernels' element loops (the rest is unrolled).
+    pub kernel_flops: usize,
     pub divisions: usize,
     pub square_roots: usize,
     pub loads: usize,
@@ -665,8 +684,11 @@ pub struct Counts {
 }
 
 impl Tally for Counts {
-    fn add(&mut self, _section: &str, what: Operation, times: usize) {
+    fn add(&mut self, site: &Site, what: Operation, times: usize) {
         self.flops += what.flops() * times;
+        if site.kernel {
+            self.kernel_flops += what.flops() * times;
+        }
         match what {
             Operation::Fused => self.fused += times,
             Operation::Division => self.divisions += times,
@@ -680,6 +702,7 @@ impl Tally for Counts {
     fn merge(&mut self, other: &Self) {
         self.flops += other.flops;
         self.fused += other.fused;
+        self.kernel_flops += other.kernel_flops;
         self.divisions += other.divisions;
         self.square_roots += other.square_roots;
         self.loads += other.loads;

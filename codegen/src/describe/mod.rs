@@ -3,6 +3,7 @@
 //! into a [`Program`] ([`ir`]) that the emitters print and [`interp`] runs,
 //! each after [`Program::validate`] ([`validate`]) accepts it.
 
+pub mod cost;
 pub mod fuse;
 pub mod interp;
 pub mod ir;

@@ -22,7 +22,7 @@
  * it (shifted by one stage). Equation numbers are Greatwood and Richards'
  * (AIAA GNC 2013), as fastmpc's docs/method.md cites them.
  *
- * The Newton system is solved through the Schur complement Y = C Phi^-1 C' (Wang and Boyd), Phi_k and Y factored as L D L'.
+ * The Newton system is solved by a Riccati recursion over the stages, R + B' P B factored as L D L'.
  */
 #ifndef ARDRONE_AXIS_H
 #define ARDRONE_AXIS_H
@@ -52,11 +52,11 @@ extern "C" {
 /* Largest ||r_p|| of a returned point whose status is OK (else PRIMAL_RESIDUAL). */
 #define ARDRONE_AXIS_PRIMAL_TOLERANCE 1e-6
 /* Floating-point operations of one Newton iteration (one line-search trial). */
-#define ARDRONE_AXIS_FLOPS_PER_ITERATION 11351UL
+#define ARDRONE_AXIS_FLOPS_PER_ITERATION 11552UL
 /* Floating-point operations of one solve with ITERATIONS iterations. */
-#define ARDRONE_AXIS_FLOPS_PER_SOLVE 76317UL
+#define ARDRONE_AXIS_FLOPS_PER_SOLVE 77523UL
 /* Size of the workspace struct in bytes (doubles only, no padding). */
-#define ARDRONE_AXIS_WORKSPACE_BYTES 26912UL
+#define ARDRONE_AXIS_WORKSPACE_BYTES 19352UL
 /* Run-time box bounds in the params. */
 #define ARDRONE_AXIS_N_BOUNDS 2
 /* Doubles in the params, in the order of the params_from_values function. */
@@ -140,40 +140,28 @@ typedef struct {
     double dual_linear[21][5];
     /* 2H dz + C'dnu (its change along the step). */
     double ddual_linear[21][5];
-    /* reduced dual residual rt_d (soft slacks eliminated). */
-    double dual_reduced[21][5];
-    /* 1 / D of Phi_k = L D L'. */
-    double phi_inv_d[21][5];
     /* r_p of the dynamics rows, one block per step. */
     double primal_residual[20][4];
     /* r_p of the terminal rows. */
     double primal_residual_terminal[1][1];
-    /* E_k Phi_k^-1 E_k' (packed lower). */
-    double y_ee[21][10];
-    /* D_k Phi_k^-1 E_k' = Y(k-1, k). */
-    double y_de[21][16];
-    /* E_k Phi_k^-1 rt_d. */
-    double e_v[21][4];
-    /* D_T Phi_T^-1 EF' = Y(T-1, F). */
-    double y_df[1][4];
-    /* EF Phi_T^-1 EF' = Y(F, F) (packed lower). */
-    double y_ff[1][1];
-    /* EF Phi_T^-1 rt_d. */
-    double f_v[1][1];
-    /* unit lower factor of each diagonal block of Y, packed strict lower. */
-    double y_l[20][6];
-    /* 1 / D of each diagonal block of Y. */
-    double y_inv_d[20][4];
-    /* G_j' = L_(j-1)^-1 Y(j-1, j): the off-diagonal blocks of the factor. */
-    double y_g[20][16];
-    /* D^-1 L^-1 beta, block by block. */
-    double y_hat[20][4];
-    /* G_F' = L_(T-1)^-1 Y(T-1, F). */
-    double y_g_terminal[1][4];
-    /* D^-1 L^-1 beta of the terminal block. */
-    double y_hat_terminal[1][1];
     /* g of the tracking cost: -2 Q xS and -2 Qf xS (eq. 11). */
     double linear_cost[2][4];
+    /* P_k of the Riccati recursion, k = 1..=T (packed lower). */
+    double ric_p[21][10];
+    /* p_k of the Riccati recursion, k = 1..=T. */
+    double ric_pv[21][4];
+    /* feedback gains K_k = -Re_k^-1 (St_k + B' P_(k+1) A), k = 1..T (nu x nx, row-major). */
+    double ric_k[21][4];
+    /* feed-forward kk_k = -Re_k^-1 (rt_k + B' (P_(k+1) c_k + p_(k+1))). */
+    double ric_kk[21][1];
+    /* Pi_k = (A + B K_k)' Pi_(k+1), Pi_T = EF' (nx x n_terminal, row-major). */
+    double ric_pi[21][4];
+    /* Z_k = -Re_k^-1 B' Pi_(k+1): du's sensitivity to the terminal multipliers (nu x n_terminal). */
+    double ric_z[21][1];
+    /* Gamma = sum_k Pi_(k+1)' B Re_k^-1 B' Pi_(k+1) (packed lower). */
+    double ric_gamma[1][1];
+    /* EF dx(T) with the terminal multipliers at 0. */
+    double ric_ed0[1][1];
     /* 1 when the workspace holds a solution to warm-start from. */
     double warm;
     /* shrinks the decrease phase may still make. */

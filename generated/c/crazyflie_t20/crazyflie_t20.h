@@ -22,7 +22,7 @@
  * it (shifted by one stage). Equation numbers are Greatwood and Richards'
  * (AIAA GNC 2013), as fastmpc's docs/method.md cites them.
  *
- * The Newton system is solved through the Schur complement Y = C Phi^-1 C' (Wang and Boyd), Phi_k and Y factored as L D L'.
+ * The Newton system is solved by a Riccati recursion over the stages, R + B' P B factored as L D L'.
  */
 #ifndef CRAZYFLIE_T20_H
 #define CRAZYFLIE_T20_H
@@ -52,11 +52,11 @@ extern "C" {
 /* Largest ||r_p|| of a returned point whose status is OK (else PRIMAL_RESIDUAL). */
 #define CRAZYFLIE_T20_PRIMAL_TOLERANCE 1e-6
 /* Floating-point operations of one Newton iteration (one line-search trial). */
-#define CRAZYFLIE_T20_FLOPS_PER_ITERATION 89366UL
+#define CRAZYFLIE_T20_FLOPS_PER_ITERATION 107552UL
 /* Floating-point operations of one solve with ITERATIONS iterations. */
-#define CRAZYFLIE_T20_FLOPS_PER_SOLVE 475258UL
+#define CRAZYFLIE_T20_FLOPS_PER_SOLVE 566188UL
 /* Size of the workspace struct in bytes (doubles only, no padding). */
-#define CRAZYFLIE_T20_WORKSPACE_BYTES 125904UL
+#define CRAZYFLIE_T20_WORKSPACE_BYTES 67632UL
 /* Run-time box bounds in the params. */
 #define CRAZYFLIE_T20_N_BOUNDS 0
 /* Doubles in the params, in the order of the params_from_values function. */
@@ -120,28 +120,18 @@ typedef struct {
     double dual_linear[21][16];
     /* 2H dz + C'dnu (its change along the step). */
     double ddual_linear[21][16];
-    /* reduced dual residual rt_d (soft slacks eliminated). */
-    double dual_reduced[21][16];
-    /* 1 / D of Phi_k = L D L'. */
-    double phi_inv_d[21][16];
     /* r_p of the dynamics rows, one block per step. */
     double primal_residual[20][12];
-    /* E_k Phi_k^-1 E_k' (packed lower). */
-    double y_ee[21][78];
-    /* D_k Phi_k^-1 E_k' = Y(k-1, k). */
-    double y_de[21][144];
-    /* E_k Phi_k^-1 rt_d. */
-    double e_v[21][12];
-    /* unit lower factor of each diagonal block of Y, packed strict lower. */
-    double y_l[20][66];
-    /* 1 / D of each diagonal block of Y. */
-    double y_inv_d[20][12];
-    /* G_j' = L_(j-1)^-1 Y(j-1, j): the off-diagonal blocks of the factor. */
-    double y_g[20][144];
-    /* D^-1 L^-1 beta, block by block. */
-    double y_hat[20][12];
     /* g of the tracking cost: -2 Q xS and -2 Qf xS (eq. 11). */
     double linear_cost[2][12];
+    /* P_k of the Riccati recursion, k = 1..=T (packed lower). */
+    double ric_p[21][78];
+    /* p_k of the Riccati recursion, k = 1..=T. */
+    double ric_pv[21][12];
+    /* feedback gains K_k = -Re_k^-1 (St_k + B' P_(k+1) A), k = 1..T (nu x nx, row-major). */
+    double ric_k[21][48];
+    /* feed-forward kk_k = -Re_k^-1 (rt_k + B' (P_(k+1) c_k + p_(k+1))). */
+    double ric_kk[21][4];
     /* 1 when the workspace holds a solution to warm-start from. */
     double warm;
     /* shrinks the decrease phase may still make. */

@@ -5,7 +5,7 @@
 
 use std::fmt::Write as _;
 
-use fastmpc_codegen::describe::Program;
+use fastmpc_codegen::describe::{Program, cost};
 use fastmpc_codegen::spec::problem::Factorization;
 use serde::Serialize;
 
@@ -22,6 +22,10 @@ pub const BOTH: [Factorization; 2] = [Factorization::Schur, Factorization::Ricca
 pub struct Side {
     pub flops_per_iteration: usize,
     pub divisions_per_iteration: usize,
+    /// What the host's cost model predicts for a solve (us), and the
+    /// Cortex-M4F's (instructions) (`fastmpc_codegen::describe::cost`).
+    pub predicted_us: f64,
+    pub predicted_m4f_instructions: f64,
     /// Median step of the generated Rust and of the C at -O2 (us).
     pub rust_us: Option<f64>,
     pub c_o2_us: Option<f64>,
@@ -70,6 +74,8 @@ fn side(rows: &[Row], problem: ProblemId, f: Factorization) -> Result<Side, Stri
     Ok(Side {
         flops_per_iteration: flops.iteration,
         divisions_per_iteration: divisions_per_iteration(&program),
+        predicted_us: cost::HOST.predict(&program, program.layout.solve) / 1000.0,
+        predicted_m4f_instructions: cost::CORTEX_M4F.predict(&program, program.layout.solve),
         rust_us: median(SolverId::FactoredRust(f)),
         c_o2_us: median(SolverId::FactoredC(f)),
     })
@@ -91,20 +97,21 @@ pub fn text(rows: &[FactorizationRow]) -> String {
     );
     let _ = writeln!(
         out,
-        "{:<15} {:>3}  {:<8} {:>11} {:>9} {:>9} {:>9}   auto",
-        "problem", "T", "factor", "flops/iter", "div/iter", "rust us", "c-O2 us"
+        "{:<15} {:>3}  {:<8} {:>11} {:>9} {:>9} {:>9} {:>9}   auto",
+        "problem", "T", "factor", "flops/iter", "div/iter", "pred. us", "rust us", "c-O2 us"
     );
     for r in rows {
         for (f, side) in [("schur", &r.schur), ("riccati", &r.riccati)] {
             let picked = if r.auto == f { "<- auto" } else { "" };
             let _ = writeln!(
                 out,
-                "{:<15} {:>3}  {:<8} {:>11} {:>9} {:>9} {:>9}   {picked}",
+                "{:<15} {:>3}  {:<8} {:>11} {:>9} {:>9} {:>9} {:>9}   {picked}",
                 r.problem,
                 r.horizon,
                 f,
                 side.flops_per_iteration,
                 side.divisions_per_iteration,
+                micros(side.predicted_us),
                 side.rust_us.map_or("-".into(), micros),
                 side.c_o2_us.map_or("-".into(), micros)
             );

@@ -366,12 +366,20 @@ pub fn bench_factorisations(v: &Value) -> Result<String, String> {
         ("factorisation", false),
         ("flops/iteration", true),
         ("divisions/iteration", true),
+        ("predicted us", true),
         ("Rust us", true),
         ("C -O2 us", true),
         ("auto", false),
+        ("faster in Rust", false),
     ]);
     for r in list(v, "factorizations")? {
         let auto = text(r, "auto")?;
+        let rust = |side: &str| field(r, &format!("{side}.rust_us")).map(|x| x.as_f64());
+        let faster = match (rust("schur")?, rust("riccati")?) {
+            (Some(s), Some(r)) if r < s => "riccati",
+            (Some(_), Some(_)) => "schur",
+            _ => "",
+        };
         for side in ["schur", "riccati"] {
             t.push(vec![
                 text(r, "problem")?,
@@ -379,10 +387,16 @@ pub fn bench_factorisations(v: &Value) -> Result<String, String> {
                 side.to_string(),
                 grouped(num(r, &format!("{side}.flops_per_iteration"))?),
                 grouped(num(r, &format!("{side}.divisions_per_iteration"))?),
+                micros(num(r, &format!("{side}.predicted_us"))?),
                 opt(r, &format!("{side}.rust_us"), micros)?,
                 opt(r, &format!("{side}.c_o2_us"), micros)?,
                 if auto == side {
                     "<- auto".into()
+                } else {
+                    String::new()
+                },
+                if faster == side {
+                    "<- faster".into()
                 } else {
                     String::new()
                 },

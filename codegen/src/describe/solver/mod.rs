@@ -117,9 +117,10 @@ pub fn riccati_on_kernels(problem: &Problem, kernels: Kernels) -> bool {
 }
 
 /// Describe the solver for `problem` with the factorisation its settings
-/// name; `auto` takes the one whose Newton iteration costs fewer flops
-/// among those that apply (Schur on a tie), counted on the looped
-/// description with the default kernels, so the choice does not depend on
+/// name; `auto` takes the one the host's cost model
+/// ([`crate::describe::cost::HOST`]) predicts faster among those that
+/// apply (Schur on a tie), predicted on the looped description with the
+/// default kernels, so the choice does not depend on
 /// `options` (`--kernels` and `--unroll-horizon` change the code's layout,
 /// never the factorisation).
 pub fn describe(problem: &Problem, options: Options) -> Result<Program, DescribeError> {
@@ -149,9 +150,10 @@ fn auto_choice(problem: &Problem, looped: Options) -> Result<Program, DescribeEr
         };
     }
     let riccati = describe_with(problem, looped, Factorization::Riccati);
+    let cost = |p: &Program| crate::describe::cost::HOST.predict(p, p.layout.solve);
     match describe_with(problem, looped, Factorization::Schur) {
         Ok(schur) => match riccati {
-            Ok(r) if r.flops(r.layout.iterate) < schur.flops(schur.layout.iterate) => Ok(r),
+            Ok(r) if cost(&r) < cost(&schur) => Ok(r),
             _ => Ok(schur),
         },
         Err(DescribeError::Singular(_)) => riccati,
