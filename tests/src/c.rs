@@ -137,12 +137,25 @@ pub fn cortex_m4f_object(
     precision: Precision,
     out: &Path,
 ) -> Result<(), String> {
+    cortex_m4f_object_with(folder, name, precision, &[], out)
+}
+
+/// [`cortex_m4f_object`] with `extra` flags after the others (e.g. `-g`,
+/// which m4f's per-phase study adds: gcc's code is the same with it).
+pub fn cortex_m4f_object_with(
+    folder: &Path,
+    name: &str,
+    precision: Precision,
+    extra: &[&str],
+    out: &Path,
+) -> Result<(), String> {
     let mut args: Vec<String> = STRICT.iter().map(|s| s.to_string()).collect();
     if precision == Precision::F32 {
         args.extend(NO_DOUBLE.iter().map(|s| s.to_string()));
     }
     args.extend(CORTEX_M4F_TARGET.iter().map(|s| s.to_string()));
     args.extend(["-O2".to_string(), "-c".to_string()]);
+    args.extend(extra.iter().map(|s| s.to_string()));
     let sources = [folder.join(format!("{name}.c"))];
     cached_compile(ARM_GCC, &args, folder, &sources, &[], out).map_err(|stderr| {
         format!(

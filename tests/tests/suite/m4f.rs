@@ -21,11 +21,13 @@
 //! They run with FASTMPC_FULL_TESTS=1 (as `.ci/run` does) and are skipped,
 //! in one line, without it ([`fastmpc_tests::firmware_studies`]).
 
-use std::io::Read;
+use std::collections::{BTreeMap, HashMap};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use fastmpc_codegen::describe::Options;
 use fastmpc_codegen::describe::interp::{Machine, param_values};
 use fastmpc_codegen::spec::problem::Precision;
 use fastmpc_tests::c::*;
@@ -76,16 +78,21 @@ fn newlib_include() -> PathBuf {
 /// The bare-metal ELF of `folder`'s solver (its -O2 object,
 /// [`cortex_m4f_object`]) with tests/m4f/main.c (the harness plus counting),
 /// warning-free under the C tests' flags.
-fn build_c_elf(folder: &Path, name: &str, precision: Precision, elf: &Path) {
+///
+/// `extra` goes to both compilations: `-g` for the per-phase study, which
+/// maps the traced instructions to the solver's lines ([`phase_study`]).
+fn build_c_elf(folder: &Path, name: &str, precision: Precision, extra: &[&str], elf: &Path) {
     let m4f = m4f_dir();
     let object = elf.with_extension("o");
-    cortex_m4f_object(folder, name, precision, &object).unwrap_or_else(|e| panic!("{e}"));
+    cortex_m4f_object_with(folder, name, precision, extra, &object)
+        .unwrap_or_else(|e| panic!("{e}"));
     let output = Command::new(ARM_GCC)
         .arg("-isystem")
         .arg(newlib_include())
         .args(STRICT)
         .args(CORTEX_M4F_TARGET)
         .arg("-O2")
+        .args(extra)
         .arg(harness_real(precision))
         .arg("--specs=rdimon.specs")
         .args(harness_defines(name))
@@ -115,6 +122,28 @@ fn build_c_elf(folder: &Path, name: &str, precision: Precision, elf: &Path) {
 /// program's name); its stdout, or an error naming the exit status and
 /// stderr. Instructions are counted with `-icount shift=0`.
 fn qemu(elf: &Path, args: &[&str]) -> Result<String, String> {
+    let (stdout, stderr, status) = qemu_run(elf, args, &[], |mut stderr| {
+        let mut s = String::new();
+        stderr.read_to_string(&mut s).map(|_| s)
+    })?;
+    if !status.success() || !stderr.trim().is_empty() {
+        return Err(format!(
+            "{} under {QEMU} exited with {status}:\n{stderr}",
+            elf.display()
+        ));
+    }
+    Ok(stdout)
+}
+
+/// Run `elf` under qemu (as [`qemu`], with the options `extra` besides)
+/// while `on_stderr` reads its stderr: its stdout, what `on_stderr` made
+/// of stderr, and the exit status.
+fn qemu_run<T: Send + 'static>(
+    elf: &Path,
+    args: &[&str],
+    extra: &[&str],
+    on_stderr: impl FnOnce(std::process::ChildStderr) -> std::io::Result<T> + Send + 'static,
+) -> Result<(String, T, std::process::ExitStatus), String> {
     // qemu's option syntax doubles a comma inside a value.
     let mut semihosting = String::from("enable=on,target=native,arg=m4f");
     for a in args {
@@ -124,6 +153,7 @@ fn qemu(elf: &Path, args: &[&str]) -> Result<String, String> {
     let mut child = Command::new(QEMU)
         .args(["-M", "mps2-an386", "-display", "none", "-serial", "null"])
         .args(["-monitor", "none", "-icount", "shift=0"])
+        .args(extra)
         .arg("-semihosting-config")
         .arg(&semihosting)
         .arg("-kernel")
@@ -134,15 +164,12 @@ fn qemu(elf: &Path, args: &[&str]) -> Result<String, String> {
         .spawn()
         .map_err(|e| format!("cannot run {QEMU}: {e}"))?;
     let mut stdout = child.stdout.take().expect("piped stdout");
-    let mut stderr = child.stderr.take().expect("piped stderr");
+    let stderr = child.stderr.take().expect("piped stderr");
     let out = std::thread::spawn(move || {
         let mut s = String::new();
         stdout.read_to_string(&mut s).map(|_| s)
     });
-    let err = std::thread::spawn(move || {
-        let mut s = String::new();
-        stderr.read_to_string(&mut s).map(|_| s)
-    });
+    let err = std::thread::spawn(move || on_stderr(stderr));
     let started = Instant::now();
     let status = loop {
         if let Some(status) = child.try_wait().map_err(|e| e.to_string())? {
@@ -166,13 +193,7 @@ fn qemu(elf: &Path, args: &[&str]) -> Result<String, String> {
         .join()
         .expect("stderr reader")
         .map_err(|e| e.to_string())?;
-    if !status.success() || !stderr.trim().is_empty() {
-        return Err(format!(
-            "{} under {QEMU} exited with {status}:\n{stderr}",
-            elf.display()
-        ));
-    }
-    Ok(stdout)
+    Ok((stdout, stderr, status))
 }
 
 /// Write `text` to `dir/file` and return the path as a string for qemu.
@@ -204,6 +225,8 @@ fn parse_counts(stdout: &str) -> (u64, Vec<(u64, i32)>) {
 /// Instructions per solve on the Cortex-M4F of a closed loop's
 /// warm-started solves (the first, from a cold start, left out).
 struct Count {
+    /// Each warm solve's instructions, in the loop's order.
+    warm: Vec<u64>,
     mean: f64,
     max: u64,
     /// Divisions and square roots per warm-started solve (the interpreter's
@@ -233,19 +256,34 @@ impl Firmware<'_> {
         }
     }
 
+    fn elf(&self) -> &Path {
+        match self {
+            Firmware::C(elf, _) | Firmware::Rust(elf, _) => elf,
+        }
+    }
+
+    /// The semihosting arguments that run it on the commands in `file`
+    /// (counting them when `count`).
+    fn args(self, name: &str, file: &str, count: bool) -> Vec<String> {
+        let mut args = Vec::new();
+        if let Firmware::Rust(_, precision) = self {
+            args.push(match precision {
+                Precision::F64 => name.to_string(),
+                Precision::F32 => format!("{name}_f32"),
+            });
+        }
+        args.push(file.to_string());
+        if count {
+            args.push("count".to_string());
+        }
+        args
+    }
+
     /// Run it on the commands in `file` (counting them when `count`).
     fn run(self, name: &str, file: &str, count: bool) -> Result<String, String> {
-        let mode: &[&str] = if count { &["count"] } else { &[] };
-        match self {
-            Firmware::C(elf, _) => qemu(elf, &[&[file], mode].concat()),
-            Firmware::Rust(elf, precision) => {
-                let model = match precision {
-                    Precision::F64 => name.to_string(),
-                    Precision::F32 => format!("{name}_f32"),
-                };
-                qemu(elf, &[&[model.as_str(), file], mode].concat())
-            }
-        }
+        let args = self.args(name, file, count);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        qemu(self.elf(), &args)
     }
 }
 
@@ -283,6 +321,7 @@ fn count_instructions(firmware: Firmware, dir: &Path, name: &str) -> Count {
     Count {
         mean: warm.iter().sum::<u64>() as f64 / warm.len() as f64,
         max: *warm.iter().max().expect("counted solves"),
+        warm,
         divisions_and_roots,
     }
 }
@@ -324,19 +363,28 @@ fn divisions_and_roots(problem: &fastmpc_codegen::Problem, steps: &[Step]) -> f6
 /// session of every shipped model (resets, warm starts, step-by-step solves,
 /// 0 to 12 iterations, target states) as the host's gcc build does, bit for
 /// bit; and its instructions per warm-started closed-loop solve are printed.
-fn c_on_cortex_m4f(precision: Precision) {
+///
+/// With `fma` the C is emitted fused (`Options::fma`): each product used
+/// once by an addition is one C99 `fmaf`, which arm-none-eabi-gcc makes one
+/// VFMA.F32 and the host's glibc rounds correctly, so the two still agree
+/// bit for bit ([`fused_f32_c_for_cortex_m4f_is_vfma`] checks the
+/// instructions). In f32 the solvers of [`PHASE_MODELS`] are also counted
+/// per phase ([`phase_study`]).
+fn c_on_cortex_m4f(precision: Precision, fma: bool) {
     if !tools() {
         return;
     }
+    let variant = if fma { "-fma" } else { "" };
     let dir = scratch(
         env!("CARGO_TARGET_TMPDIR"),
-        &format!("m4f-c-{}", precision.name()),
+        &format!("m4f-c-{}{variant}", precision.name()),
     );
     print_table_head(precision);
     let mut rows = Vec::new();
+    let mut counted = Vec::new();
     for name in CROSS_MODELS {
         let problem = load_model(name);
-        let folder = emit_model_as(name, &dir, precision, name);
+        let folder = emit_c(name, &dir, precision, fma);
         let host = dir.join(format!("{name}-host"));
         compile_harness(
             "gcc",
@@ -347,20 +395,56 @@ fn c_on_cortex_m4f(precision: Precision) {
         )
         .unwrap_or_else(|e| panic!("{e}"));
         let elf = dir.join(format!("{name}.elf"));
-        build_c_elf(&folder, name, precision, &elf);
+        build_c_elf(&folder, name, precision, &[], &elf);
 
         let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
         let text = stdin_text(&problem, &steps);
         let expected = parse_answers(&run(&host, None, &text).unwrap_or_else(|e| panic!("{e}")));
-        rows.push(check_and_count(
-            Firmware::C(&elf, precision),
-            &dir,
-            name,
-            &text,
-            &expected,
-        ));
+        let (row, count) =
+            check_and_count(Firmware::C(&elf, precision), &dir, name, &text, &expected);
+        rows.push(row);
+        counted.push((folder, count));
     }
-    write_counts("c", precision, "arm-none-eabi-gcc -O2", rows);
+    if precision == Precision::F32 {
+        let label = if fma { "C, fused" } else { "C" };
+        for (row, (folder, count)) in rows.iter_mut().zip(&counted) {
+            let name = row["solver"].as_str().expect("a row's solver").to_string();
+            if !PHASE_MODELS.contains(&name.as_str()) {
+                continue;
+            }
+            let elf = dir.join(format!("{name}-lines.elf"));
+            build_c_elf(folder, &name, precision, &["-g"], &elf);
+            same_code(&dir.join(format!("{name}.o")), &elf.with_extension("o"));
+            let source = folder.join(format!("{name}.c"));
+            let firmware = Firmware::C(&elf, precision);
+            row["phases"] = phase_study(firmware, &dir, &name, label, count, Source::C(&source));
+        }
+    }
+    let options = if fma {
+        "arm-none-eabi-gcc -O2, fma = true"
+    } else {
+        "arm-none-eabi-gcc -O2"
+    };
+    write_counts(
+        &format!("c-{}{variant}", precision.name()),
+        precision,
+        options,
+        rows,
+    );
+}
+
+/// `name`'s C in `precision` (fused with `fma`) in `dir/<name>/`.
+fn emit_c(name: &str, dir: &Path, precision: Precision, fma: bool) -> PathBuf {
+    if fma {
+        let options = Options {
+            precision: Some(precision),
+            fma: Some(true),
+            ..Options::default()
+        };
+        emit_model_with(name, dir, options)
+    } else {
+        emit_model_as(name, dir, precision, name)
+    }
 }
 
 #[test]
@@ -368,7 +452,7 @@ fn c_on_cortex_m4f_equals_the_host_and_is_counted() {
     if !fastmpc_tests::firmware_studies() {
         return;
     }
-    c_on_cortex_m4f(Precision::F64);
+    c_on_cortex_m4f(Precision::F64, false);
 }
 
 #[test]
@@ -376,7 +460,15 @@ fn f32_c_on_cortex_m4f_equals_the_host_and_is_counted() {
     if !fastmpc_tests::firmware_studies() {
         return;
     }
-    c_on_cortex_m4f(Precision::F32);
+    c_on_cortex_m4f(Precision::F32, false);
+}
+
+#[test]
+fn fused_f32_c_on_cortex_m4f_equals_the_host_and_is_counted() {
+    if !fastmpc_tests::firmware_studies() {
+        return;
+    }
+    c_on_cortex_m4f(Precision::F32, true);
 }
 
 fn print_table_head(precision: Precision) {
@@ -396,7 +488,7 @@ fn check_and_count(
     name: &str,
     text: &str,
     expected: &[Answer],
-) -> serde_json::Value {
+) -> (serde_json::Value, Count) {
     let file = input_file(dir, &format!("{name}-session.txt"), text);
     let got = parse_answers(
         &firmware
@@ -418,23 +510,30 @@ fn check_and_count(
         "| `{name}` | {:.0}, {} | {:.0} | {estimate_ms:.2} ms |",
         count.mean, count.max, count.divisions_and_roots,
     );
-    serde_json::json!({
+    let row = serde_json::json!({
         "solver": name,
         "mean_instructions": count.mean,
         "max_instructions": count.max,
         "divisions_and_roots": count.divisions_and_roots,
         "estimate_ms_at_168_mhz": estimate_ms,
-    })
+    });
+    (row, count)
 }
 
-/// Writes one test's rows as `target/measurements/m4f-<language>-<precision>.json`
-/// (each test its own file, so tests running side by side do not share one).
-fn write_counts(language: &str, precision: Precision, options: &str, rows: Vec<serde_json::Value>) {
+/// Writes one test's rows as `target/measurements/m4f-<build>.json`, `build`
+/// being `<language>-<precision>` or, for the fused C, `c-f32-fma`: each test
+/// its own file, so tests running side by side do not share one, and the
+/// fused C a file of its own rather than rows with an `fma` field in the
+/// unfused one, because it is its own test (run alone, it must not leave
+/// the unfused file half-written or stale) and the rows keep one schema.
+fn write_counts(build: &str, precision: Precision, options: &str, rows: Vec<serde_json::Value>) {
     let dir = target_dir(env!("CARGO_TARGET_TMPDIR")).join("measurements");
     std::fs::create_dir_all(&dir).expect("create target/measurements");
-    let file = dir.join(format!("m4f-{language}-{}.json", precision.name()));
+    let file = dir.join(format!("m4f-{build}.json"));
+    let language = build.split('-').next().expect("a language");
     let json = serde_json::json!({
         "language": language,
+        "fma": build.ends_with("-fma"),
         "precision": precision.name(),
         "options": options,
         "machine": "qemu-system-arm -M mps2-an386 -icount shift=0",
@@ -454,10 +553,24 @@ const RUST_TARGET: &str = "thumbv7em-none-eabihf";
 /// `fastmpc-generated` library it was linked with (cargo's own report of its
 /// artifacts, fresh or built).
 fn build_rust_firmware(who: &str) -> (PathBuf, PathBuf) {
+    build_rust_firmware_in(who, false)
+}
+
+/// [`build_rust_firmware`], with `lines` the build with line tables
+/// (`CARGO_PROFILE_RELEASE_DEBUG=line-tables-only`) that [`phase_study`]
+/// maps instructions to the generated source with, in a target folder of
+/// its own (`target/m4f-lines`: the profile is another build of every
+/// crate, which would otherwise replace the plain one each time).
+fn build_rust_firmware_in(who: &str, lines: bool) -> (PathBuf, PathBuf) {
     let _cargo = nested_cargo();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let target = target_dir(env!("CARGO_TARGET_TMPDIR"));
-    let output = Command::new(cargo)
+    let mut target = target_dir(env!("CARGO_TARGET_TMPDIR"));
+    let mut command = Command::new(cargo);
+    if lines {
+        target = target.join("m4f-lines");
+        command.env("CARGO_PROFILE_RELEASE_DEBUG", "line-tables-only");
+    }
+    let output = command
         .args([
             "build",
             "--release",
@@ -524,20 +637,35 @@ fn rust_on_cortex_m4f(precision: Precision) {
     let firmware = Firmware::Rust(&elf, precision);
     print_table_head(precision);
     let mut rows = Vec::new();
+    let mut counts = Vec::new();
     for name in CROSS_MODELS {
         let problem = load_model(name);
         let steps = session(&problem, 0x4f ^ name.len() as u64, INSTANCES, false);
         let expected = rust_answers_in(&problem, &steps, precision);
-        rows.push(check_and_count(
+        let (row, count) = check_and_count(
             firmware,
             &dir,
             name,
             &stdin_text(&problem, &steps),
             &expected,
-        ));
+        );
+        rows.push(row);
+        counts.push(count);
+    }
+    if precision == Precision::F32 {
+        let (lines, _) = build_rust_firmware_in("lines", true);
+        let lines = Firmware::Rust(&lines, precision);
+        for (row, count) in rows.iter_mut().zip(&counts) {
+            let name = row["solver"].as_str().expect("a row's solver").to_string();
+            if !PHASE_MODELS.contains(&name.as_str()) {
+                continue;
+            }
+            let module = Source::Rust(format!("/f32/{name}.rs"));
+            row["phases"] = phase_study(lines, &dir, &name, "Rust", count, module);
+        }
     }
     write_counts(
-        "rust",
+        &format!("rust-{}", precision.name()),
         precision,
         "cargo build --release (opt-level 3)",
         rows,
@@ -572,7 +700,6 @@ fn f32_rust_for_cortex_m4f_calls_no_soft_double() {
     if !fastmpc_tests::firmware_studies() {
         return;
     }
-    const OBJDUMP: &str = "arm-none-eabi-objdump";
     if !(require(OBJDUMP, "the soft-double check of the f32 Rust")
         && rust_target_installed(RUST_TARGET, "the Rust firmware"))
     {
@@ -620,6 +747,580 @@ fn f32_rust_for_cortex_m4f_calls_no_soft_double() {
             "{name} in f64: no soft-double call found; the disassembly is not read right"
         );
     }
+}
+
+// ---- the fused C's instructions ------------------------------------------------
+
+const OBJDUMP: &str = "arm-none-eabi-objdump";
+
+/// The fused multiply-adds of the FPv4-SP: VFMA, VFMS, VFNMA and VFNMS
+/// (.F32), each one rounding.
+const FUSED_MNEMONICS: [&str; 4] = ["vfma", "vfms", "vfnma", "vfnms"];
+
+/// `arm-none-eabi-objdump -d -r` of `object`.
+fn disassembly(object: &Path) -> String {
+    let output = Command::new(OBJDUMP)
+        .args(["-d", "-r", "--no-show-raw-insn"])
+        .arg(object)
+        .output()
+        .expect("run arm-none-eabi-objdump");
+    assert!(
+        output.status.success(),
+        "{OBJDUMP} -d -r {}: {}",
+        object.display(),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+/// The instructions of a disassembly: `(address, mnemonic)` of each line
+/// `  addr:\tmnemonic\toperands` (objdump without the raw bytes).
+fn instructions(text: &str) -> impl Iterator<Item = (u32, &str)> {
+    text.lines().filter_map(|line| {
+        let (address, rest) = line.split_once(":\t")?;
+        let address = u32::from_str_radix(address.trim(), 16).ok()?;
+        let mnemonic = rest.split_whitespace().next()?;
+        Some((address, mnemonic))
+    })
+}
+
+/// The fused f32 C of every shipped model, compiled for the Cortex-M4F as
+/// the firmware links it ([`cortex_m4f_object`], the C tests' flags with
+/// `-ffp-contract=off`), holds VFMA.F32-family instructions and calls no
+/// `fmaf`/`fma` (gcc makes C99's `fmaf` the instruction itself); the
+/// unfused C holds none of them (`-ffp-contract=off` keeps `a * b + c` a
+/// VMUL and a VADD), which shows the disassembly is read right.
+#[test]
+fn fused_f32_c_for_cortex_m4f_is_vfma() {
+    if !fastmpc_tests::firmware_studies() {
+        return;
+    }
+    if !(require(ARM_GCC, "the fused C's instructions")
+        && require(OBJDUMP, "the fused C's instructions"))
+    {
+        return;
+    }
+    let dir = scratch(env!("CARGO_TARGET_TMPDIR"), "m4f-vfma");
+    println!("| solver (f32 C) | fmaf in the source | fused instructions, fused C | unfused C |");
+    println!("|---|---:|---:|---:|");
+    for name in CROSS_MODELS {
+        let mut fused_instructions = [0usize; 2];
+        let mut in_source = 0;
+        for fma in [false, true] {
+            let tag = if fma { "fused" } else { "plain" };
+            let folder = emit_c(name, &dir.join(tag), Precision::F32, fma);
+            let object = dir.join(format!("{name}-{tag}.o"));
+            cortex_m4f_object(&folder, name, Precision::F32, &object)
+                .unwrap_or_else(|e| panic!("{e}"));
+            let text = disassembly(&object);
+            let fused = instructions(&text)
+                .filter(|(_, m)| {
+                    FUSED_MNEMONICS
+                        .iter()
+                        .any(|f| m.strip_prefix(f).is_some_and(|r| r.starts_with(".f32")))
+                })
+                .count();
+            let calls: Vec<&str> = text
+                .lines()
+                .filter(|l| l.contains("R_ARM_THM_CALL") || l.contains("R_ARM_THM_JUMP24"))
+                .filter_map(|l| l.split_whitespace().last())
+                .filter(|callee| *callee == "fmaf" || *callee == "fma")
+                .collect();
+            assert!(calls.is_empty(), "{name} ({tag}): calls {calls:?}");
+            if fma {
+                let source = std::fs::read_to_string(folder.join(format!("{name}.c")))
+                    .expect("the emitted C");
+                in_source = source.matches("fmaf(").count();
+                assert!(in_source > 0, "{name}: the fused C has no fmaf");
+                assert!(
+                    fused > 0,
+                    "{name}: no VFMA-family instruction in the fused object"
+                );
+            } else {
+                assert_eq!(fused, 0, "{name}: fused instructions in the unfused object");
+            }
+            fused_instructions[usize::from(fma)] = fused;
+        }
+        println!(
+            "| `{name}` | {in_source} | {} | {} |",
+            fused_instructions[1], fused_instructions[0]
+        );
+    }
+}
+
+// ---- where a solve's instructions go ----------------------------------------------
+
+/// The solvers counted per phase, in f32 (the C, the fused C, the Rust): the
+/// Crazyflie, whose f32 Rust is the one compared with tinympc-rs. A trace
+/// is about 6 M lines of qemu's log per build (13 solves); every model
+/// would be about ten times that.
+const PHASE_MODELS: &[&str] = &["crazyflie"];
+
+/// Which source file is the solver's in a line table, and where to read it.
+enum Source<'a> {
+    /// The emitted C file: its name (the cached object may have been
+    /// compiled in another folder with the same contents), read here.
+    C(&'a Path),
+    /// The generated Rust module: the path in the line table ends so.
+    Rust(String),
+}
+
+impl Source<'_> {
+    fn matches(&self, file: &str) -> bool {
+        match self {
+            Source::C(path) => Path::new(file).file_name() == path.file_name(),
+            Source::Rust(tail) => file.ends_with(tail.as_str()),
+        }
+    }
+}
+
+/// Each line's function and section in the solver's source: the function
+/// the line is in and the last section comment before it in that function
+/// (the description's comments, which name each equation: `/* ... */` in C,
+/// `// ...` in Rust; doc comments are not sections).
+fn source_sections(text: &str) -> Vec<(String, String)> {
+    let mut function = String::new();
+    let mut section = String::new();
+    let mut lines = vec![(String::new(), String::new())];
+    for line in text.lines() {
+        let trimmed = line.trim_start();
+        let rust_fn = ["pub fn ", "fn ", "pub const fn ", "const fn "]
+            .iter()
+            .find_map(|p| trimmed.strip_prefix(p));
+        let c_fn = (!line.starts_with([' ', '\t', '/', '#', '{', '}', '*'])
+            && line.contains('(')
+            && !line.trim_end().ends_with(';'))
+        .then(|| {
+            line.split('(')
+                .next()
+                .and_then(|head| head.split_whitespace().last())
+        })
+        .flatten();
+        if let Some(name) = rust_fn
+            .map(|r| r.split(['(', '<']).next().unwrap_or(r))
+            .or(c_fn)
+        {
+            function = name.trim_start_matches('*').to_string();
+            section.clear();
+        } else if let Some(comment) = trimmed.strip_prefix("/*") {
+            section = comment.trim_end().trim_end_matches("*/").trim().to_string();
+        } else if let Some(comment) = trimmed.strip_prefix("//")
+            && !comment.starts_with(['/', '!'])
+        {
+            section = comment.trim().to_string();
+        }
+        lines.push((function.clone(), section.clone()));
+    }
+    lines
+}
+
+/// The functions of a solve (`solve_with_iterations`/`<prefix>_solve_iterations`
+/// and what it calls); instructions in the solver's other functions (the
+/// firmware's `Params::zeroed`, the harness's parameter setters) run
+/// outside the counted window.
+const SOLVE_FUNCTIONS: [&str; 8] = [
+    "solve_with_iterations",
+    "solve_iterations",
+    "check_params",
+    "status",
+    "last_status",
+    "start",
+    "iterate",
+    "finish",
+];
+
+/// The phase of a line of `function` in `section`. The iteration's sections
+/// are the description's: the stage terms of the Newton system (Phi_k,
+/// the stage's pieces of Y and beta) are computed stage by stage inside
+/// the factorisation of Y (one section, "stage k+1: soft rows eliminated,
+/// Phi = L D L', its pieces of Y and beta; then block k of Y's L D L' and
+/// the forward solve"), so those are one phase; its residual is the line
+/// search's, measured at the trial point it moves to.
+fn phase_of(function: &str, section: &str) -> &'static str {
+    let is = |f: &str| function == f || function.ends_with(&format!("_{f}"));
+    let starts = |prefixes: &[&str]| prefixes.iter().any(|p| section.starts_with(p));
+    if is("iterate") {
+        if starts(&["soft rows eliminated", "stage k+1"]) {
+            "Newton system and factorisation"
+        } else if starts(&["back substitution", "Newton step"]) {
+            "step"
+        } else if starts(&[
+            "line search",
+            "residual at the trial step",
+            "move to the trial point",
+            "residual norms at the new point",
+        ]) {
+            "line search"
+        } else {
+            "iteration, other"
+        }
+    } else if is("start") {
+        "start"
+    } else if is("finish") {
+        "finish"
+    } else if SOLVE_FUNCTIONS.iter().any(|f| is(f)) {
+        "check and call"
+    } else {
+        "outside the solve"
+    }
+}
+
+/// The phases in the order of a solve, as printed and written.
+const PHASES: [&str; 6] = [
+    "check and call",
+    "start",
+    "Newton system and factorisation",
+    "step",
+    "line search",
+    "finish",
+];
+
+/// The class of an instruction by its mnemonic: what the instructions of a
+/// phase are spent on.
+fn class_of(mnemonic: &str) -> &'static str {
+    let m = mnemonic.split('.').next().unwrap_or(mnemonic);
+    match m {
+        "vldr" | "vldmia" | "vldmdb" | "vpop" => "FP load",
+        "vstr" | "vstmia" | "vstmdb" | "vpush" => "FP store",
+        "vadd" | "vsub" | "vmul" | "vnmul" | "vmla" | "vmls" | "vnmla" | "vnmls" | "vfma"
+        | "vfms" | "vfnma" | "vfnms" | "vneg" | "vabs" | "vdiv" | "vsqrt" => "FP arithmetic",
+        _ if m.starts_with('v') => "FP move, compare, convert",
+        "ldr" | "ldrb" | "ldrh" | "ldrd" | "ldrsb" | "ldrsh" | "ldm" | "ldmia" | "ldmdb"
+        | "pop" => "integer load",
+        "str" | "strb" | "strh" | "strd" | "stm" | "stmia" | "stmdb" | "push" => "integer store",
+        "b" | "bl" | "bx" | "blx" | "cbz" | "cbnz" | "tbb" | "tbh" | "beq" | "bne" | "bcs"
+        | "bcc" | "bhs" | "blo" | "bmi" | "bpl" | "bvs" | "bvc" | "bhi" | "bls" | "bge" | "blt"
+        | "bgt" | "ble" => "branch",
+        _ if m.starts_with("it") => "branch",
+        _ => "integer arithmetic (addresses, counters)",
+    }
+}
+
+/// The instruction classes in the order printed.
+const CLASSES: [&str; 8] = [
+    "FP load",
+    "FP store",
+    "FP arithmetic",
+    "FP move, compare, convert",
+    "integer load",
+    "integer store",
+    "integer arithmetic (addresses, counters)",
+    "branch",
+];
+
+/// Instructions executed per address by `firmware` counting the commands of
+/// `file`, and the SysTick ticks of each solve: qemu's log of every
+/// translation block it runs (`-d exec,nochain`) with one instruction per
+/// block (`-singlestep`), read as it comes. The guest and its `-icount`
+/// clock are the counting run's, so its ticks must be the counted ones.
+fn trace(firmware: Firmware, name: &str, file: &str) -> (Vec<u64>, HashMap<u32, u64>) {
+    let args = firmware.args(name, file, true);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let extra = ["-singlestep", "-d", "exec,nochain"];
+    let (stdout, (pcs, unexpected), status) = qemu_run(firmware.elf(), &args, &extra, |stderr| {
+        let mut pcs: HashMap<u32, u64> = HashMap::new();
+        let mut unexpected = String::new();
+        for line in BufReader::new(stderr).lines() {
+            let line = line?;
+            // `Trace 0: <host code> [<cs base>/<pc>/<flags>/<cflags>] <symbol>`
+            let pc = line
+                .strip_prefix("Trace ")
+                .and_then(|rest| rest.split_once('['))
+                .and_then(|(_, fields)| fields.split('/').nth(1))
+                .and_then(|pc| u32::from_str_radix(pc, 16).ok());
+            match pc {
+                Some(pc) => *pcs.entry(pc).or_insert(0) += 1,
+                // A chain left before a block runs (an interrupt or the
+                // clock): the block is logged when it does run.
+                None if line.starts_with("Stopped execution of TB chain") => {}
+                // A block redone after it read the SysTick's registers
+                // (-icount's I/O): only the clock reads around a solve.
+                None if line.starts_with("cpu_io_recompile: rewound") => {}
+                None if unexpected.len() < 4096 => {
+                    unexpected.push_str(&line);
+                    unexpected.push('\n');
+                }
+                None => {}
+            }
+        }
+        Ok((pcs, unexpected))
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        status.success() && unexpected.is_empty(),
+        "{name}: the traced run exited with {status}:\n{unexpected}"
+    );
+    let ticks = stdout
+        .lines()
+        .map(
+            |line| match line.split_whitespace().collect::<Vec<_>>()[..] {
+                ["C", ticks, _] => ticks.parse().expect("C ticks"),
+                _ => panic!("{name}: unexpected line {line:?} of the traced run"),
+            },
+        )
+        .collect();
+    (ticks, pcs)
+}
+
+/// `(address, frames)` of each of `addresses` in `elf`'s line table
+/// (`arm-none-eabi-addr2line -a -i`: the innermost frame first, then the
+/// functions it is inlined into), each frame `(file, line)`.
+fn line_table(elf: &Path, addresses: &[u32]) -> HashMap<u32, Vec<(String, usize)>> {
+    let mut child = Command::new("arm-none-eabi-addr2line")
+        .args(["-a", "-i", "-e"])
+        .arg(elf)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("run arm-none-eabi-addr2line");
+    let mut stdin = child.stdin.take().expect("piped stdin");
+    let input: String = addresses.iter().map(|a| format!("{a:#x}\n")).collect();
+    let writer = std::thread::spawn(move || stdin.write_all(input.as_bytes()));
+    let output = child.wait_with_output().expect("addr2line's output");
+    writer.join().expect("the writer").expect("write addresses");
+    let mut table: HashMap<u32, Vec<(String, usize)>> = HashMap::new();
+    let mut current = None;
+    for line in String::from_utf8_lossy(&output.stdout).lines() {
+        if let Some(hex) = line.strip_prefix("0x") {
+            current = u32::from_str_radix(hex, 16).ok();
+            table.entry(current.expect("an address")).or_default();
+        } else if let (Some(address), Some((file, rest))) = (current, line.rsplit_once(':')) {
+            let number = rest.split_whitespace().next().and_then(|n| n.parse().ok());
+            if let Some(number) = number {
+                table
+                    .get_mut(&address)
+                    .expect("an address line first")
+                    .push((file.to_string(), number));
+            }
+        }
+    }
+    table
+}
+
+/// Where a warm solve's instructions go, per phase and per section of the
+/// description, with the classes of the instructions (loads, stores,
+/// arithmetic...), printed and returned as the row's `phases`.
+///
+/// How: `firmware` is a build of the same code with a line table (the C
+/// with `-g`, the Rust with `line-tables-only`; neither changes the code,
+/// and every traced solve must take the counted build's instructions,
+/// `count.warm`, to the tick). qemu counts the instructions run at each
+/// address ([`trace`]) on the counting run's closed loop, once whole (a
+/// cold solve and the warm ones) and once the cold solve alone: the
+/// difference over the warm solves is per warm solve, the firmware's own
+/// parsing and printing included. Each address is then the line of the
+/// solver it was compiled from (the innermost frame in the solver's
+/// source, addr2line), each line its function and section (the last
+/// section comment before it, [`source_sections`]), each section its
+/// phase ([`phase_of`]); the instructions that are no line of the solver's
+/// (the firmware's parsing, library calls, the SysTick reads around the
+/// solve) are left out, and the count's mean less the phases is printed as
+/// "not the solver's lines" (memcpy, the clock reads, calls). With -O2
+/// code moves between neighbouring lines, so a section's count is right to
+/// the instructions scheduled across its border.
+///
+/// This leaves the solver's code and bits alone (another build only adds
+/// a line table), and maps every instruction to the description's sections
+/// rather than only to functions (the emitted C and Rust keep `start`,
+/// `iterate` and `finish`, but the iteration is one function).
+fn phase_study(
+    firmware: Firmware,
+    dir: &Path,
+    name: &str,
+    label: &str,
+    count: &Count,
+    source: Source,
+) -> serde_json::Value {
+    let problem = load_model(name);
+    let iterations = problem.settings.iterations as u32;
+    let steps: Vec<Step> = counted_loop(&problem)
+        .into_iter()
+        .map(|params| Step::Solve {
+            params,
+            iterations,
+            step_by_step: false,
+        })
+        .collect();
+    let tag = label.replace([',', ' '], "");
+    let all = input_file(
+        dir,
+        &format!("{name}-{tag}-trace.txt"),
+        &stdin_text(&problem, &steps),
+    );
+    let cold = input_file(
+        dir,
+        &format!("{name}-{tag}-trace-cold.txt"),
+        &stdin_text(&problem, &steps[..1]),
+    );
+    let started = Instant::now();
+    let (ticks, whole) = trace(firmware, name, &all);
+    let (cold_ticks, first) = trace(firmware, name, &cold);
+    let traced: Vec<u64> = ticks[1..]
+        .iter()
+        .map(|t| t * INSTRUCTIONS_PER_TICK)
+        .collect();
+    // One tick either way: single-stepping moves the clock's phase
+    // against the solve's start (the SysTick reads are redone).
+    assert!(
+        traced.len() == count.warm.len()
+            && traced
+                .iter()
+                .zip(&count.warm)
+                .all(|(a, b)| a.abs_diff(*b) <= INSTRUCTIONS_PER_TICK),
+        "{name} ({label}): the build with a line table runs other instructions than the \
+         counted one: {traced:?} against {:?}",
+        count.warm
+    );
+    assert!(
+        cold_ticks.len() == 1 && cold_ticks[0].abs_diff(ticks[0]) <= 1,
+        "{name} ({label}): the cold solve"
+    );
+    let solves = traced.len() as f64;
+    let per_solve: HashMap<u32, f64> = whole
+        .iter()
+        .map(|(pc, n)| {
+            let warm = n.saturating_sub(first.get(pc).copied().unwrap_or(0));
+            (*pc, warm as f64 / solves)
+        })
+        .filter(|(_, n)| *n > 0.0)
+        .collect();
+    let mut addresses: Vec<u32> = per_solve.keys().copied().collect();
+    addresses.sort_unstable();
+    let table = line_table(firmware.elf(), &addresses);
+    // The solver's source, named by the line table.
+    let path = match &source {
+        Source::C(path) => path.to_path_buf(),
+        Source::Rust(_) => table
+            .values()
+            .flatten()
+            .find(|(file, _)| source.matches(file))
+            .map(|(file, _)| PathBuf::from(file))
+            .unwrap_or_else(|| panic!("{name} ({label}): no line of the solver in the trace")),
+    };
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let lines = source_sections(&text);
+    // The mnemonic of each traced address, from the same ELF.
+    let (low, high) = (addresses[0], addresses[addresses.len() - 1]);
+    let output = Command::new(OBJDUMP)
+        .args(["-d", "--no-show-raw-insn"])
+        .arg(format!("--start-address={low:#x}"))
+        .arg(format!("--stop-address={:#x}", high + 4))
+        .arg(firmware.elf())
+        .output()
+        .expect("run arm-none-eabi-objdump");
+    let listing = String::from_utf8_lossy(&output.stdout);
+    let mnemonics: HashMap<u32, &str> = instructions(&listing).collect();
+
+    let mut phases: BTreeMap<&str, (f64, BTreeMap<&str, f64>)> = BTreeMap::new();
+    let mut sections: BTreeMap<(String, String), f64> = BTreeMap::new();
+    for (pc, n) in &per_solve {
+        let frame = table
+            .get(pc)
+            .into_iter()
+            .flatten()
+            .find(|(file, _)| source.matches(file));
+        let Some((_, line)) = frame else { continue };
+        let (function, section) = &lines[(*line).min(lines.len() - 1)];
+        let phase = phase_of(function, section);
+        if phase == "outside the solve" {
+            continue;
+        }
+        let class = class_of(mnemonics.get(pc).copied().unwrap_or("?"));
+        let entry = phases.entry(phase).or_default();
+        entry.0 += n;
+        *entry.1.entry(class).or_default() += n;
+        // A section's stages are one row: "...: stage 0", "...: stages 1..9".
+        let section = section
+            .rsplit_once(": stage")
+            .map_or(section.as_str(), |(head, _)| head);
+        *sections
+            .entry((function.clone(), section.to_string()))
+            .or_default() += n;
+    }
+    let attributed: f64 = phases.values().map(|(n, _)| n).sum();
+    let rest = count.mean - attributed;
+
+    println!(
+        "\n{name} ({label}, f32) per warm solve ({solves} solves traced in {:.0?}): \
+         {:.0} instructions counted",
+        started.elapsed(),
+        count.mean
+    );
+    let short = |c: &str| c.split(" (").next().unwrap_or(c).to_string();
+    println!(
+        "| phase | instructions | share | {} |",
+        CLASSES.map(short).join(" | ")
+    );
+    println!("|---|---:|---:|{}", "---:|".repeat(CLASSES.len()));
+    let mut rows = Vec::new();
+    for phase in PHASES.iter().chain(["iteration, other"].iter()) {
+        let Some((n, classes)) = phases.get(phase) else {
+            continue;
+        };
+        let cells: Vec<String> = CLASSES
+            .iter()
+            .map(|c| format!("{:.0}", classes.get(c).copied().unwrap_or(0.0)))
+            .collect();
+        println!(
+            "| {phase} | {n:.0} | {:.1}% | {} |",
+            100.0 * n / count.mean,
+            cells.join(" | ")
+        );
+        rows.push(serde_json::json!({
+            "phase": phase,
+            "instructions": n,
+            "per_iteration": matches!(
+                *phase,
+                "Newton system and factorisation" | "step" | "line search" | "iteration, other"
+            ).then(|| n / f64::from(iterations)),
+            "classes": classes,
+        }));
+    }
+    println!(
+        "| not the solver's lines | {rest:.0} | {:.1}% |{}",
+        100.0 * rest / count.mean,
+        " |".repeat(CLASSES.len())
+    );
+    println!("| section (function: comment) | instructions per warm solve |");
+    println!("|---|---:|");
+    let mut by_size: Vec<(&(String, String), &f64)> = sections.iter().collect();
+    by_size.sort_by(|a, b| b.1.total_cmp(a.1));
+    let mut section_rows = Vec::new();
+    for ((function, section), n) in by_size {
+        if *n >= 0.005 * count.mean {
+            println!("| {function}: {section} | {n:.0} |");
+        }
+        section_rows.push(serde_json::json!({
+            "function": function,
+            "section": section,
+            "instructions": n,
+        }));
+    }
+    serde_json::json!({
+        "build": label,
+        "traced_solves": traced.len(),
+        "iterations": iterations,
+        "counted_mean": count.mean,
+        "not_solver_lines": rest,
+        "phases": rows,
+        "sections": section_rows,
+    })
+}
+
+/// The object compiled with `-g` has the same code as the one without:
+/// the same disassembly, relocations included.
+fn same_code(plain: &Path, lines: &Path) {
+    let code = |object: &Path| {
+        let text = disassembly(object);
+        let start = text.find("Disassembly of section").expect("a disassembly");
+        text[start..].to_string()
+    };
+    assert!(
+        code(plain) == code(lines),
+        "{} and {}: -g changed the code",
+        plain.display(),
+        lines.display()
+    );
 }
 
 // ---- tinympc-rs beside our solver ---------------------------------------------
