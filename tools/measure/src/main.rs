@@ -203,10 +203,17 @@ fn measure(source: Source, args: &Args) -> Result<Vec<(&'static str, String)>, S
         }
         Source::M4f => {
             let dir = studies::measurements_dir();
-            let files: Vec<PathBuf> = ["c-f64", "rust-f64", "c-f32", "rust-f32", "tinympc"]
-                .iter()
-                .map(|build| dir.join(format!("m4f-{build}.json")))
-                .collect();
+            let files: Vec<PathBuf> = [
+                "c-f64",
+                "rust-f64",
+                "c-f32",
+                "c-f32-fma",
+                "rust-f32",
+                "tinympc",
+            ]
+            .iter()
+            .map(|build| dir.join(format!("m4f-{build}.json")))
+            .collect();
             let runs = run_for_json(&mut p, M4F_COMMAND, &files)?;
             Ok(vec![(
                 "m4f",

@@ -3,6 +3,8 @@
 //! Each function reads only fields those commands document and fails,
 //! naming the field, when one is missing.
 
+use std::collections::BTreeMap;
+
 use serde_json::Value;
 
 /// A Markdown table: a header, its alignment (`-` left, `:` right) and rows.
@@ -601,18 +603,32 @@ pub fn runtime_cost(v: &Value) -> Result<String, String> {
     Ok(t.render())
 }
 
-/// The Cortex-M4F counts of `tests/tests/suite/m4f.rs` (its `m4f-<language>-<precision>.json`
+/// Whether a run of the M4F test is of the fused C (`m4f-c-f32-fma.json`;
+/// files without the field are unfused).
+fn fused(v: &Value) -> bool {
+    v.get("fma").and_then(Value::as_bool).unwrap_or(false)
+}
+
+/// The Cortex-M4F counts of `tests/tests/suite/m4f.rs` (its `m4f-<build>.json`
 /// files): one row per solver, one column pair per build (C and Rust, f64
-/// and f32) with the mean and largest instructions per warm-started solve,
-/// and the 168 MHz estimate of each f32 build.
+/// and f32, and the fused f32 C) with the mean and largest instructions per
+/// warm-started solve, and the 168 MHz estimate of each f32 build; below
+/// it, where a warm solve's instructions go ([`m4f_phases`]).
 pub fn m4f(runs: &[Value]) -> Result<String, String> {
     // The builds in a fixed order, whichever files were given.
-    let order = [("c", "f64"), ("rust", "f64"), ("c", "f32"), ("rust", "f32")];
+    let order = [
+        ("c", "f64", false),
+        ("rust", "f64", false),
+        ("c", "f32", false),
+        ("c", "f32", true),
+        ("rust", "f32", false),
+    ];
     let mut builds = Vec::new();
-    for (language, precision) in order {
+    for (language, precision, fma) in order {
         if let Some(v) = runs.iter().find(|v| {
             v.get("language").and_then(Value::as_str) == Some(language)
                 && v.get("precision").and_then(Value::as_str) == Some(precision)
+                && fused(v) == fma
         }) {
             builds.push((language, precision, v));
         }
@@ -631,7 +647,11 @@ pub fn m4f(runs: &[Value]) -> Result<String, String> {
     }
     let mut header = vec![("solver".to_string(), false)];
     for (language, precision, v) in &builds {
-        let lang = if *language == "c" { "C" } else { "Rust" };
+        let lang = match (*language, fused(v)) {
+            ("c", true) => "C fused",
+            ("c", false) => "C",
+            _ => "Rust",
+        };
         header.push((
             format!(
                 "{lang} {precision} (`{}`): instructions, mean and max",
@@ -673,12 +693,132 @@ pub fn m4f(runs: &[Value]) -> Result<String, String> {
         t.push(row);
     }
     let mut out = t.render();
+    out.push_str(&m4f_phases(&builds)?);
     if let Some(v) = runs
         .iter()
         .find(|v| v.get("comparison").and_then(Value::as_str) == Some("tinympc-rs"))
     {
         out.push('\n');
         out.push_str(&m4f_tinympc(v)?);
+    }
+    Ok(out)
+}
+
+/// The phases of the f32 builds' solvers the test traced (rows with a
+/// `phases` field): per solver, a table of instructions per warm solve by
+/// phase (start, the iteration's Newton system and factorisation, step
+/// and line search, finish; what is no line of the solver's last) and one
+/// by instruction class over the whole solve, a column per build.
+fn m4f_phases(builds: &[(&str, &str, &Value)]) -> Result<String, String> {
+    // (column title, the row's `phases`) per solver, in the builds' order.
+    let mut solvers: Vec<(String, Vec<(String, &Value)>)> = Vec::new();
+    for (language, precision, v) in builds {
+        let title = match (*language, fused(v)) {
+            ("c", true) => "C, fused",
+            ("c", false) => "C",
+            _ => "Rust",
+        };
+        for row in list(v, "rows")? {
+            let Some(phases) = row.get("phases") else {
+                continue;
+            };
+            let name = format!("{} ({precision})", text(row, "solver")?);
+            let column = (title.to_string(), phases);
+            match solvers.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, columns)) => columns.push(column),
+                None => solvers.push((name, vec![column])),
+            }
+        }
+    }
+    let mut out = String::new();
+    for (name, columns) in &solvers {
+        let traced = num(columns[0].1, "traced_solves")?;
+        let iterations = num(columns[0].1, "iterations")?;
+        out.push_str(&format!(
+            "\nWhere a warm solve of `{name}` goes: instructions per phase ({} solves of the \
+             loop traced instruction by instruction, `-singlestep -d exec,nochain`, each \
+             address mapped through the line table to the description's section it was \
+             compiled from; {} Newton iterations).\n\n",
+            grouped(traced),
+            grouped(iterations)
+        ));
+        let mut header = vec![("phase".to_string(), false)];
+        header.extend(columns.iter().map(|(title, _)| (title.clone(), true)));
+        let cols: Vec<(&str, bool)> = header.iter().map(|(h, r)| (h.as_str(), *r)).collect();
+        let mut t = Table::new(&cols);
+        let mut phase_names: Vec<String> = Vec::new();
+        for (_, phases) in columns {
+            for p in list(phases, "phases")? {
+                let phase = text(p, "phase")?;
+                if !phase_names.contains(&phase) {
+                    phase_names.push(phase);
+                }
+            }
+        }
+        let share = |n: f64, phases: &Value| -> Result<String, String> {
+            let total = num(phases, "counted_mean")?;
+            Ok(format!("{} ({:.1}%)", grouped(n), 100.0 * n / total))
+        };
+        for phase in &phase_names {
+            let mut row = vec![phase.clone()];
+            for (_, phases) in columns {
+                let found = list(phases, "phases")?
+                    .iter()
+                    .find(|p| p.get("phase").and_then(Value::as_str) == Some(phase.as_str()));
+                row.push(match found {
+                    Some(p) => share(num(p, "instructions")?, phases)?,
+                    None => String::new(),
+                });
+            }
+            t.push(row);
+        }
+        let mut row = vec!["not the solver's lines (calls, clock reads)".to_string()];
+        for (_, phases) in columns {
+            row.push(share(num(phases, "not_solver_lines")?, phases)?);
+        }
+        t.push(row);
+        let mut row = vec!["counted".to_string()];
+        for (_, phases) in columns {
+            row.push(grouped(num(phases, "counted_mean")?));
+        }
+        t.push(row);
+        out.push_str(&t.render());
+
+        // The classes over the whole solve.
+        out.push_str(&format!("\nThe same instructions of `{name}` by kind:\n\n"));
+        let mut header = vec![("instructions".to_string(), false)];
+        header.extend(columns.iter().map(|(title, _)| (title.clone(), true)));
+        let cols: Vec<(&str, bool)> = header.iter().map(|(h, r)| (h.as_str(), *r)).collect();
+        let mut t = Table::new(&cols);
+        let mut classes: Vec<String> = Vec::new();
+        let mut totals: Vec<BTreeMap<String, f64>> = Vec::new();
+        for (_, phases) in columns {
+            let mut sums = BTreeMap::new();
+            for p in list(phases, "phases")? {
+                let Some(map) = p.get("classes").and_then(Value::as_object) else {
+                    return Err("a phase without its classes".into());
+                };
+                for (class, n) in map {
+                    if !classes.contains(class) {
+                        classes.push(class.clone());
+                    }
+                    *sums.entry(class.clone()).or_insert(0.0) += n.as_f64().unwrap_or(0.0);
+                }
+            }
+            totals.push(sums);
+        }
+        classes.sort_by(|a, b| {
+            let size = |c: &String| totals[0].get(c).copied().unwrap_or(0.0);
+            size(b).total_cmp(&size(a))
+        });
+        for class in &classes {
+            let mut row = vec![class.clone()];
+            for ((_, phases), sums) in columns.iter().zip(&totals) {
+                row.push(share(sums.get(class).copied().unwrap_or(0.0), phases)?);
+            }
+            t.push(row);
+        }
+        out.push_str(&t.render());
     }
     Ok(out)
 }
@@ -902,6 +1042,53 @@ mod tests {
         assert_eq!(lines[3], "| `masses` | 9 000 000, 9 000 001 | not run |  |");
         assert!(!table.contains("tinympc-rs"), "{table}");
         assert!(m4f(&[]).is_err());
+    }
+
+    #[test]
+    fn m4f_fused_c_is_its_own_column_and_phases_follow_the_table() {
+        let phases = |start: f64| {
+            serde_json::json!({
+                "build": "C", "traced_solves": 12, "iterations": 5,
+                "counted_mean": 1000.0, "not_solver_lines": 10.0,
+                "phases": [
+                    {"phase": "start", "instructions": start,
+                     "classes": {"FP load": start / 2.0, "branch": start / 2.0}},
+                    {"phase": "line search", "instructions": 990.0 - start,
+                     "classes": {"FP load": 990.0 - start}},
+                ],
+            })
+        };
+        let run = |fma: bool, start: f64| {
+            serde_json::json!({
+                "language": "c", "fma": fma, "precision": "f32", "options": "-O2",
+                "rows": [{
+                    "solver": "quad", "mean_instructions": 1000.0, "max_instructions": 1001.0,
+                    "divisions_and_roots": 1.0, "estimate_ms_at_168_mhz": 0.01,
+                    "phases": phases(start),
+                }],
+            })
+        };
+        let table = m4f(&[run(true, 100.0), run(false, 200.0)]).unwrap();
+        let header = table.lines().next().unwrap();
+        let (plain, fused) = (
+            header.find("| C f32").unwrap(),
+            header.find("| C fused f32").unwrap(),
+        );
+        assert!(plain < fused, "{table}");
+        assert!(
+            table.contains("Where a warm solve of `quad (f32)` goes"),
+            "{table}"
+        );
+        assert!(table.contains("| phase | C | C, fused |"), "{table}");
+        assert!(
+            table.contains("| start | 200 (20.0%) | 100 (10.0%) |"),
+            "{table}"
+        );
+        assert!(table.contains("| counted | 1 000 | 1 000 |"), "{table}");
+        assert!(
+            table.contains("| FP load | 890 (89.0%) | 940 (94.0%) |"),
+            "{table}"
+        );
     }
 
     #[test]
