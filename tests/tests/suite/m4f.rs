@@ -16,6 +16,15 @@
 //! on the same closed loop, with each plan's hard-row violation
 //! (`target/measurements/m4f-tinympc.json`).
 //!
+//! The f32 C also fused (`fma = true`, `m4f-c-f32-fma.json`), equal to the
+//! host's fused build bit for bit, and its objects checked to hold VFMA.F32
+//! and no `fmaf` call. And where a warm solve's instructions go: for the
+//! solvers of [`PHASE_MODELS`] in f32 (C, fused C, Rust) qemu's
+//! instruction-by-instruction trace, mapped through a line table to the
+//! description's sections and phases (start, the Newton system and
+//! factorisation, step, line search, finish) and to kinds of instruction
+//! ([`phase_study`]), printed and written as the row's `phases`.
+//!
 //! A missing tool is reported in one line and skips the test, except under
 //! CI=true, where it fails (`.ci/run` installs them).
 //! They run with FASTMPC_FULL_TESTS=1 (as `.ci/run` does) and are skipped,
