@@ -941,17 +941,29 @@ const SOLVE_FUNCTIONS: [&str; 8] = [
 /// The phase of a line of `function` in `section`. The iteration's sections
 /// are the description's: the stage terms of the Newton system (Phi_k,
 /// the stage's pieces of Y and beta) are computed stage by stage inside
-/// the factorisation of Y (one section, "stage k+1: soft rows eliminated,
-/// Phi = L D L', its pieces of Y and beta; then block k of Y's L D L' and
-/// the forward solve"), so those are one phase; its residual is the line
-/// search's, measured at the trial point it moves to.
+/// the factorisation (Schur: one section, "stage k+1: soft rows
+/// eliminated, Phi = L D L', its pieces of Y and beta; then block k of Y's
+/// L D L' and the forward solve"; Riccati: its backward recursion, whose
+/// stage system is those terms), so those are one phase; Riccati's forward
+/// pass is the step; the residual is the line search's, measured at the
+/// trial point it moves to.
 fn phase_of(function: &str, section: &str) -> &'static str {
     let is = |f: &str| function == f || function.ends_with(&format!("_{f}"));
     let starts = |prefixes: &[&str]| prefixes.iter().any(|p| section.starts_with(p));
     if is("iterate") {
-        if starts(&["soft rows eliminated", "stage k+1"]) {
+        if starts(&[
+            "soft rows eliminated",
+            "stage k+1",
+            "Riccati, backward",
+            "Riccati, stage T",
+        ]) {
             "Newton system and factorisation"
-        } else if starts(&["back substitution", "Newton step"]) {
+        } else if starts(&[
+            "back substitution",
+            "Newton step",
+            "Riccati, forward",
+            "stage T's ds, dt",
+        ]) {
             "step"
         } else if starts(&[
             "line search",
