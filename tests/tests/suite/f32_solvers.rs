@@ -7,7 +7,7 @@
 //! running the description in f32 equals the compiled f32 Rust and the f32
 //! C bit for bit on 500 seeded instances per shipped model.
 //!
-//! The no_std f32 Rust for thumbv7em-none-eabihf is checked in `m4f.rs`,
+//! The no_std f32 Rust for thumbv7em-none-eabihf is checked in `m4f/`,
 //! which builds that target anyway.
 
 use std::path::Path;
@@ -52,7 +52,7 @@ fn f32_c_has_no_double_anywhere() {
     let arm = require(ARM_GCC, "the Cortex-M4F object of the f32 C")
         && require(ARM_NM, "the soft-double check of the f32 C");
     for name in MODELS {
-        // The model's own prefix, as m4f.rs emits it: the same Cortex-M4F
+        // The model's own prefix, as m4f/ emits it: the same Cortex-M4F
         // object serves both (cached_compile).
         let prefix = name.to_string();
         let folder = emit_model_as(name, &dir, Precision::F32, &prefix);

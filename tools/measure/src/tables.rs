@@ -623,7 +623,7 @@ fn fused(v: &Value) -> bool {
     v.get("fma").and_then(Value::as_bool).unwrap_or(false)
 }
 
-/// The Cortex-M4F counts of `tests/tests/suite/m4f.rs` (its `m4f-<build>.json`
+/// The Cortex-M4F counts of `tests/tests/suite/m4f/mod.rs` (its `m4f-<build>.json`
 /// files): one row per solver, one column pair per build (C and Rust, f64
 /// and f32, and the fused f32 C) with the mean and largest instructions per
 /// warm-started solve, and the 168 MHz estimate of each f32 build; below

@@ -1,7 +1,7 @@
 //! The generated `no_std` Rust solvers bare metal on a Cortex-M4F
 //! (thumbv7em-none-eabihf) under `qemu-system-arm -M mps2-an386`, speaking
 //! the C tests' harness protocol (tests/c/harness.c) over semihosting, so
-//! tests/tests/suite/m4f.rs can compare its answers with the host's build bit for
+//! tests/tests/suite/m4f/mod.rs can compare its answers with the host's build bit for
 //! bit and count the instructions of its solves.
 //!
 //! ```text
@@ -34,7 +34,7 @@ mod tinympc;
 fn main() {
     eprintln!(
         "fastmpc-m4f is firmware: build it with --target thumbv7em-none-eabihf and run it \
-         under qemu-system-arm (tests/tests/suite/m4f.rs)"
+         under qemu-system-arm (tests/tests/suite/m4f/mod.rs)"
     );
     std::process::exit(2);
 }

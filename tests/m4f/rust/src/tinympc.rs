@@ -1,7 +1,7 @@
 //! tinympc-rs 0.2 (ADMM on a cached infinite-horizon Riccati solution, the
 //! `no_std` f32 MPC a Rust user of a Cortex-M4F would pick instead of ours)
 //! on the Crazyflie problem, counted as the generated solvers are: the
-//! SysTick ticks inside `solve` alone. tests/tests/suite/m4f.rs drives it as
+//! SysTick ticks inside `solve` alone. tests/tests/suite/m4f/mod.rs drives it as
 //! the model `tinympc` and checks its answers.
 //!
 //! Set up as runtime/bench/src/solvers/tinympc.rs sets it up on the host:
