@@ -557,25 +557,48 @@ fn every_command_refuses_a_bad_spec_with_the_same_message() {
 
 /// `inspect` reports both factorisations of the Newton step, and the one
 /// `auto` chose is Riccati where it runs on dense kernels (the masses), else
-/// the one with fewer flops per iteration among those that apply; with a
-/// state that has no weight and no row, Schur does not apply (it says why)
-/// and `auto` takes Riccati.
+/// the one the host's cost model predicts faster among those that apply;
+/// the prediction it reports is the model's weights applied to the counts
+/// and the workspace it reports. With a state that has no weight and no
+/// row, Schur does not apply (it says why) and `auto` takes Riccati.
 #[test]
 fn inspect_reports_both_factorizations_and_autos_choice() {
+    use fastmpc_codegen::describe::cost::HOST;
     fn flops(info: &Value, f: &str) -> Option<u64> {
         info["factorizations"][f]["flops_per_iteration"].as_u64()
     }
+    /// The host model on what `inspect` reports of `f` (f64: 8 bytes a value).
+    fn predicted(info: &Value, f: &str) -> f64 {
+        let side = &info["factorizations"][f];
+        let count = |k: &str| side["counts_per_solve"][k].as_f64().expect(k);
+        let values = side["workspace_bytes"].as_f64().expect("workspace") / 8.0;
+        let unrolled = count("flops") - count("kernel_flops");
+        let ours = HOST.unrolled_flop * unrolled
+            + HOST.kernel_flop * count("kernel_flops")
+            + HOST.division * count("divisions")
+            + HOST.square_root * count("square_roots")
+            + HOST.load * count("loads")
+            + HOST.store * count("stores")
+            + HOST.workspace_value * values;
+        let reported = side["predicted_solve"]["host_ns"]
+            .as_f64()
+            .expect("host_ns");
+        assert!(
+            (ours - reported).abs() <= 1e-9 * ours,
+            "{f}: inspect predicts {reported}, its counts give {ours}"
+        );
+        ours
+    }
     for name in MODELS {
         let info = json(&["inspect", &model(name)]);
-        let (schur, riccati) = (flops(&info, "schur"), flops(&info, "riccati"));
-        let (schur, riccati) = (schur.expect(name), riccati.expect(name));
+        assert!(flops(&info, "schur").is_some() && flops(&info, "riccati").is_some());
         let kernels = info["factorizations"]["riccati"]["dense_kernels"] == true;
         assert_eq!(
             kernels,
             name == "masses",
             "{name}: only the masses' A is dense"
         );
-        let chosen = if kernels || riccati < schur {
+        let chosen = if kernels || predicted(&info, "riccati") < predicted(&info, "schur") {
             "riccati"
         } else {
             "schur"
