@@ -10,6 +10,7 @@ pub mod ir;
 pub mod kernel;
 pub mod linalg;
 pub mod prune;
+pub mod schedule;
 pub mod solver;
 pub mod trace;
 pub mod validate;
@@ -17,6 +18,6 @@ pub mod validate;
 pub use ir::Program;
 pub use solver::{
     DescribeError, Kernels, MAX_PASSES, MIN_KERNEL_WORK, MIN_RICCATI_KERNEL_WORK, Options,
-    Singular, describe, describe_with, riccati_on_kernels,
+    Singular, describe, describe_unscheduled, describe_with, riccati_on_kernels,
 };
 pub use validate::Invalid;

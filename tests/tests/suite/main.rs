@@ -30,6 +30,7 @@ mod m4f;
 mod random_specs;
 mod route_planner;
 mod rust_snapshot;
+mod schedule;
 mod shipped_models;
 mod spec_errors;
 mod status_codes;

@@ -171,6 +171,19 @@ pub fn describe_with(
     options: Options,
     f: Factorization,
 ) -> Result<Program, DescribeError> {
+    let mut program = describe_unscheduled(problem, options, f)?;
+    super::schedule::schedule(&mut program);
+    Ok(program)
+}
+
+/// [`describe_with`] in the order the tracer wrote the statements, before
+/// [`super::schedule`] moves each pure operation to its first use: the same
+/// values, for the tests that check the order changes no bit.
+pub fn describe_unscheduled(
+    problem: &Problem,
+    options: Options,
+    f: Factorization,
+) -> Result<Program, DescribeError> {
     let mut known: Knowledge = Knowledge::new();
     for _ in 0..MAX_PASSES {
         let (program, written, singular) = trace_once(problem, options, f, known.clone());
