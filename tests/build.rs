@@ -27,7 +27,8 @@ fn run() -> Result<(), String> {
     }
     let spec = out.join("ardrone_planar_kernels.toml");
     let renamed = text.replacen(from, "name = \"ardrone_planar_kernels\"", 1);
-    std::fs::write(&spec, renamed).map_err(|e| format!("{}: {e}", spec.display()))?;
+    fastmpc_codegen::builder::write_derived_spec(&spec, &renamed, shipped)
+        .map_err(|e| e.to_string())?;
     fastmpc_codegen::Builder::new()
         .spec(&spec)
         .kernels(Kernels::Always)

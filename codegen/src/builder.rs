@@ -104,6 +104,27 @@ impl Builder {
     }
 }
 
+/// Write the spec `text`, derived in a build script from the spec file
+/// `source` (another name, horizon or setting), to `path`, for
+/// [`Builder::spec`]: only when `path` does not hold it already, and with
+/// `source`'s modification time. The Builder prints `rerun-if-changed` for
+/// `path`, and a file written while the script runs is newer than the run,
+/// so the next `cargo` command would run the script, and rebuild its crate,
+/// once more for nothing.
+pub fn write_derived_spec(path: &Path, text: &str, source: &Path) -> Result<(), Error> {
+    if !std::fs::read_to_string(path).is_ok_and(|old| old == text) {
+        std::fs::write(path, text).map_err(Error::io(path))?;
+    }
+    let modified = std::fs::metadata(source)
+        .and_then(|m| m.modified())
+        .map_err(Error::io(source))?;
+    std::fs::File::options()
+        .write(true)
+        .open(path)
+        .and_then(|f| f.set_modified(modified))
+        .map_err(Error::io(path))
+}
+
 /// Two specs of one Builder named alike would write the same `<name>.rs`.
 fn same_name(spec: &Path, first: &Path, name: &str) -> Error {
     let line_col = std::fs::read_to_string(spec)

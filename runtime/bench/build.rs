@@ -160,13 +160,9 @@ fn write_derived(
         spec.display(),
         toml::to_string(&table).map_err(|e| e.to_string())?
     );
-    // Rewriting an unchanged file would make it newer than this run, and
-    // its `rerun-if-changed` would rerun the script (and the C compiles) at
-    // every build.
-    if std::fs::read_to_string(path).is_ok_and(|old| old == derived) {
-        return Ok(());
-    }
-    std::fs::write(path, derived).map_err(|e| format!("{}: {e}", path.display()))
+    // Unchanged, it keeps the spec's mtime, so that the script does not
+    // run again (31 C compiles) at the next build.
+    fastmpc_codegen::builder::write_derived_spec(path, &derived, spec).map_err(|e| e.to_string())
 }
 /// Emit the C of `model` with the prefix `<name>_o<opt>` and compile it at `-O<opt>`.
 fn compile_c(
