@@ -3,8 +3,8 @@
 //! emitter prints and the interpreter runs, each fused operation rounded
 //! once (C99 `fma`/`fmaf`, Rust's `libm::fma`/`fmaf`, the interpreter's
 //! `mul_add`), so:
-//! - on every shipped model, in f64 and f32 (with FASTMPC_FULL_TESTS=1;
-//!   without it the axis model in f64 and the quadrotor in f32), the emitted C (gcc -O2, with
+//! - on every shipped model, in f64 and f32 (with FASTMPC_FULL_TESTS=1, as
+//!   CI runs it; the short run builds no fused code), the emitted C (gcc -O2, with
 //!   the C tests' `-ffp-contract=off`) and the emitted Rust (rustc) answer a
 //!   seeded session bit for bit as the fused interpreter does;
 //! - the fused solver's answers are the unfused ones (which equal the
@@ -81,20 +81,18 @@ fn fused_c_and_rust_equal_the_fused_interpreter() {
         return;
     }
     // Every model in both precisions is 24 builds, about a minute on 2
-    // cores: the long run's (FASTMPC_FULL_TESTS=1, as CI does); the short
-    // run takes the axis model in f64 and the quadrotor in f32.
-    let full = fastmpc_tests::full_tests(
+    // cores: the long run's (FASTMPC_FULL_TESTS=1, as CI does). The short
+    // run keeps the interpreter's checks below and builds nothing.
+    if !fastmpc_tests::full_tests(
         "fma::fused_c_and_rust_equal_the_fused_interpreter",
-        "the axis model in f64 and the quadrotor in f32 only",
-    );
+        "no fused C or Rust built",
+    ) {
+        return;
+    }
     let dir = scratch(env!("CARGO_TARGET_TMPDIR"), "fma");
     for name in CROSS_MODELS {
-        if full || name == "ardrone_axis" {
-            compare::<f64>(name, Precision::F64, &dir);
-        }
-        if full || name == "crazyflie" {
-            compare::<f32>(name, Precision::F32, &dir);
-        }
+        compare::<f64>(name, Precision::F64, &dir);
+        compare::<f32>(name, Precision::F32, &dir);
     }
 }
 

@@ -366,12 +366,23 @@ fn write_counts(hard_speed: bool, seed: u64, counts: &Counts) {
     std::fs::write(&file, text).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
 }
 
+/// Cases of a family: 40 in the long run (FASTMPC_FULL_TESTS=1, as CI and
+/// `fastmpc-measure hard-rows` run it), the first 16 of the same seed
+/// otherwise (each case is a long solve, a continuation and Clarabel).
+fn family_size(test: &str) -> usize {
+    if fastmpc_tests::full_tests(&format!("hard_rows::{test}"), "16 of its 40 cases") {
+        40
+    } else {
+        16
+    }
+}
+
 #[test]
 fn hard_polytopes_ok_only_when_true_and_the_continuation_reaches_clarabel() {
-    let counts = run_family(false, 17, 40);
+    let counts = run_family(false, 17, family_size("hard_polytopes_ok_only_when_true"));
     // the family has both kinds (the test is not vacuous)
     assert!(
-        counts.feasible >= 10 && counts.feasible < counts.cases,
+        4 * counts.feasible >= counts.cases && counts.feasible < counts.cases,
         "{} feasible",
         counts.feasible
     );
@@ -379,9 +390,9 @@ fn hard_polytopes_ok_only_when_true_and_the_continuation_reaches_clarabel() {
 
 #[test]
 fn hard_speed_box_and_polytopes_ok_only_when_true() {
-    let counts = run_family(true, 1717, 40);
+    let counts = run_family(true, 1717, family_size("hard_speed_box_and_polytopes"));
     assert!(
-        counts.feasible >= 5 && counts.feasible < counts.cases,
+        8 * counts.feasible >= counts.cases && counts.feasible < counts.cases,
         "{} feasible",
         counts.feasible
     );

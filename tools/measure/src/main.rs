@@ -345,7 +345,7 @@ const F32_ACCURACY_COMMAND: &str = "FASTMPC_FULL_TESTS=1 cargo test --release -p
 
 /// The hard-row test's two family tests (seeds [`HARD_ROW_SEEDS`]).
 const HARD_ROWS_COMMAND: &str =
-    "cargo test --release -p fastmpc-tests --test suite -- ok_only_when_true";
+    "FASTMPC_FULL_TESTS=1 cargo test --release -p fastmpc-tests --test suite -- ok_only_when_true";
 /// The seeds of `tests/tests/suite/hard_rows.rs`'s families, in the table's order.
 const HARD_ROW_SEEDS: [u64; 2] = [17, 1717];
 
