@@ -81,16 +81,13 @@ fn fuse_body(body: &mut [Stmt], outer: &Products, census: &Census) {
             Stmt::Let(t, Op::Mul(p, q)) if census.steady(*p) && census.steady(*q) => {
                 products.insert(*t, (*p, *q));
             }
-            Stmt::Let(_, op @ (Op::Add(..) | Op::Sub(..))) => {
-                let (x, y, sub) = match *op {
-                    Op::Add(x, y) => (x, y, false),
-                    Op::Sub(x, y) => (x, y, true),
-                    _ => unreachable!("matched an addition or a subtraction"),
-                };
-                if let Some((p, q)) = take(y, &products) {
-                    *op = mul_add(p, q, x, sub, false);
-                } else if let Some((p, q)) = take(x, &products) {
-                    *op = mul_add(p, q, y, false, sub);
+            Stmt::Let(_, op) => {
+                if let Some((x, y, sub)) = sum_parts(op) {
+                    if let Some((p, q)) = take(y, &products) {
+                        *op = mul_add(p, q, x, sub, false);
+                    } else if let Some((p, q)) = take(x, &products) {
+                        *op = mul_add(p, q, y, false, sub);
+                    }
                 }
             }
             Stmt::Accumulate {
@@ -118,6 +115,15 @@ fn fuse_body(body: &mut [Stmt], outer: &Products, census: &Census) {
             }
             _ => {}
         }
+    }
+}
+
+/// `x + y` as `(x, y, false)`, `x - y` as `(x, y, true)`; other ops `None`.
+fn sum_parts(op: &Op) -> Option<(Atom, Atom, bool)> {
+    match *op {
+        Op::Add(x, y) => Some((x, y, false)),
+        Op::Sub(x, y) => Some((x, y, true)),
+        _ => None,
     }
 }
 

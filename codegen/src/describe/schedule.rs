@@ -12,7 +12,8 @@
 //! may change) keep their order, and before each of them come, depth
 //! first in operand order, the pure operations it needs that no earlier
 //! one needed. A load of a workspace array or a scalar moves too when no
-//! statement it would move past writes that array or scalar.
+//! statement it would move past writes that array or scalar, and nothing
+//! moves past a statement that defines one of its operands again.
 //!
 //! Every operation reads the same operands as before and nothing it moves
 //! past writes them, so every value, and every bit of every answer, is the
@@ -30,11 +31,13 @@ pub fn schedule(program: &mut Program) {
     }
 }
 
-/// What a load reads and a statement may write.
+/// What a statement reads and may write: a workspace array, a scalar, or
+/// a temporary (a temporary defined twice in one list is written twice).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 enum Location {
     Array(ArrayId),
     Scalar(ScalarId),
+    Temp(TempId),
 }
 
 /// What a statement writes, nested statements included; `None` for a
@@ -45,20 +48,30 @@ fn writes(s: &Stmt) -> Option<Vec<Location>> {
     walk(std::slice::from_ref(s), &mut |s| match s {
         Stmt::Store(p, _) => out.push(Location::Array(p.array)),
         Stmt::SetScalar(id, _) => out.push(Location::Scalar(*id)),
+        Stmt::Let(t, _) => out.push(Location::Temp(*t)),
         Stmt::Call(_) => any = true,
         _ => {}
     });
     (!any).then_some(out)
 }
 
-/// What a movable `Let` reads from memory that may change, if anything;
-/// `Err(())` when the `Let` never moves (an accumulator's current value).
-fn reads(op: &Op) -> Result<Option<Location>, ()> {
+/// Whether a `Let` may move, and what it reads that may change.
+enum Mobility {
+    /// Reads only temporaries, constants and parameters.
+    Pure,
+    /// Reads a workspace array or a scalar: moves unless something writes it
+    /// on the way.
+    Reads(Location),
+    /// Reads an accumulator's current value: stays put.
+    Never,
+}
+
+fn mobility(op: &Op) -> Mobility {
     match op {
-        Op::Load(p) => Ok(Some(Location::Array(p.array))),
-        Op::LoadScalar(id) => Ok(Some(Location::Scalar(*id))),
-        Op::LoadAcc(_) => Err(()),
-        _ => Ok(None),
+        Op::Load(p) => Mobility::Reads(Location::Array(p.array)),
+        Op::LoadScalar(id) => Mobility::Reads(Location::Scalar(*id)),
+        Op::LoadAcc(_) => Mobility::Never,
+        _ => Mobility::Pure,
     }
 }
 
@@ -90,8 +103,8 @@ fn schedule_body(body: &mut Vec<Stmt>) {
         }
     }
     let n = body.len();
-    // Where each temporary of this list is defined (defined once here;
-    // one defined twice never moves).
+    // Where each temporary of this list is defined; a `let` of one defined
+    // twice here never moves.
     let mut defined: HashMap<TempId, usize> = HashMap::new();
     let mut twice = std::collections::HashSet::new();
     for (i, s) in body.iter().enumerate() {
@@ -143,14 +156,26 @@ fn schedule_body(body: &mut Vec<Stmt>) {
         let Stmt::Let(t, op) = &body[i] else {
             continue;
         };
-        let Ok(location) = reads(op) else { continue };
+        let location = match mobility(op) {
+            Mobility::Never => continue,
+            Mobility::Pure => None,
+            Mobility::Reads(l) => Some(l),
+        };
         if twice.contains(t) {
             continue;
         }
         let Some(first) = users[i].iter().map(|&u| anchor[u]).min() else {
             continue;
         };
-        if location.is_some_and(|l| written_between(l, i, first)) {
+        // Nothing it reads may change on the way: the array or scalar it
+        // loads, nor an operand defined again further down.
+        let mut operands = Vec::new();
+        reads_temps(&body[i], &mut operands);
+        if location
+            .into_iter()
+            .chain(operands.into_iter().map(Location::Temp))
+            .any(|l| written_between(l, i, first))
+        {
             continue;
         }
         movable[i] = true;
