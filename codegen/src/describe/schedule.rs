@@ -103,15 +103,13 @@ fn schedule_body(body: &mut Vec<Stmt>) {
         }
     }
     let n = body.len();
-    // Where each temporary of this list is defined; a `let` of one defined
-    // twice here never moves.
+    // Where each temporary of this list is defined: the last `let` of one
+    // defined twice, so an earlier one has no users here and stays put, and
+    // what reads its value cannot pass the next (a write of `Location::Temp`).
     let mut defined: HashMap<TempId, usize> = HashMap::new();
-    let mut twice = std::collections::HashSet::new();
     for (i, s) in body.iter().enumerate() {
-        if let Stmt::Let(t, _) = s
-            && defined.insert(*t, i).is_some()
-        {
-            twice.insert(*t);
+        if let Stmt::Let(t, _) = s {
+            defined.insert(*t, i);
         }
     }
     let mut users: Vec<Vec<usize>> = vec![Vec::new(); n];
@@ -153,7 +151,7 @@ fn schedule_body(body: &mut Vec<Stmt>) {
     let mut anchor: Vec<usize> = (0..n).collect();
     let mut movable = vec![false; n];
     for i in (0..n).rev() {
-        let Stmt::Let(t, op) = &body[i] else {
+        let Stmt::Let(_, op) = &body[i] else {
             continue;
         };
         let location = match mobility(op) {
@@ -161,9 +159,6 @@ fn schedule_body(body: &mut Vec<Stmt>) {
             Mobility::Pure => None,
             Mobility::Reads(l) => Some(l),
         };
-        if twice.contains(t) {
-            continue;
-        }
         let Some(first) = users[i].iter().map(|&u| anchor[u]).min() else {
             continue;
         };
