@@ -25,6 +25,10 @@
 //! Work files go to `target/budgets/`, the Rust crates to the system's
 //! temporary folder (`fastmpc-budgets/`, outside this workspace).
 //!
+//! Before the table it measures this core's peak (independent
+//! multiply-adds, with and without FMA, on the vector features the build
+//! has), against which the solves' GFlop/s are read.
+//!
 //! Besides the table it writes the rows and the options to
 //! `target/measurements/budgets.json`, from which `fastmpc-measure budgets`
 //! writes the tables of docs/measurements.md.
@@ -142,7 +146,24 @@ fn run() -> Result<(), String> {
             rows.push(row.json());
         }
     }
+    let peak = peak_gflops(false);
+    let peak_fused = cfg!(target_feature = "fma").then(|| peak_gflops(true));
+    println!(
+        "peak ({}, {PEAK_CHAINS} chains of {PEAK_LANES} doubles): multiply and add {peak:.1} GFlop/s, fused {}",
+        vector_features(),
+        peak_fused.map_or("- (no FMA in this build)".into(), |p| format!(
+            "{p:.1} GFlop/s"
+        ))
+    );
     let json = serde_json::json!({
+        "peak": {
+            "vector_features": vector_features(),
+            "rust_flags": rust_flags(),
+            "chains": PEAK_CHAINS,
+            "lanes": PEAK_LANES,
+            "multiply_add_gflops": peak,
+            "fused_gflops": peak_fused,
+        },
         "options": {
             "masses": args.masses,
             "kernels": args.kernels.iter().map(|&k| kernels_name(k)).collect::<Vec<_>>(),
@@ -430,6 +451,7 @@ fn rust_crate_build(accepted: &pipeline::Accepted, file: &str, dir: &Path) -> Re
             .args(extra)
             .current_dir(dir)
             .env("CARGO_TARGET_DIR", dir.join("target"))
+            .env("RUSTFLAGS", rust_flags())
             .status()
             .map_err(|e| format!("cargo build: {e}"))
     };
@@ -522,6 +544,7 @@ fn main() {{
         ])
         .current_dir(dir)
         .env("CARGO_TARGET_DIR", dir.join("target"))
+        .env("RUSTFLAGS", rust_flags())
         .output()
         .map_err(|e| format!("cargo run: {e}"))?;
     let text = String::from_utf8_lossy(&out.stdout);
@@ -656,4 +679,69 @@ fn clarabel_solve_only(problem: &fastmpc_codegen::Problem) -> Result<f64, String
         best = best.min(t0.elapsed().as_secs_f64() / reps as f64);
     }
     Ok(best)
+}
+
+/// Chains of independent multiply-adds the probe runs side by side: more
+/// than the FP pipes' latency times their count, so none waits.
+const PEAK_CHAINS: usize = 12;
+/// Lanes of each chain: one AVX2 register of doubles (two SSE2 ones).
+const PEAK_LANES: usize = 4;
+
+/// This core's peak in GFlop/s (two flops per multiply-add), measured by
+/// [`PEAK_CHAINS`] chains of [`PEAK_LANES`] doubles each updated by
+/// `x = x * m + c` (a multiplication and an addition) or, when `fused`,
+/// `x.mul_add(m, c)` (one instruction when the build has FMA; without it
+/// `mul_add` is a library call, which is not a peak, so the caller asks
+/// only then). The compiler vectorises the lanes with what the build
+/// targets (AVX2 here, see .cargo/config.toml), so this is the peak the
+/// kernels could reach in the same build. The fastest of [`BATCHES`].
+fn peak_gflops(fused: bool) -> f64 {
+    let steps: u64 = 20_000_000;
+    let mut best = f64::INFINITY;
+    for _ in 0..BATCHES {
+        let (m, c) = (
+            std::hint::black_box(0.999_999_999f64),
+            std::hint::black_box(1e-9f64),
+        );
+        let mut v = std::hint::black_box([[1.0f64; PEAK_LANES]; PEAK_CHAINS]);
+        let start = Instant::now();
+        for _ in 0..steps {
+            for chain in v.iter_mut() {
+                for x in chain.iter_mut() {
+                    *x = if fused { x.mul_add(m, c) } else { *x * m + c };
+                }
+            }
+        }
+        std::hint::black_box(&v);
+        best = best.min(start.elapsed().as_secs_f64());
+    }
+    (2 * PEAK_CHAINS * PEAK_LANES) as f64 * steps as f64 / best / 1e9
+}
+
+/// The x86 vector extensions this example was compiled with (as the
+/// generated Rust crates it builds are: [`rust_flags`]).
+fn vector_features() -> &'static str {
+    if cfg!(all(target_feature = "avx2", target_feature = "fma")) {
+        "AVX2 and FMA"
+    } else if cfg!(target_feature = "avx2") {
+        "AVX2"
+    } else if cfg!(target_arch = "x86_64") {
+        "SSE2 (the x86-64 baseline)"
+    } else {
+        "the target's baseline"
+    }
+}
+
+/// The RUSTFLAGS the generated crates are built with: the vector features
+/// this example has (the workspace's .cargo/config.toml does not reach a
+/// crate outside the workspace), so the kernels and the peak are measured
+/// on one instruction set.
+fn rust_flags() -> &'static str {
+    if cfg!(all(target_feature = "avx2", target_feature = "fma")) {
+        "-C target-feature=+avx2,+fma"
+    } else if cfg!(target_feature = "avx2") {
+        "-C target-feature=+avx2"
+    } else {
+        ""
+    }
 }

@@ -124,7 +124,21 @@ pub fn budgets(v: &Value) -> Result<String, String> {
         ("C x Clarabel", true),
         ("Rust (us/solve)", true),
         ("Rust x Clarabel", true),
+        ("C GFlop/s", true),
+        ("Rust GFlop/s", true),
     ]);
+    // The solves' flop rates against the core's peak of the same build.
+    let peak = field(v, "peak")
+        .ok()
+        .and_then(|p| p.get("multiply_add_gflops"))
+        .and_then(Value::as_f64);
+    let rate = |flops: f64, micros: f64| {
+        let g = flops / micros / 1e3;
+        match peak {
+            Some(p) => format!("{g:.1} ({:.0} %)", 100.0 * g / p),
+            None => format!("{g:.1}"),
+        }
+    };
     let mut outside = Vec::new();
     for r in rows {
         let name = format!("`{}` ({})", text(r, "model")?, text(r, "kernels")?);
@@ -138,6 +152,7 @@ pub fn budgets(v: &Value) -> Result<String, String> {
             num(r, "gcc_o2_peak_mb")?,
         );
         let text_kb = num(r, "m4f_text_bytes")? / 1e3;
+        let flops = num(r, "flops_per_solve")?;
         let mut over = Vec::new();
         if generate > GENERATE_SECONDS {
             over.push(format!("generate {generate:.2} s"));
@@ -176,12 +191,14 @@ pub fn budgets(v: &Value) -> Result<String, String> {
             format!("{peak:.0}"),
             format!("{text_kb:.0}"),
             opt(r, "rust_build_seconds", |x| format!("{x:.1}"))?,
-            grouped(num(r, "flops_per_solve")?),
+            grouped(flops),
             micros(c),
             micros(clarabel),
             ratio(c),
             opt(r, "rust_micros_per_solve", micros)?,
             rust.map_or("-".into(), ratio),
+            rate(flops, c),
+            rust.map_or("-".into(), |x| rate(flops, x)),
         ]);
     }
     let verdict = if outside.is_empty() {
@@ -189,8 +206,24 @@ pub fn budgets(v: &Value) -> Result<String, String> {
     } else {
         format!("Outside the budgets: {}.", outside.join("; "))
     };
+    let peak_line = match field(v, "peak") {
+        Ok(p) => format!(
+            " This core's peak on the build's vector features ({}; generated Rust built with `RUSTFLAGS=\"{}\"`), {} chains of {} doubles of independent multiply-adds: {:.1} GFlop/s as a multiplication and an addition, {}; GFlop/s below are flops per solve over time per solve, with their share of the first.",
+            text(p, "vector_features")?,
+            text(p, "rust_flags")?,
+            count(p, "chains")?,
+            count(p, "lanes")?,
+            num(p, "multiply_add_gflops")?,
+            p.get("fused_gflops")
+                .and_then(Value::as_f64)
+                .map_or("the build has no FMA".to_string(), |f| format!(
+                    "{f:.1} GFlop/s fused"
+                )),
+        ),
+        Err(_) => String::new(),
+    };
     Ok(format!(
-        "Each solve a cold start (`reset`, `solve`) on the default parameters, the fastest of {} batches of about {} s; host C `{}`, Cortex-M4F `{}`.\n\n{}\nBudgets: generate <= {GENERATE_SECONDS} s, gcc -O2 <= {GCC_SECONDS} s and {GCC_GIGABYTES} GB, M4F .text <= {TEXT_KILOBYTES} KB, >= {CLARABEL_RATIO}x Clarabel solve-only. {verdict}\n",
+        "Each solve a cold start (`reset`, `solve`) on the default parameters, the fastest of {} batches of about {} s; host C `{}`, Cortex-M4F `{}`.{peak_line}\n\n{}\nBudgets: generate <= {GENERATE_SECONDS} s, gcc -O2 <= {GCC_SECONDS} s and {GCC_GIGABYTES} GB, M4F .text <= {TEXT_KILOBYTES} KB, >= {CLARABEL_RATIO}x Clarabel solve-only. {verdict}\n",
         count(v, "batches")?,
         num(v, "batch_seconds")?,
         text(v, "host_compiler")?,
