@@ -48,6 +48,27 @@ impl Provenance {
             .map_err(|e| format!("{line}: output is not JSON: {e}"))
     }
 
+    /// Runs `args` (from the workspace root), keeps it for the header and
+    /// returns its standard output's lines parsed as JSON, one value each.
+    pub fn run_json_lines(&mut self, args: &[&str]) -> Result<Vec<Value>, String> {
+        let line = args.join(" ");
+        eprintln!("fastmpc-measure: {line}");
+        let output = Command::new(args[0])
+            .args(&args[1..])
+            .stderr(std::process::Stdio::inherit())
+            .output()
+            .map_err(|e| format!("{line}: cannot start: {e}"))?;
+        if !output.status.success() {
+            return Err(format!("{line}: failed ({})", output.status));
+        }
+        self.commands.push(line.clone());
+        String::from_utf8_lossy(&output.stdout)
+            .lines()
+            .filter(|l| !l.trim().is_empty())
+            .map(|l| serde_json::from_str(l).map_err(|e| format!("{line}: {l:?} is not JSON: {e}")))
+            .collect()
+    }
+
     /// Runs `args` with the environment `envs` (a cargo command line, from
     /// the workspace root) for what it writes, and keeps it for the header.
     pub fn run(&mut self, envs: &[(&str, &str)], args: &[&str]) -> Result<(), String> {

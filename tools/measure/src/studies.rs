@@ -55,18 +55,140 @@ fn run_study(p: &mut Provenance, command: &str, name: &str) -> Result<Value, Str
     Ok(files.remove(0))
 }
 
-/// The `budgets` and `budgets-kernels` blocks, each from its own run.
+/// HPIPM on the budgets' problems, by hand (`tools/peers/hpipm/README.md`):
+/// run when `PEERS` names the folder with its checkouts.
+pub const HPIPM_COMMAND: &str = "sh tools/peers/hpipm/run.sh";
+
+/// The `budgets` and `budgets-kernels` blocks, each from its own run, and
+/// between them, when `PEERS` is set, HPIPM on the same problems
+/// (`budgets-hpipm`), so that it runs in the budgets' window.
 pub fn measure_budgets() -> Result<Vec<(&'static str, String)>, String> {
     let mut blocks = Vec::new();
-    for (block, command) in [
-        ("budgets", BUDGETS_COMMAND),
-        ("budgets-kernels", BUDGETS_KERNELS_COMMAND),
-    ] {
-        let mut p = Provenance::start();
-        let v = run_study(&mut p, command, "budgets.json")?;
-        blocks.push((block, format!("{}\n{}", p.header(), budgets(&v)?)));
+    let mut p = Provenance::start();
+    let main = run_study(&mut p, BUDGETS_COMMAND, "budgets.json")?;
+    blocks.push(("budgets", format!("{}\n{}", p.header(), budgets(&main)?)));
+    if std::env::var_os("PEERS").is_some_and(|d| !d.is_empty()) {
+        let started = p.started.clone();
+        let mut q = Provenance::start();
+        let args: Vec<&str> = HPIPM_COMMAND.split_whitespace().collect();
+        let lines = q.run_json_lines(&args)?;
+        let body = hpipm_beside_budgets(&main, &lines, &started)?;
+        blocks.push(("budgets-hpipm", format!("{}\n{body}", q.header())));
+    } else {
+        eprintln!(
+            "fastmpc-measure: PEERS is not set, so HPIPM is not run and its block is left as it is (tools/peers/hpipm/README.md)"
+        );
     }
+    let mut p = Provenance::start();
+    let v = run_study(&mut p, BUDGETS_KERNELS_COMMAND, "budgets.json")?;
+    blocks.push((
+        "budgets-kernels",
+        format!("{}\n{}", p.header(), budgets(&v)?),
+    ));
     Ok(blocks)
+}
+
+/// HPIPM's solve times (`run.sh`'s lines) beside the budgets run `budgets`
+/// (started at `started`) on the same problems: per problem HPIPM's
+/// SPEED_ABS, SPEED and BALANCE (minimum and median of its solve call, its
+/// iterations) and our Rust and C per solve as a share of SPEED_ABS.
+pub fn hpipm_beside_budgets(
+    budgets: &Value,
+    lines: &[Value],
+    started: &str,
+) -> Result<String, String> {
+    let mut t = Table::new(&[
+        ("problem", false),
+        ("n, m, T", false),
+        ("HPIPM SPEED_ABS (us)", true),
+        ("SPEED (us)", true),
+        ("BALANCE (us)", true),
+        ("HPIPM iterations", true),
+        ("generated Rust (us)", true),
+        ("Rust / SPEED_ABS", true),
+        ("generated C (us)", true),
+        ("C / SPEED_ABS", true),
+    ]);
+    let ours = list(budgets, "rows")?;
+    let mut problems: Vec<String> = Vec::new();
+    for l in lines {
+        let name = text(l, "problem")?;
+        if !problems.contains(&name) {
+            problems.push(name);
+        }
+    }
+    for name in problems {
+        let of = |mode: &str| {
+            lines.iter().find(|l| {
+                text(l, "problem").ok().as_deref() == Some(name.as_str())
+                    && text(l, "mode").ok().as_deref() == Some(mode)
+            })
+        };
+        let time = |mode: &str| -> Result<String, String> {
+            match of(mode) {
+                Some(l) => Ok(format!(
+                    "{} ({})",
+                    micros(num(l, "min_us")?),
+                    micros(num(l, "median_us")?)
+                )),
+                None => Ok("-".into()),
+            }
+        };
+        let Some(abs) = of("SPEED_ABS") else {
+            return Err(format!("run.sh printed no SPEED_ABS line for {name}"));
+        };
+        if num(abs, "status")? != 0.0 {
+            return Err(format!("HPIPM's status on {name} is not 0: {abs}"));
+        }
+        let hpipm = num(abs, "min_us")?;
+        let row = ours.iter().find(|r| {
+            text(r, "model").ok().as_deref() == Some(name.as_str())
+                && text(r, "kernels").ok().as_deref() == Some("auto")
+        });
+        let share = |key: &str| -> Result<(String, String), String> {
+            match row
+                .map(|r| field(r, key))
+                .transpose()?
+                .and_then(Value::as_f64)
+            {
+                Some(x) => Ok((micros(x), format!("{:.2}", x / hpipm))),
+                None => Ok(("-".into(), "-".into())),
+            }
+        };
+        let (rust, rust_share) = share("rust_micros_per_solve")?;
+        let (c, c_share) = share("c_micros_per_solve")?;
+        let iterations = ["SPEED_ABS", "SPEED", "BALANCE"]
+            .iter()
+            .filter_map(|m| {
+                of(m)
+                    .and_then(|l| l.get("iterations"))
+                    .and_then(Value::as_f64)
+            })
+            .map(|i| format!("{i:.0}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        t.push(vec![
+            format!("`{name}`"),
+            format!(
+                "{}, {}, {}",
+                count(abs, "n")?,
+                count(abs, "m")?,
+                count(abs, "T")?
+            ),
+            time("SPEED_ABS")?,
+            time("SPEED")?,
+            time("BALANCE")?,
+            iterations,
+            rust,
+            rust_share,
+            c,
+            c_share,
+        ]);
+    }
+    Ok(format!(
+        "HPIPM's solve call alone, a cold start each, minimum (median) over about 1.5 s of calls, its modes' defaults; beside it the generated solvers' times per solve of the budgets run that started at {started} (the table above: cold starts, the spec's K Newton steps), as a share of HPIPM's SPEED_ABS minimum. HPIPM solves each QP to convergence (status 0 on every call); ours take K barrier steps, so this compares the work of one MPC step, not one answer.\n\n{}",
+        t.render()
+    ))
 }
 
 /// The `f32-small-kappa` block (100-step loops with `quick`).
