@@ -530,6 +530,62 @@ mod tests {
     }
 
     #[test]
+    fn budgets_give_each_solves_flop_rate_as_a_share_of_the_peak() {
+        let mut v = budgets_json(json!([budgets_row("masses6", 1.5, json!(121.0))]));
+        // Without a peak (older runs) the rates stand alone.
+        let table = budgets(&v).unwrap();
+        assert!(table.contains("| 24.9x | 11.0 | 12.9 |"), "{table}");
+        v["peak"] = json!({
+            "vector_features": "AVX2 and FMA", "rust_flags": "-C target-feature=+avx2,+fma",
+            "chains": 12, "lanes": 4, "multiply_add_gflops": 44.0, "fused_gflops": null,
+        });
+        let table = budgets(&v).unwrap();
+        // 1 561 389 flops in 142 us: 11.0 GFlop/s, 25 % of 44; in 121 us: 12.9, 29 %.
+        assert!(
+            table.contains("| 24.9x | 11.0 (25 %) | 12.9 (29 %) |"),
+            "{table}"
+        );
+        assert!(
+            table.contains(
+                "44.0 GFlop/s as a multiplication and an addition, the build has no FMA;"
+            ),
+            "{table}"
+        );
+    }
+
+    #[test]
+    fn hpipm_stands_beside_the_budgets_rows_of_its_problems() {
+        let v = budgets_json(json!([budgets_row("masses6", 1.5, json!(121.0))]));
+        let line = |mode: &str, min: f64| {
+            json!({"problem": "masses6", "n": 12, "m": 3, "T": 30, "mode": mode,
+                   "min_us": min, "median_us": min + 10.0, "iterations": 6, "status": 0, "cost": 9.25})
+        };
+        let lines = [
+            line("SPEED_ABS", 242.0),
+            line("SPEED", 350.0),
+            line("BALANCE", 450.0),
+        ];
+        let table = hpipm_beside_budgets(&v, &lines, "then").unwrap();
+        // ours 121 and 142 us against 242: 0.50 and 0.59.
+        assert!(
+            table.contains("| `masses6` | 12, 3, 30 | 242 (252) | 350 (360) | 450 (460) | 6, 6, 6 | 121 | 0.50 | 142 | 0.59 |"),
+            "{table}"
+        );
+        let mut broken = lines.clone();
+        broken[0]["status"] = json!(3);
+        assert!(
+            hpipm_beside_budgets(&v, &broken, "then")
+                .unwrap_err()
+                .contains("status")
+        );
+        assert!(
+            hpipm_beside_budgets(&v, &lines[1..], "then")
+                .unwrap_err()
+                .contains("SPEED_ABS")
+        );
+    }
+
+    #[test]
     fn budgets_name_the_rows_outside_them() {
         let v = budgets_json(json!([
             budgets_row("masses8", 97.7, Value::Null),
