@@ -33,40 +33,36 @@ impl Provenance {
     /// for the header and returns its standard output parsed as JSON.
     /// Standard error (cargo's progress) goes to the terminal.
     pub fn run_json(&mut self, args: &[&str]) -> Result<Value, String> {
-        let line = args.join(" ");
-        eprintln!("fastmpc-measure: {line}");
-        let output = Command::new(args[0])
-            .args(&args[1..])
-            .stderr(std::process::Stdio::inherit())
-            .output()
-            .map_err(|e| format!("{line}: cannot start: {e}"))?;
-        if !output.status.success() {
-            return Err(format!("{line}: failed ({})", output.status));
-        }
-        self.commands.push(line.clone());
-        serde_json::from_slice(&output.stdout)
-            .map_err(|e| format!("{line}: output is not JSON: {e}"))
+        let (line, stdout) = self.run_for_stdout(args)?;
+        serde_json::from_slice(&stdout).map_err(|e| format!("{line}: output is not JSON: {e}"))
     }
 
-    /// Runs `args` (from the workspace root), keeps it for the header and
-    /// returns its standard output's lines parsed as JSON, one value each.
+    /// As [`Provenance::run_json`], for a command that prints one JSON value
+    /// per line.
     pub fn run_json_lines(&mut self, args: &[&str]) -> Result<Vec<Value>, String> {
-        let line = args.join(" ");
-        eprintln!("fastmpc-measure: {line}");
-        let output = Command::new(args[0])
-            .args(&args[1..])
-            .stderr(std::process::Stdio::inherit())
-            .output()
-            .map_err(|e| format!("{line}: cannot start: {e}"))?;
-        if !output.status.success() {
-            return Err(format!("{line}: failed ({})", output.status));
-        }
-        self.commands.push(line.clone());
-        String::from_utf8_lossy(&output.stdout)
+        let (line, stdout) = self.run_for_stdout(args)?;
+        String::from_utf8_lossy(&stdout)
             .lines()
             .filter(|l| !l.trim().is_empty())
             .map(|l| serde_json::from_str(l).map_err(|e| format!("{line}: {l:?} is not JSON: {e}")))
             .collect()
+    }
+
+    /// Runs `args`, keeps it for the header when it succeeds: the command
+    /// line and its standard output (standard error goes to the terminal).
+    fn run_for_stdout(&mut self, args: &[&str]) -> Result<(String, Vec<u8>), String> {
+        let line = args.join(" ");
+        eprintln!("fastmpc-measure: {line}");
+        let output = Command::new(args[0])
+            .args(&args[1..])
+            .stderr(std::process::Stdio::inherit())
+            .output()
+            .map_err(|e| format!("{line}: cannot start: {e}"))?;
+        if !output.status.success() {
+            return Err(format!("{line}: failed ({})", output.status));
+        }
+        self.commands.push(line.clone());
+        Ok((line, output.stdout))
     }
 
     /// Runs `args` with the environment `envs` (a cargo command line, from
