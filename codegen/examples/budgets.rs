@@ -25,7 +25,7 @@
 //! Work files go to `target/budgets/`, the Rust crates to the system's
 //! temporary folder (`fastmpc-budgets/`, outside this workspace).
 //!
-//! Before the table it measures this core's peak (independent
+//! After the table it measures this core's peak (independent
 //! multiply-adds, with and without FMA, on the vector features the build
 //! has), against which the solves' GFlop/s are read.
 //!
@@ -150,14 +150,14 @@ fn run() -> Result<(), String> {
     let peak_fused = cfg!(target_feature = "fma").then(|| peak_gflops(true));
     println!(
         "peak ({}, {PEAK_CHAINS} chains of {PEAK_LANES} doubles): multiply and add {peak:.1} GFlop/s, fused {}",
-        vector_features(),
+        vector_build().0,
         peak_fused.map_or("- (no FMA in this build)".into(), |p| format!(
             "{p:.1} GFlop/s"
         ))
     );
     let json = serde_json::json!({
         "peak": {
-            "vector_features": vector_features(),
+            "vector_features": vector_build().0,
             "rust_flags": rust_flags(),
             "chains": PEAK_CHAINS,
             "lanes": PEAK_LANES,
@@ -718,30 +718,24 @@ fn peak_gflops(fused: bool) -> f64 {
     (2 * PEAK_CHAINS * PEAK_LANES) as f64 * steps as f64 / best / 1e9
 }
 
-/// The x86 vector extensions this example was compiled with (as the
-/// generated Rust crates it builds are: [`rust_flags`]).
-fn vector_features() -> &'static str {
+/// The x86 vector extensions this example was compiled with, and the
+/// RUSTFLAGS that give the generated crates it builds the same (the
+/// workspace's .cargo/config.toml does not reach a crate outside the
+/// workspace), so the kernels and the peak are measured on one instruction
+/// set.
+fn vector_build() -> (&'static str, &'static str) {
     if cfg!(all(target_feature = "avx2", target_feature = "fma")) {
-        "AVX2 and FMA"
+        ("AVX2 and FMA", "-C target-feature=+avx2,+fma")
     } else if cfg!(target_feature = "avx2") {
-        "AVX2"
+        ("AVX2", "-C target-feature=+avx2")
     } else if cfg!(target_arch = "x86_64") {
-        "SSE2 (the x86-64 baseline)"
+        ("SSE2 (the x86-64 baseline)", "")
     } else {
-        "the target's baseline"
+        ("the target's baseline", "")
     }
 }
 
-/// The RUSTFLAGS the generated crates are built with: the vector features
-/// this example has (the workspace's .cargo/config.toml does not reach a
-/// crate outside the workspace), so the kernels and the peak are measured
-/// on one instruction set.
+/// The RUSTFLAGS of [`vector_build`].
 fn rust_flags() -> &'static str {
-    if cfg!(all(target_feature = "avx2", target_feature = "fma")) {
-        "-C target-feature=+avx2,+fma"
-    } else if cfg!(target_feature = "avx2") {
-        "-C target-feature=+avx2"
-    } else {
-        ""
-    }
+    vector_build().1
 }
